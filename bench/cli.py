@@ -15,7 +15,9 @@ from pathlib import Path
 
 from bench import options
 from flatloops.controllers import CONTROLLERS
+from flatloops.controllers.loading import entry_point_controllers
 from flatloops.errors import FlatloopsError, InvalidParameter
+from flatloops.io import file_stem
 from flatloops.metrics import SETTLING_BAND
 from flatloops.registry import Registry
 from flatloops.scenarios import SCENARIOS
@@ -67,8 +69,9 @@ def _add_run_options(p: argparse.ArgumentParser, system: System) -> None:
     p.add_argument("--check", action="store_true",
                    help="exit 1 when a metric exceeds its CI threshold in bench/thresholds.json")
     p.add_argument("--controller", default="flatness", type=options.controller_name, metavar="NAME",
-                   help=f"controller: {', '.join(CONTROLLERS.keys())} (default: flatness); its gains "
-                        "are matched to the flatness poles -k1, -k2")
+                   help=f"controller: {', '.join(CONTROLLERS.keys())} (default: flatness; their gains "
+                        "are matched to the flatness poles -k1, -k2), an installed entry-point name, or "
+                        "module:attribute of your own (see the README's 'Bring your own controller')")
     p.add_argument("--scenario", default=("nominal",), type=options.scenario_names, metavar="A,B",
                    help=f"scenarios, composed: {', '.join(SCENARIOS.keys())} (default: nominal)")
     p.add_argument("--seed", type=options.whole("--seed", 0), default=0, metavar="N",
@@ -102,7 +105,7 @@ def case_name(system: str, number: int, controller: str, scenarios: tuple[str, .
     """File stem of a case: ``arm-traj3`` for the defaults, else with controller, scenarios, seed."""
     name = f"{system}-traj{number}"
     if (controller, tuple(scenarios)) != ("flatness", ("nominal",)):
-        name += f"-{controller}-{'+'.join(scenarios)}"
+        name += f"-{file_stem(controller)}-{'+'.join(scenarios)}"
         if any(SCENARIOS.get(s).conditions(system).random for s in scenarios):
             name += f"-seed{seed}"
     return name
@@ -137,7 +140,7 @@ def metrics_rows(result) -> list[tuple[str, str]]:
         (f"effort (integral of |u|^2 dt) {sys_.effort_unit}", _fmt(m.effort)),
         ("final_V", _fmt(m.final_V)),
         ("V_floor (max V, steady part)", _fmt(m.V_floor)),
-        ("V_monotone (until the floor)", "yes" if m.V_monotone else "no"),
+        ("V_monotone (until the floor)", "n/a" if m.V_monotone is None else "yes" if m.V_monotone else "no"),
         ("V_max_rise (relative to V(0))", _fmt(m.V_max_rise)),
     ]
     return rows
@@ -256,6 +259,14 @@ def _suite_command(args: argparse.Namespace) -> int:
 
 
 
+def _check_controller_command(args: argparse.Namespace) -> int:
+    from flatloops.testing import check_controller
+
+    report = check_controller(args.spec, args.systems)
+    print(report)
+    return 0 if report.ok else EXIT_CHECK_FAILED
+
+
 def _table_command(args: argparse.Namespace) -> int:
     from bench.table import main as table_main
 
@@ -325,6 +336,15 @@ def _build_parser() -> tuple[_Parser, Registry]:
     table.add_argument("--systems", type=options.system_list, default=SYSTEMS.keys(), metavar="A,B",
                        help=f"comma-separated systems (default: {','.join(SYSTEMS.keys())})")
     commands.register("table", _table_command)
+    check = sub.add_parser("check-controller", help="conformance check of a controller of your own",
+                           description="Run a short noisy case twice on each system the controller "
+                                       "declares: shapes, finiteness, determinism, and that it never "
+                                       "changes the plant. Exit 1 when a check fails.")
+    check.add_argument("spec", type=options.controller_name, metavar="CONTROLLER",
+                       help="a controller name or module:attribute")
+    check.add_argument("--systems", type=options.system_list, default=None, metavar="A,B",
+                       help="systems to check (default: those it declares, or all)")
+    commands.register("check-controller", _check_controller_command)
     return parser, commands
 
 
@@ -345,10 +365,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{'plot':<6} PNG of the four controllers' tracking errors (needs matplotlib)")
             print(f"{'perf':<6} measure the cost per control step")
             print(f"{'table':<6} Markdown table of the nominal metrics of every trajectory")
+            print("check-controller  conformance check of a controller of your own")
             print()
             print("controllers:")
             for name, entry in CONTROLLERS.items():
                 print(f"  {name:<13} {entry.description}")
+            for name, target in entry_point_controllers().items():
+                if name not in CONTROLLERS:
+                    print(f"  {name:<13} installed: {target.value}")
+            print(f"  {'module:attr':<13} a controller of your own (see the README)")
             print("scenarios (compose with commas):")
             for name, scenario in SCENARIOS.items():
                 print(f"  {name:<13} {scenario.description}")

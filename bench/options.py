@@ -6,7 +6,8 @@ from __future__ import annotations
 import argparse
 import math
 
-from flatloops.controllers import CONTROLLERS
+from flatloops.controllers import resolve
+from flatloops.controllers.loading import known_controllers
 from flatloops.errors import InvalidParameter
 from flatloops.scenarios import SCENARIOS
 from flatloops.systems import SYSTEMS
@@ -40,10 +41,12 @@ def whole(name: str, minimum: int):
 
 
 def controller_name(text: str) -> str:
-    if text not in CONTROLLERS:
-        raise argparse.ArgumentTypeError(
-            f"unknown controller {text!r}; known: {', '.join(CONTROLLERS.keys())}")
-    return text
+    """A built-in or entry-point name, or ``module:attribute``: resolved (imported) now, so that
+    a bad one fails before any run."""
+    try:
+        return resolve(text).label
+    except InvalidParameter as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def scenario_names(text: str) -> tuple[str, ...]:
@@ -70,7 +73,7 @@ def gain_list(text: str) -> list[float]:
 def controller_list(text: str) -> list[str]:
     names = [x for x in text.split(",") if x]
     if not names:
-        raise argparse.ArgumentTypeError(f"no controller given; known: {', '.join(CONTROLLERS.keys())}")
+        raise argparse.ArgumentTypeError(f"no controller given; {known_controllers()}")
     return [controller_name(x) for x in names]
 
 

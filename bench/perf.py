@@ -9,7 +9,12 @@ fastest of ``--repeat`` timings:
 - ``model``: the model call the controller makes (arm: Pinocchio RNEA, u = M a + C; AUV: the
   closed form of Eq. 57), and for reference the paper's literal form g^-1 (a - f) with a linear
   solve (arm: computeMinverse + nonLinearEffects + solve);
-- ``controller``: the whole law, model call included, and the logic around it;
+- ``controller``: the whole law, model call included, and the logic around it, called as the
+  runner calls it through the controller interface (``step(t, x13, x46, ref)`` with the
+  reference sample built and the output checked);
+- ``direct``: the same law called directly, as before the interface existed (stage 1, stage 2,
+  the model call and a tuple of the results, with the reference rows as arguments); the ratio
+  ``interface`` = controller / direct is the interface's cost (target at most 1.10);
 - ``recording``: writing the .rrd of the run, per step;
 - ``loop``: :func:`flatloops.sim.simulate`, everything but recording;
 - ratios: loop / (mj_step + model) (target below 4 for the arm) and loop / (mj_step + callback +
@@ -23,18 +28,30 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from flatloops.case import record_case, run_case
-from flatloops.loops import Gains, SuccessiveLoops
+from flatloops.controllers import ControlOutput, Setup, SuccessiveLoops, as_output
+from flatloops.loops import Gains, lyapunov
 from flatloops.models.base import TriangularModel
 from flatloops.plants import callbacks
 from flatloops.sim import simulate
 from flatloops.systems import SYSTEMS
+from flatloops.trajectories import Reference
 
 TRAJECTORY = 3
 RATE = 1000.0
+
+
+class _Direct(NamedTuple):  # the result type of the law before the interface (LoopStep)
+    u: np.ndarray
+    x46_star: np.ndarray
+    x46_star_dot: np.ndarray
+    e13: np.ndarray
+    e46: np.ndarray
+    lyapunov: float
 
 
 def _best(repeat: int, fn: Callable[[], None]) -> float:
@@ -50,12 +67,13 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
     """Per-step costs [s] of each part for ``system_name`` on trajectory 3 at 1 kHz."""
     system = SYSTEMS.get(system_name)
     model = system.make_model()
-    controller = SuccessiveLoops(model, Gains.of(system.k1, system.k2, system.n))
+    controller = SuccessiveLoops(Setup.for_model(model, Gains.of(system.k1, system.k2, system.n)))
     steps = round(duration * RATE)
     with system.make_plant() as plant:
         traj = system.trajectory(TRAJECTORY, plant)
         substeps = plant.set_timestep_for(1.0 / RATE)
-        ref = traj.sample(np.arange(steps) / RATE)
+        ref_t = np.arange(steps) / RATE
+        ref = traj.sample(ref_t)
         x13, x46 = traj.initial_state()
         states = [(x13 + 0.01 * np.sin(k), x46 + 0.1 * np.cos(k)) for k in range(steps)]
 
@@ -74,9 +92,25 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
             for k in range(steps):
                 TriangularModel.input_for(model, states[k][0], states[k][1], ref.a[k])
 
-        def control():
+        n = system.n
+
+        def control():  # what Episode does around the call
+            step = controller.step
             for k in range(steps):
-                controller(states[k][0], states[k][1], ref.p[k], ref.v[k], ref.a[k])
+                sample = tuple.__new__(Reference, (ref.p[k], ref.v[k], ref.a[k]))
+                out = step(ref_t[k], states[k][0], states[k][1], sample)
+                if type(out) is not ControlOutput:
+                    out = as_output(out)
+                if out.u.shape != (n,):
+                    raise AssertionError
+
+        def direct():  # the call as it was before the interface: law(x13, x46, p, v, a) -> 6-tuple
+            law = controller
+            for k in range(steps):
+                x13, x46 = states[k]
+                e13, x46_star, x46_star_dot, e46 = law.outer_loop(x13, x46, ref.p[k], ref.v[k], ref.a[k])
+                u = law.model.input_for(x13, x46, law.stage2_rate(x13, x46, e13, x46_star_dot, e46))
+                _Direct(u, x46_star, x46_star_dot, e13, e46, lyapunov(e13, e46))
 
         with plant.without_callbacks() as bare, callbacks.suspended():
             f = {"mj_step": _best(repeat, physics(bare)) / steps}  # no Python in the step at all
@@ -85,6 +119,8 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
         f["model"] = _best(repeat, model_call) / steps
         f["model_literal"] = _best(repeat, literal_model_call) / steps
         f["controller"] = _best(repeat, control) / steps
+        f["direct"] = _best(repeat, direct) / steps
+        f["interface"] = f["controller"] / f["direct"]
         f["controller_logic"] = f["controller"] - f["model"]
         f["loop"] = _best(repeat, lambda: simulate(plant, controller, traj, duration, RATE)) / steps
     result = run_case(system, TRAJECTORY, duration, RATE)
@@ -110,14 +146,17 @@ def main(args: argparse.Namespace) -> int:
             ("hydrodynamics callback (per physics step)", f["callback"]),
             (f"model call ({model})", f["model"]),
             ("model, paper's literal g^-1 (a - f) with solve", f["model_literal"]),
-            ("controller (law incl. model call)", f["controller"]),
+            ("controller through the interface (law incl. model)", f["controller"]),
+            ("the same law called directly (no interface)", f["direct"]),
             ("controller logic (law minus model call)", f["controller_logic"]),
             ("recording (.rrd, per step)", f["recording"]),
             ("whole loop (simulate)", f["loop"]),
         ]
         for label, seconds in rows:
             print(f"  {label:<50} {seconds * 1e6:8.2f}")
-        print(f"  {'loop / (mj_step + model call)':<50} {f['ratio']:8.2f}   (arm target < 4)")
+        print(f"  {'interface cost: controller / direct call':<50} {f['interface']:8.2f}   (target <= 1.10)")
+        print(f"  {'loop / (mj_step + model call)':<50} {f['ratio']:8.2f}"
+              + ("   (target < 4)" if name == "arm" else ""))
         print(f"  {'loop / (mj_step + callback + model call)':<50} {f['ratio_plant']:8.2f}")
         print(f"  {'real-time factor of the loop':<50} {f['real_time_factor']:8.1f}x")
     return 0

@@ -15,14 +15,14 @@ import multiprocessing
 import os
 import signal
 import sys
-import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from bench.leaderboard import leaderboard
+from flatloops.controllers import resolve
 from flatloops.errors import InvalidParameter
-from flatloops.io import ensure_writable, finite_or_none, write_text
-from flatloops.scenarios import SCENARIOS
+from flatloops.evaluation import case_key, matrix, run_row
+from flatloops.io import ensure_writable, write_text
 
 RESULTS, LEADERBOARD = "results.jsonl", "leaderboard.md"
 RECORDINGS_PER_WORKER = 20
@@ -43,27 +43,9 @@ def parse_trajectories(text: str) -> list[int]:
     return sorted(numbers)
 
 
-def case_key(case: dict) -> str:
-    return f"{case['system']}/{case['controller']}/{case['scenario']}/{case['trajectory']}/{case['seed']}"
-
-
-def matrix(systems, controllers, scenarios, trajectories, seeds: int) -> list[dict]:
-    """Every case; a random scenario gets seeds 0..seeds-1, the others seed 0."""
-    cases = []
-    for system in systems:
-        for scenario in scenarios:
-            random = any(SCENARIOS.get(s).conditions(system).random for s in scenario.split("+"))
-            for controller in controllers:
-                for trajectory in trajectories:
-                    for seed in range(seeds if random else 1):
-                        cases.append({"system": system, "controller": controller, "scenario": scenario,
-                                      "trajectory": trajectory, "seed": seed})
-    return cases
-
-
 def progress(finished: int, total: int, case: dict, row: dict) -> None:
     """A bar redrawn in place on a terminal; one line per finished run otherwise (logs, CI)."""
-    rms = row["metrics"]["rms_e13"]
+    rms = (row["metrics"] or {}).get("rms_e13")
     text = (f"{finished:>4}/{total} {case_key(case)}: {row['status']}, rms_e13 "
             f"{'n/a' if rms is None else f'{rms:.3g}'} ({row['wall_time']:.1f} s)")
     if sys.stderr.isatty():
@@ -77,21 +59,6 @@ def progress(finished: int, total: int, case: dict, row: dict) -> None:
 
 def _quiet_worker() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
-
-
-def run_one(case: dict, duration: float | None, record_dir: str | None) -> dict:
-    """One case in a worker process: its row of results."""
-    from flatloops.case import record_case, run_case
-
-    started = time.perf_counter()
-    result = run_case(case["system"], case["trajectory"], duration, controller=case["controller"],
-                      scenarios=tuple(case["scenario"].split("+")), seed=case["seed"])
-    row = dict(case, status=result.run.status, metrics=result.metrics.as_dict(),
-               failure=str(result.run.failure) if result.run.failure else None,
-               wall_time=time.perf_counter() - started)
-    if record_dir is not None:
-        record_case(result, Path(record_dir) / (case_key(case).replace("/", "-") + ".rrd"))
-    return finite_or_none(row)
 
 
 def read_rows(path: Path) -> list[dict]:
@@ -109,7 +76,13 @@ def read_rows(path: Path) -> list[dict]:
 def run_suite(args: argparse.Namespace) -> int:
     out = Path(args.out)
     results = ensure_writable(out / RESULTS, "--out")
-    cases = matrix(args.systems, args.controllers, args.scenarios, args.trajs, args.seeds)
+    specs = [resolve(c) for c in args.controllers]
+    for spec in specs:
+        skipped = [s for s in args.systems if not spec.supports(s)]
+        if skipped:
+            print(f"suite: controller {spec.label!r} supports {', '.join(spec.systems)}; its "
+                  f"{', '.join(skipped)} cases are left out", file=sys.stderr)
+    cases = matrix(args.systems, specs, args.scenarios, args.trajs, args.seeds)
     if not cases:
         raise InvalidParameter("the matrix is empty; give at least one system, controller, scenario "
                                "and trajectory")
@@ -134,7 +107,7 @@ def run_suite(args: argparse.Namespace) -> int:
                         "max_tasks_per_child": RECORDINGS_PER_WORKER}
     with open(results, "a") as sink, ProcessPoolExecutor(args.jobs, initializer=_quiet_worker,
                                                          **pool_options) as pool:
-        pending = {pool.submit(run_one, c, args.duration, record_dir): c for c in todo}
+        pending = {pool.submit(run_row, c, args.duration, record_dir): c for c in todo}
         try:
             while pending:
                 ready, _ = wait(pending, return_when=FIRST_COMPLETED)

@@ -1,25 +1,55 @@
 """flatloops: flatness-based control in successive loops, benchmarked with MuJoCo in the loop."""
 
-from flatloops.errors import Divergence, DuplicateName, FlatloopsError, InvalidParameter, UnknownName
-from flatloops.loops import Gains, LoopStep, SuccessiveLoops, lyapunov_gain_condition
+from flatloops.controllers import Controller, ControlOutput, Setup, SuccessiveLoops, SystemInfo
+from flatloops.errors import (
+    ControllerFailure,
+    Divergence,
+    DuplicateName,
+    FlatloopsError,
+    InvalidParameter,
+    RunFailure,
+    UnknownName,
+)
+from flatloops.evaluation import evaluate
+from flatloops.gains import Gains
+from flatloops.loops import lyapunov_gain_condition
 from flatloops.metrics import Metrics, compute_metrics
 from flatloops.sim import Run, simulate
 from flatloops.systems import SYSTEMS, System
 
 __all__ = [
     "SYSTEMS",
+    "ControlOutput",
+    "Controller",
+    "ControllerFailure",
     "Divergence",
     "DuplicateName",
     "FlatloopsError",
     "Gains",
     "InvalidParameter",
-    "LoopStep",
     "Metrics",
     "Run",
+    "RunFailure",
+    "Setup",
     "SuccessiveLoops",
     "System",
+    "SystemInfo",
     "UnknownName",
     "compute_metrics",
+    "evaluate",
     "lyapunov_gain_condition",
     "simulate",
 ]
+
+
+def _register_gymnasium_envs() -> None:
+    """``flatloops/<System>-v0`` in Gymnasium's registry, when Gymnasium is installed."""
+    from importlib.util import find_spec
+
+    if find_spec("gymnasium") is not None:
+        from flatloops.envs import register_envs
+
+        register_envs()
+
+
+_register_gymnasium_envs()

@@ -11,16 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-from flatloops.controllers import CONTROLLERS, build_controller
+from flatloops.controllers import Setup, resolve, system_info
 from flatloops.errors import InvalidParameter
-from flatloops.loops import Gains, SuccessiveLoops
+from flatloops.gains import Gains
 from flatloops.metrics import Metrics, compute_metrics
 from flatloops.plants.base import MujocoPlant
-from flatloops.record import SCENE_HZ, Scene, write_recording
 from flatloops.scenarios import compose
 from flatloops.sim import Noise, Run, control_times, simulate
 from flatloops.systems import SYSTEMS, System
-from flatloops.trajectories.base import Trajectory
+from flatloops.trajectories.base import Reference, Trajectory
 
 DEFAULT_RATE = 1000.0  # [Hz]
 
@@ -37,7 +36,7 @@ class CaseResult:
     controller: str = "flatness"
     scenarios: tuple[str, ...] = ("nominal",)
     seed: int = 0
-    law: SuccessiveLoops | None = None  #: the controller object (its model is the nominal one)
+    law: object = None  #: the controller object (its model is the nominal one)
 
     def settings(self) -> dict:
         """The run's settings, for reports."""
@@ -63,7 +62,7 @@ def run_case(
     rate: float = DEFAULT_RATE,
     k1=None,
     k2=None,
-    controller: str = "flatness",
+    controller="flatness",
     scenarios: tuple[str, ...] | list[str] = ("nominal",),
     seed: int = 0,
     match: bool = True,
@@ -76,32 +75,73 @@ def run_case(
         k1, k2: flatness gains [1/s], one per axis or a single value; default: the system's.
             Every controller gets the same nominal poles from them (see
             :mod:`flatloops.controllers`; ``match=False`` hands them over unchanged).
-        controller: a name of :data:`flatloops.controllers.CONTROLLERS`.
+        controller: a built-in name, an entry-point name, ``module:attribute``, a factory
+            (a :class:`~flatloops.controllers.Controller` subclass) or a resolved
+            :class:`~flatloops.controllers.ControllerSpec`; it is built fresh for this run.
         scenarios: names of :data:`flatloops.scenarios.SCENARIOS`, composed.
         seed: seed of the random scenarios (noise).
 
     The plant is closed (its callbacks removed) when the run is over; it can still draw.
     """
     sys_ = SYSTEMS.get(system) if isinstance(system, str) else system
-    traj_cls = sys_.trajectories.get(trajectory)
-    CONTROLLERS.get(controller)
-    conditions = compose(tuple(scenarios), sys_.name)
+    spec = resolve(controller)
+    spec.check_system(sys_.name)
     gains = Gains.of(sys_.k1 if k1 is None else k1, sys_.k2 if k2 is None else k2, sys_.n)
-    duration = sys_.duration if duration is None else duration
+    case = prepare_case(sys_, trajectory, duration, rate, scenarios, seed)
+    with case.plant as plant:
+        law = spec.build(case.setup(gains, match))
+        run = simulate(plant, law, case.trajectory, case.duration, case.rate, noise=case.noise,
+                       delay=case.delay, reference=case.reference, label=spec.label)
+    metrics = compute_metrics(run, sys_.steady_after)
+    return CaseResult(sys_, case.trajectory, getattr(law, "gains", gains), plant, run, metrics,
+                      float(case.duration), spec.label, tuple(scenarios), seed, law)
+
+
+@dataclass
+class PreparedCase:
+    """A case ready to run: the plant with the scenario's physics (open: close it, or use it
+    as a context manager), the reference sampled at the control instants, and the loop's
+    conditions. :func:`run_case` and the Gymnasium environments start from it."""
+
+    system: System
+    trajectory: Trajectory
+    plant: MujocoPlant
+    t: np.ndarray  #: control instants [s]
+    reference: Reference  #: sampled at ``t``
+    duration: float  #: [s]
+    rate: float  #: control rate [Hz], after the scenario
+    noise: Noise | None
+    noise_std: tuple | None  #: the scenario's noise (std on x13, x46), for other seeds
+    delay: int  #: samples between computing and applying an input
+
+    def setup(self, gains: Gains, match: bool = True) -> Setup:
+        """What a controller is given at the start (the nominal model, built fresh)."""
+        ref = self.reference
+        return Setup(system_info(self.system, self.rate), self.system.make_model(), gains,
+                     Reference(ref.p[0], ref.v[0], ref.a[0]), match)
+
+
+def prepare_case(system: System, trajectory: int, duration: float | None = None,
+                 rate: float = DEFAULT_RATE, scenarios=("nominal",), seed: int = 0) -> PreparedCase:
+    """Validate a case and build its plant and reference (see :func:`run_case` for the
+    arguments); a reference that leaves the joint limits is refused here."""
+    traj_cls = system.trajectories.get(trajectory)
+    conditions = compose(tuple(scenarios), system.name)
+    duration = system.duration if duration is None else duration
     rate = conditions.rate or rate
     noise = Noise(*conditions.noise_std, seed=seed) if conditions.noise_std else None
     t = control_times(duration, rate)
-    with sys_.make_plant(**conditions.plant_options) as plant:
-        traj = sys_.make_trajectory(traj_cls, plant)
+    plant = system.make_plant(**conditions.plant_options)
+    try:
+        traj = system.make_trajectory(traj_cls, plant)
         reference = traj.sample(t)  # once: the limit check and the run share it
-        if sys_.joint_limits is not None:
-            check_joint_limits(traj.number, t, reference.p, *sys_.joint_limits)
-        law = build_controller(controller, sys_.make_model(), gains, reference.p[0], match)
-        run = simulate(plant, law, traj, duration, rate, noise=noise, delay=conditions.delay,
-                       reference=reference)
-    metrics = compute_metrics(run, sys_.steady_after)
-    return CaseResult(sys_, traj, law.gains, plant, run, metrics, float(duration), controller,
-                      tuple(scenarios), seed, law)
+        if system.joint_limits is not None:
+            check_joint_limits(traj.number, t, reference.p, *system.joint_limits)
+    except BaseException:
+        plant.close()
+        raise
+    return PreparedCase(system, traj, plant, t, reference, duration, rate, noise, conditions.noise_std,
+                        conditions.delay)
 
 
 def check_joint_limits(number: int, t: np.ndarray, p: np.ndarray, lower, upper, names) -> None:
@@ -117,6 +157,8 @@ def check_joint_limits(number: int, t: np.ndarray, p: np.ndarray, lower, upper, 
 
 def record_case(result: CaseResult, path: str | Path, summary: str = "") -> Path:
     """Write the Rerun recording of ``result`` to ``path``."""
+    from flatloops.record import SCENE_HZ, Scene, write_recording  # rerun loads only to record
+
     run, plant = result.run, result.plant
     stride = max(1, round(run.rate / SCENE_HZ))
     scene = Scene(run.t[::stride], *plant.draw(run.x13[::stride]), plant.draw(run.x13_ref[::stride])[1])

@@ -31,8 +31,8 @@ class DuplicateName(FlatloopsError, KeyError):
         return str(self.args[0])
 
 
-class Divergence(FlatloopsError, ArithmeticError):
-    """The closed loop blew up: a non-finite or runaway state or input.
+class RunFailure(FlatloopsError, RuntimeError):
+    """A run that ended before its time through a failure of its own (exit code 3).
 
     Attributes:
         t: simulation time of the first bad sample [s].
@@ -40,8 +40,25 @@ class Divergence(FlatloopsError, ArithmeticError):
         reason: what was wrong, in words.
     """
 
+    what = "run failed"
+
     def __init__(self, t: float, x: np.ndarray, reason: str):
         self.t = float(t)
         self.x = np.array(x, dtype=float)
         self.reason = reason
-        super().__init__(f"run diverged at t = {self.t:.4f} s: {reason}")
+        super().__init__(f"{self.what} at t = {self.t:.4f} s: {reason}")
+
+    def __reduce__(self):  # picklable across processes
+        return type(self), (self.t, self.x, self.reason)
+
+
+class Divergence(RunFailure, ArithmeticError):
+    """The closed loop blew up: a non-finite or runaway state or input."""
+
+    what = "run diverged"
+
+
+class ControllerFailure(RunFailure):
+    """The controller raised, or returned an input of the wrong shape, during a run."""
+
+    what = "controller failed"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import tempfile
 from pathlib import Path
 
@@ -21,6 +22,12 @@ def finite_or_none(value):
     if isinstance(value, (list, tuple)):
         return [finite_or_none(v) for v in value]
     return value
+
+
+def file_stem(text: str) -> str:
+    """``text`` made safe as a file name: characters other than letters, digits, ``.``, ``_``,
+    ``+`` and ``-`` become ``-`` (``mypkg.ctrl:My`` -> ``mypkg.ctrl-My``)."""
+    return re.sub(r"[^A-Za-z0-9._+-]", "-", text)
 
 
 def write_json(path: str | Path, data: dict) -> Path:

@@ -24,6 +24,8 @@ The law, with :math:`R` the stage-1 map (:math:`I` for the arm):
     \dot x_{46}^* = \dot{(R^T)} w + R^T \dot w \\
     u &= g(x)^{-1} \big(\dot x_{46}^* - f(x) - K_2 e_{46}\big)
 
+The controller that applies this law is :class:`flatloops.controllers.SuccessiveLoops`
+(``flatness``); this module holds the method's pieces it and the other laws share.
 Every derivative is analytic. In closed loop with the exact model,
 :math:`\dot e_{46} = -K_2 e_{46}` and :math:`\dot e_{13} = -K_1 e_{13} + R e_{46}`: the paper's
 Eq. 44 drops the coupling :math:`R e_{46}`, so :math:`\dot V < 0` needs
@@ -36,48 +38,12 @@ For a manipulator (:math:`R = I`, :math:`g = M^{-1}`, :math:`f = -M^{-1}(C + G)`
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import NamedTuple
-
 import numpy as np
 
-from flatloops.errors import InvalidParameter
-from flatloops.models.base import TriangularModel
+from flatloops.gains import Gains
+from flatloops.kinematics import Stage1Map
 
-
-def _positive_vector(name: str, value, n: int) -> np.ndarray:
-    arr = np.array(value, dtype=float).reshape(-1)
-    if arr.size == 1:
-        arr = np.full(n, arr.item())
-    if arr.size != n:
-        raise InvalidParameter(f"{name} needs {n} entries (one per axis) or 1, got {arr.size}")
-    bad = [float(x) for x in arr if not (np.isfinite(x) and x > 0)]
-    if bad:
-        raise InvalidParameter(f"{name} entries must be finite and > 0, got {bad[0]:g}")
-    arr.setflags(write=False)
-    return arr
-
-
-@dataclass(frozen=True)
-class Gains:
-    """Diagonal gains :math:`K_1` (stage 1) and :math:`K_2` (stage 2) [1/s].
-
-    Args:
-        k1, k2: one entry per axis, or a single value for all; every entry finite and > 0.
-        n: number of axes.
-    """
-
-    k1: np.ndarray
-    k2: np.ndarray
-
-    @classmethod
-    def of(cls, k1, k2, n: int) -> Gains:
-        return cls(_positive_vector("k1", k1, n), _positive_vector("k2", k2, n))
-
-    def __post_init__(self):
-        n = np.size(self.k1)
-        object.__setattr__(self, "k1", _positive_vector("k1", self.k1, n))
-        object.__setattr__(self, "k2", _positive_vector("k2", self.k2, n))
+__all__ = ["Gains", "lyapunov", "lyapunov_gain_condition", "outer_loop"]
 
 
 def lyapunov_gain_condition(gains: Gains) -> bool:
@@ -94,66 +60,18 @@ def lyapunov(e13: np.ndarray, e46: np.ndarray) -> float:
     return 0.5 * (float(e13 @ e13) + float(e46 @ e46))
 
 
-class LoopStep(NamedTuple):
-    r"""One evaluation of the law.
+def outer_loop(stage1: Stage1Map, k1: np.ndarray, x13, x46, p, v, a):
+    """Stage 1 of the successive loops: ``(e13, x46*, x46*', e46)`` for gain ``k1`` [1/s].
 
-    Attributes:
-        u: control input (arm: joint torques [N m]).
-        x46_star: virtual control :math:`x_{46}^*`.
-        x46_star_dot: its analytic time derivative :math:`\dot x_{46}^*`.
-        e13: :math:`x_{13} - x_{13}^d`.
-        e46: :math:`x_{46} - x_{46}^*`.
-        lyapunov: :math:`V` of Eq. 45.
+    .. math::
+
+        e_{13} = x_{13} - x_{13}^d, \\quad w = \\dot x_{13}^d - K_1 e_{13}, \\quad
+        \\dot w = \\ddot x_{13}^d - K_1 (R x_{46} - \\dot x_{13}^d), \\quad
+        (x_{46}^*, \\dot x_{46}^*) = \\text{pull-back of } (w, \\dot w), \\quad
+        e_{46} = x_{46} - x_{46}^*
     """
-
-    u: np.ndarray
-    x46_star: np.ndarray
-    x46_star_dot: np.ndarray
-    e13: np.ndarray
-    e46: np.ndarray
-    lyapunov: float
-
-
-class SuccessiveLoops:
-    """The two-loop successive controller of the paper for any :class:`TriangularModel`.
-
-    Args:
-        model: the controller's model (never the plant).
-        gains: :class:`Gains` with ``model.n`` entries each.
-    """
-
-    name = "flatness"
-
-    def __init__(self, model: TriangularModel, gains: Gains):
-        if gains.k1.size != model.n:
-            raise InvalidParameter(f"gains have {gains.k1.size} entries, the model has {model.n} axes")
-        self.model = model
-        self.gains = gains
-
-    def outer_loop(self, x13, x46, p, v, a) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Stage 1: ``(e13, x46*, x46*', e46)`` with this controller's :math:`K_1`."""
-        k1 = self.gains.k1
-        stage1 = self.model.stage1
-        e13 = x13 - p
-        w = v - k1 * e13
-        w_dot = a - k1 * (stage1.rate(x13, x46) - v)
-        x46_star, x46_star_dot = stage1.pull_back(x13, x46, w, w_dot)
-        return e13, x46_star, x46_star_dot, x46 - x46_star
-
-    def stage2_rate(self, x13, x46, e13, x46_star_dot, e46) -> np.ndarray:
-        """The rate :math:`\\dot x_{46}^* - K_2 e_{46}` the input must give stage 2."""
-        return x46_star_dot - self.gains.k2 * e46
-
-    def __call__(
-        self,
-        x13: np.ndarray,
-        x46: np.ndarray,
-        p: np.ndarray,
-        v: np.ndarray,
-        a: np.ndarray,
-    ) -> LoopStep:
-        """Evaluate the law at measured state ``(x13, x46)`` and reference
-        :math:`(x_{13}^d, \\dot x_{13}^d, \\ddot x_{13}^d) =` ``(p, v, a)``."""
-        e13, x46_star, x46_star_dot, e46 = self.outer_loop(x13, x46, p, v, a)
-        u = self.model.input_for(x13, x46, self.stage2_rate(x13, x46, e13, x46_star_dot, e46))
-        return LoopStep(u, x46_star, x46_star_dot, e13, e46, lyapunov(e13, e46))
+    e13 = x13 - p
+    w = v - k1 * e13
+    w_dot = a - k1 * (stage1.rate(x13, x46) - v)
+    x46_star, x46_star_dot = stage1.pull_back(x13, x46, w, w_dot)
+    return e13, x46_star, x46_star_dot, x46 - x46_star

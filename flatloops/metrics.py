@@ -21,6 +21,10 @@ Definitions (``Run`` samples at the control instants :math:`t_k`, period :math:`
   as in a diverging run): the Lyapunov decrease of Eq. 46, checked on the sampled
   plant; ``V_max_rise``: the largest rise of V between two samples of that stretch, relative to
   V(0) (0 when V only fell).
+
+Diagnostics a controller did not give are absent, never invented: without a virtual control
+:math:`x_{46}^*` the ``e46`` metrics are None, without a Lyapunov value the ``V`` metrics are
+None (``null`` in JSON, ``n/a`` in tables).
 """
 
 from __future__ import annotations
@@ -41,15 +45,15 @@ FLOOR_BAND = 2.0
 class Metrics:
     rms_e13: float
     max_e13: float
-    rms_e46: float
-    max_e46: float
+    rms_e46: float | None
+    max_e46: float | None
     settling_time: float
     peak_u: tuple[float, ...]
     effort: float
-    final_V: float
-    V_floor: float
-    V_monotone: bool
-    V_max_rise: float
+    final_V: float | None
+    V_floor: float | None
+    V_monotone: bool | None
+    V_max_rise: float | None
     steady_after: float
     duration: float
     status: str
@@ -79,26 +83,33 @@ def compute_metrics(run: Run, steady_after: float = STEADY_AFTER) -> Metrics:
         steady[-1] = True
     e13, e46 = run.e13[steady], run.e46[steady]
     applied = run.u[:-1] if len(run.u) > 1 else run.u
-    lyap = run.lyapunov
+    has_e46 = not np.isnan(run.e46).all()
+    lyapunov = _lyapunov_metrics(run.lyapunov, steady) if not np.isnan(run.lyapunov).all() else {}
+    return Metrics(
+        rms_e13=float(np.sqrt(np.mean(e13**2))),
+        max_e13=float(np.abs(e13).max()),
+        rms_e46=float(np.sqrt(np.mean(e46**2))) if has_e46 else None,
+        max_e46=float(np.abs(e46).max()) if has_e46 else None,
+        settling_time=settling_time(run.t, run.e13),
+        peak_u=tuple(float(x) for x in np.abs(run.u).max(axis=0)),
+        effort=float(np.sum(applied**2) * run.period),
+        final_V=lyapunov.get("final_V"),
+        V_floor=lyapunov.get("V_floor"),
+        V_monotone=lyapunov.get("V_monotone"),
+        V_max_rise=lyapunov.get("V_max_rise"),
+        steady_after=float(steady_after),
+        duration=float(run.t[-1]),
+        status=run.status,
+    )
+
+
+def _lyapunov_metrics(lyap: np.ndarray, steady: np.ndarray) -> dict:
+    """``final_V``, ``V_floor``, ``V_monotone``, ``V_max_rise`` of the V samples ``lyap``."""
     v_floor = float(lyap[steady].max())
     # first sample at or below the floor; a V that never fell below V(0) is checked throughout
     band = FLOOR_BAND * v_floor
     reach = int(np.argmax(lyap <= band)) if band < lyap[0] else len(lyap) - 1
     rises = np.diff(lyap[: reach + 1]) / lyap[0] if lyap[0] > 0 else np.zeros(0)
     max_rise = max(float(rises.max()), 0.0) if rises.size else 0.0
-    return Metrics(
-        rms_e13=float(np.sqrt(np.mean(e13**2))),
-        max_e13=float(np.abs(e13).max()),
-        rms_e46=float(np.sqrt(np.mean(e46**2))),
-        max_e46=float(np.abs(e46).max()),
-        settling_time=settling_time(run.t, run.e13),
-        peak_u=tuple(float(x) for x in np.abs(run.u).max(axis=0)),
-        effort=float(np.sum(applied**2) * run.period),
-        final_V=float(lyap[-1]),
-        V_floor=v_floor,
-        V_monotone=bool(max_rise <= V_ROUNDOFF),
-        V_max_rise=max_rise,
-        steady_after=float(steady_after),
-        duration=float(run.t[-1]),
-        status=run.status,
-    )
+    return {"final_V": float(lyap[-1]), "V_floor": v_floor, "V_monotone": bool(max_rise <= V_ROUNDOFF),
+            "V_max_rise": max_rise}

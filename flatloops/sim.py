@@ -7,8 +7,8 @@ At each control instant :math:`t_k = k T` the controller reads the measured stat
 shipped assets). The reference is sampled at all :math:`t_k` before the loop starts.
 
 A run never raises on a failure of its own: divergence (non-finite or runaway V or u, or MuJoCo
-resetting unstable physics) and Ctrl-C end it early, and the :class:`Run` it returns holds every
-sample taken until then, with ``status`` saying why it ended.
+resetting unstable physics), the controller raising, and Ctrl-C end it early, and the
+:class:`Run` it returns holds every sample taken until then, with ``status`` saying why it ended.
 """
 
 from __future__ import annotations
@@ -19,10 +19,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flatloops.errors import Divergence, InvalidParameter
-from flatloops.loops import SuccessiveLoops
+from flatloops.controllers.base import ControlOutput, as_output
+from flatloops.errors import ControllerFailure, Divergence, InvalidParameter, RunFailure
 from flatloops.plants.base import MujocoPlant
 from flatloops.trajectories.base import Reference, Trajectory
+
+_new = tuple.__new__
 
 #: V or |u|^2 beyond this counts as divergence (the run is lost long before).
 RUNAWAY = 1e16
@@ -51,8 +53,8 @@ class Run:
     substeps: int  #: physics steps per control step
     physics_dt: float  #: [s]
     integrator: str
-    status: str = "ok"  #: "ok", "diverged" or "interrupted"
-    failure: Divergence | None = None
+    status: str = "ok"  #: "ok", "diverged", "failed" (the controller) or "interrupted"
+    failure: RunFailure | None = None
     info: dict = field(default_factory=dict)
 
     @property
@@ -97,9 +99,146 @@ class Noise:
                 rng.normal(size=(steps, n)) * np.asarray(self.std46))
 
 
+class Episode:
+    """One closed-loop run, stepped one control instant at a time: the loop that
+    :func:`simulate` and the Gymnasium environments (:mod:`flatloops.envs`) share.
+
+    At instant k, :meth:`observe` reads the plant (adding the noise, if any) and returns what a
+    controller is given, ``(t_k, x13, x46, ref_k)``; :meth:`apply` records the controller's
+    output, checks it, holds its input for one period (after ``delay`` samples) and steps the
+    physics. :meth:`run` returns the :class:`Run` of every sample so far.
+
+    Args:
+        plant: the MuJoCo plant (reset here to ``initial_state``).
+        reference: the reference sampled at the control instants ``t``.
+        t: the control instants [s], ``control_times(duration, rate)``.
+        rate: control rate [Hz].
+        n: dimension of the input and of each half of the state.
+        initial_state: ``(x13, x46)`` at t = 0.
+        noise: measurement noise, or None.
+        delay: control samples between computing an input and applying it.
+        label: the controller's name, for failure messages.
+    """
+
+    def __init__(self, plant: MujocoPlant, reference: Reference, t: np.ndarray, rate: float, n: int,
+                 initial_state: tuple[np.ndarray, np.ndarray], noise: Noise | None = None, delay: int = 0,
+                 label: str = "controller"):
+        if not (isinstance(delay, int) and delay >= 0):
+            raise InvalidParameter(f"delay must be a whole number of samples >= 0, got {delay!r}")
+        if len(reference.p) != len(t):
+            raise InvalidParameter(f"reference has {len(reference.p)} samples, the run needs {len(t)}")
+        self.plant, self.t, self.rate, self.n, self.label = plant, t, float(rate), n, label
+        self.steps = len(t) - 1
+        self.substeps = plant.set_timestep_for(1.0 / rate)
+        self.reference = reference
+        plant.reset(*initial_state)
+        self._n13, self._n46 = noise.samples(self.steps + 1, n) if noise is not None else (None, None)
+        self._delay = delay
+        self._pending = deque([np.zeros(n)] * delay)
+        size = self.steps + 1
+        self.x13, self.x46, self.x46_star, self.x46_star_dot, self.u, self.e13, self.e46 = (
+            np.full((size, n), np.nan) for _ in range(7))
+        self.lyapunov = np.full(size, np.nan)
+        self.k = 0  #: the next control instant; also the number of samples recorded
+        self.status: str = "ok"
+        self.failure: RunFailure | None = None
+        self.over = False
+        self._measure, self._actuate, self._step = plant.measure, plant.actuate, plant.step
+        self._true = self._seen = None
+        self._observed = 0
+
+    def observe(self) -> tuple[float, np.ndarray, np.ndarray, Reference]:
+        """What the controller is given at the current instant: ``(t, x13, x46, ref)``,
+        the state as measured (noisy in the noise scenario)."""
+        k = self._observed = self.k
+        xk, dxk = self._true = self._measure()
+        ref = self.reference
+        sample = _new(Reference, (ref.p[k], ref.v[k], ref.a[k]))  # Reference(...), without its __new__
+        if self._n13 is not None:
+            xk, dxk = xk + self._n13[k], dxk + self._n46[k]
+        self._seen = dxk
+        return self.t[k], xk, dxk, sample
+
+    def apply(self, out) -> bool:
+        """Record the controller's output ``out`` (a :class:`ControlOutput` or the input array)
+        at the current instant, hold its input for one period and step the physics. False when
+        the episode is over (the last instant, a failure, a divergence)."""
+        if type(out) is not ControlOutput:
+            out = as_output(out)
+        k, u = self.k, out.u
+        if u.shape != (self.n,):
+            return self._bad_shape(u)
+        xk, dxk = self._true
+        self.x13[k], self.x46[k], self.u[k] = xk, dxk, u
+        if out.x46_star is not None:
+            self.x46_star[k] = out.x46_star
+            self.e46[k] = self._seen - out.x46_star
+        if out.x46_star_dot is not None:
+            self.x46_star_dot[k] = out.x46_star_dot
+        self.e13[k] = xk - self.reference.p[k]
+        v = out.lyapunov
+        if v is not None:
+            self.lyapunov[k] = v
+        self.k = k + 1
+        if not ((0.0 if v is None else v) + float(u @ u) < RUNAWAY):
+            return self._fail(Divergence(self.t[k], np.concatenate([xk, dxk]), _why(v, u)))
+        if k == self.steps:
+            self.over = True
+            return False
+        if self._delay:
+            self._pending.append(u)
+            self._actuate(self._pending.popleft())
+        else:
+            self._actuate(u)
+        if not self._step(self.substeps):
+            reason = self.plant.bad_physics() or "MuJoCo reset the simulation (unstable physics)"
+            return self._fail(Divergence(self.t[k + 1], np.concatenate([xk, dxk]),
+                                         f"{reason} in the control step that began at t = {self.t[k]:.4f} s"))
+        return True
+
+    def true_state(self) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+        """``(k, x13, x46, e13)``: the true state and tracking error at the instant last
+        observed, k."""
+        k, (x13, x46) = self._observed, self._true
+        return k, x13, x46, x13 - self.reference.p[k]
+
+    def controller_raised(self, exc: Exception) -> None:
+        """End the episode: the controller raised ``exc`` at the current instant."""
+        x = np.concatenate(self._true) if self._true is not None else np.full(2 * self.n, np.nan)
+        self._fail(ControllerFailure(self.t[self.k], x, f"{self.label!r} raised {type(exc).__name__}: {exc}"))
+
+    def interrupt(self) -> None:
+        """End the episode: Ctrl-C."""
+        self.status, self.over = "interrupted", True
+
+    def _bad_shape(self, u: np.ndarray) -> bool:
+        what = (f"{self.label!r} returned an input of shape {u.shape}; the system has {self.n} inputs, "
+                f"shape ({self.n},)")
+        if self.k == 0:  # before any physics: bad input, not a failed run
+            raise InvalidParameter(f"controller {what}")
+        return self._fail(ControllerFailure(self.t[self.k], np.concatenate(self._true), what))
+
+    def _fail(self, failure: RunFailure) -> bool:
+        self.failure, self.over = failure, True
+        self.status = "diverged" if isinstance(failure, Divergence) else "failed"
+        return False
+
+    def run(self) -> Run:
+        """The :class:`Run` of the samples recorded so far."""
+        s = slice(0, self.k)
+        ref = self.reference
+        return Run(
+            t=self.t[s], x13=self.x13[s], x46=self.x46[s], x13_ref=ref.p[s], x13_ref_dot=ref.v[s],
+            x46_star=self.x46_star[s], x46_star_dot=self.x46_star_dot[s], u=self.u[s], e13=self.e13[s],
+            e46=self.e46[s], lyapunov=self.lyapunov[s], rate=self.rate, substeps=self.substeps,
+            physics_dt=self.plant.timestep, integrator=self.plant.integrator, status=self.status,
+            failure=self.failure,
+        )
+
+
 def simulate(
     plant: MujocoPlant,
-    controller: SuccessiveLoops,
+    controller,
     trajectory: Trajectory,
     duration: float = 10.0,
     rate: float = 1000.0,
@@ -107,8 +246,11 @@ def simulate(
     noise: Noise | None = None,
     delay: int = 0,
     reference: Reference | None = None,
+    label: str | None = None,
 ) -> Run:
-    """Run ``controller`` on ``plant`` along ``trajectory`` for ``duration`` [s] at ``rate`` [Hz].
+    """Run ``controller`` (anything with ``step(t, x13, x46, ref)``, see
+    :mod:`flatloops.controllers.base`) on ``plant`` along ``trajectory`` for ``duration`` [s]
+    at ``rate`` [Hz].
 
     Args:
         initial_state: ``(x13, x46)`` at t = 0; default ``trajectory.initial_state()``.
@@ -117,72 +259,39 @@ def simulate(
             first ``delay`` periods hold u = 0).
         reference: ``trajectory`` already sampled at the control instants ``k / rate``, if the
             caller has it (sampling an inverse-kinematics reference is not free).
+        label: the controller's name in failure messages (default: its ``name``).
 
     ``Run.x13``, ``Run.x46`` and ``Run.e13`` are the true state and error; ``x46_star``,
-    ``e46``, ``u`` and ``lyapunov`` are what the controller computed from its measurement.
+    ``e46``, ``u`` and ``lyapunov`` are what the controller computed from its measurement
+    (NaN where it gave no such diagnostic).
     """
     t = control_times(duration, rate)
-    steps = len(t) - 1
-    if not (isinstance(delay, int) and delay >= 0):
-        raise InvalidParameter(f"delay must be a whole number of samples >= 0, got {delay!r}")
-    substeps = plant.set_timestep_for(1.0 / rate)
     ref = trajectory.sample(t) if reference is None else reference
-    if len(ref.p) != len(t):
-        raise InvalidParameter(f"reference has {len(ref.p)} samples, the run needs {len(t)}")
-    x13_0, x46_0 = initial_state if initial_state is not None else trajectory.initial_state()
-    plant.reset(x13_0, x46_0)
-    n13, n46 = noise.samples(steps + 1, controller.model.n) if noise is not None else (None, None)
-    pending = deque([np.zeros(controller.model.n)] * delay)
-
-    n = controller.model.n
-    x13, x46, x46_star, x46_star_dot, u, e13, e46 = (np.full((steps + 1, n), np.nan) for _ in range(7))
-    lyapunov = np.full(steps + 1, np.nan)
-    p, v, a = ref
-    status, failure, done = "ok", None, 0
-    measure, actuate, step = plant.measure, plant.actuate, plant.step
+    x0 = initial_state if initial_state is not None else trajectory.initial_state()
+    n = len(ref.p[0])
+    episode = Episode(plant, ref, t, rate, n, x0, noise, delay,
+                      label or getattr(controller, "name", "") or type(controller).__name__)
+    step, observe, apply = controller.step, episode.observe, episode.apply
     try:
-        for k in range(steps + 1):
-            xk, dxk = measure()
-            if n13 is None:
-                out = controller(xk, dxk, p[k], v[k], a[k])
-            else:
-                out = controller(xk + n13[k], dxk + n46[k], p[k], v[k], a[k])
-            x13[k], x46[k], u[k] = xk, dxk, out.u
-            x46_star[k], x46_star_dot[k] = out.x46_star, out.x46_star_dot
-            e13[k], e46[k], lyapunov[k] = xk - p[k], out.e46, out.lyapunov
-            done = k + 1
-            if not (out.lyapunov + float(out.u @ out.u) < RUNAWAY):
-                failure = Divergence(t[k], np.concatenate([xk, dxk]), _why(out.lyapunov, out.u))
+        while True:
+            obs = observe()
+            try:
+                out = step(*obs)
+            except Exception as exc:
+                episode.controller_raised(exc)
                 break
-            if k == steps:
-                break
-            if delay:
-                pending.append(out.u)
-                actuate(pending.popleft())
-            else:
-                actuate(out.u)
-            if not step(substeps):
-                reason = plant.bad_physics() or "MuJoCo reset the simulation (unstable physics)"
-                failure = Divergence(t[k + 1], np.concatenate([xk, dxk]),
-                                     f"{reason} in the control step that began at t = {t[k]:.4f} s")
+            if not apply(out):
                 break
     except KeyboardInterrupt:
-        status = "interrupted"
-    if failure is not None:
-        status = "diverged"
-    s = slice(0, done)
-    return Run(
-        t=t[s], x13=x13[s], x46=x46[s], x13_ref=p[s], x13_ref_dot=v[s], x46_star=x46_star[s],
-        x46_star_dot=x46_star_dot[s], u=u[s], e13=e13[s], e46=e46[s], lyapunov=lyapunov[s],
-        rate=float(rate),
-        substeps=substeps, physics_dt=plant.timestep, integrator=plant.integrator,
-        status=status, failure=failure,
-    )
+        episode.interrupt()
+    return episode.run()
 
 
-def _why(lyapunov: float, u: np.ndarray) -> str:
+def _why(lyapunov: float | None, u: np.ndarray) -> str:
     if not np.all(np.isfinite(u)):
         return f"control input is not finite (u = {np.array2string(u, precision=3)})"
+    if lyapunov is None:
+        return f"control input ran away (|u| = {np.linalg.norm(u):.3g})"
     if not math.isfinite(lyapunov):
         return "tracking error is not finite (V = nan or inf)"
     if lyapunov >= RUNAWAY / 2:

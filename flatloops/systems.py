@@ -43,6 +43,8 @@ class System:
         duration: default run length [s].
         steady_after: start of the steady part of a run for the metrics [s].
         joint_limits: ``(lower, upper, names)``: a reference must stay inside [rad].
+        u_limits: the nominal plant's input limits (MuJoCo's ctrlrange), None when unlimited.
+        env_name: the name in the Gymnasium id ``flatloops/<env_name>-v0``.
     """
 
     name: str
@@ -62,6 +64,8 @@ class System:
     duration: float
     steady_after: float
     joint_limits: tuple | None = None  #: (lower, upper, names) [rad], checked before a run
+    u_limits: tuple[float, ...] | None = None  #: nominal input limits [N m or N]; None: unlimited
+    env_name: str = ""  #: Gymnasium id ``flatloops/<env_name>-v0``
 
     def trajectory(self, number: int, plant: MujocoPlant) -> Trajectory:
         return self.make_trajectory(self.trajectories.get(number), plant)
@@ -92,6 +96,7 @@ SYSTEMS.register(
         effort_unit="[(N m)^2 s]",
         duration=10.0,
         steady_after=3.0,
+        env_name="Arm",
     ),
 )
 
@@ -114,11 +119,12 @@ SYSTEMS.register(
         effort_unit="[(N, N m)^2 s]",
         duration=40.0,
         steady_after=15.0,
+        env_name="AUV",
     ),
 )
 
 
-def _robot(name: str, description: str, trajectories: Registry) -> System:
+def _robot(name: str, env_name: str, description: str, trajectories: Registry) -> System:
     limits = joint_limits(name)
     info = ROBOTS[name]
     spec = SerialArmSpec(lambda: mujoco.MjSpec.from_string(robot_urdf(name)), limits.names, info.tool,
@@ -142,11 +148,13 @@ def _robot(name: str, description: str, trajectories: Registry) -> System:
         duration=10.0,
         steady_after=3.0,
         joint_limits=(limits.lower, limits.upper, limits.names),
+        u_limits=tuple(float(x) for x in limits.effort),
+        env_name=env_name,
     )
 
 
-SYSTEMS.register("ur5", _robot("ur5", "Universal Robots UR5 from example-robot-data, 6 joints, gravity on",
-                               UR5_TRAJECTORIES))
+SYSTEMS.register("ur5", _robot(
+    "ur5", "UR5", "Universal Robots UR5 from example-robot-data, 6 joints, gravity on", UR5_TRAJECTORIES))
 SYSTEMS.register("panda", _robot(
-    "panda", "Franka Emika Panda from example-robot-data, 7 arm joints (fingers locked), gravity on",
+    "panda", "Panda", "Franka Emika Panda from example-robot-data, 7 arm joints (fingers locked), gravity on",
     JOINT_SPACE_TRAJECTORIES))

@@ -10,8 +10,9 @@ import pytest
 from bench.thresholds import violations
 from conftest import run_bench
 from flatloops.case import run_case
+from flatloops.controllers import ControlOutput, Setup, SuccessiveLoops
 from flatloops.kinematics import PlanarYaw
-from flatloops.loops import Gains, LoopStep, SuccessiveLoops, lyapunov_gain_condition
+from flatloops.loops import Gains, lyapunov_gain_condition
 from flatloops.metrics import compute_metrics
 from flatloops.models import AUVModel
 from flatloops.plants import AUVPlant
@@ -42,14 +43,15 @@ class NoCoriolis(AUVModel):
 class DroppedRateTerm(SuccessiveLoops):
     """x46*' taken as R^T xd'' (a wrong derivative)."""
 
-    def __call__(self, x13, x46, p, v, a):
+    def step(self, t, x13, x46, ref):
+        p, v, a = ref
         k1, k2 = self.gains.k1, self.gains.k2
         e13 = x13 - p
         rt = self.model.stage1.matrix(x13).T
         x46_star = rt @ (v - k1 * e13)
         e46 = x46 - x46_star
         u = self.model.input_for(x13, x46, rt @ a - k2 * e46)
-        return LoopStep(u, x46_star, rt @ a, e13, e46, 0.5 * (e13 @ e13 + e46 @ e46))
+        return ControlOutput(u, x46_star, rt @ a, 0.5 * (e13 @ e13 + e46 @ e46))
 
 
 K1 = np.array([0.5, 0.8, 1.2])
@@ -57,7 +59,7 @@ K2 = np.array([8.0, 8.0, 8.0])
 
 
 def station_keeping(controller_cls=SuccessiveLoops):
-    controller = controller_cls(AUVModel(), Gains.of(K1, K2, 3))
+    controller = controller_cls(Setup.for_model(AUVModel(), Gains.of(K1, K2, 3)))
     with AUVPlant() as plant:
         return simulate(plant, controller, AUV.trajectory(1, plant), duration=14.0, rate=1000.0)
 
@@ -98,7 +100,7 @@ def test_ci_thresholds_catch_a_broken_controller(mutant):
     model = NoCoriolis() if mutant == "no coriolis" else AUVModel()
     if mutant == "no rotation rate":
         model.stage1 = NoRotationRate()
-    controller = SuccessiveLoops(model, Gains.of(AUV.k1, AUV.k2, 3))
+    controller = SuccessiveLoops(Setup.for_model(model, Gains.of(AUV.k1, AUV.k2, 3)))
     with AUVPlant() as plant:
         run = simulate(plant, controller, AUV.trajectory(3, plant), 40.0, 1000.0)
     assert violations(compute_metrics(run, AUV.steady_after), "auv", 3) != []

@@ -115,8 +115,8 @@ def test_top_level_list_shows_systems_commands_controllers_and_scenarios(tmp_pat
     top = run_bench("--list", cwd=tmp_path)
     assert top.returncode == 0
     blocks = top.stdout.split("\n\n")
-    assert [line.split()[0] for line in blocks[0].splitlines()] == ["arm", "auv", "ur5", "panda", "suite",
-                                                                    "plot", "perf", "table"]
+    assert [line.split()[0] for line in blocks[0].splitlines()] == [
+        "arm", "auv", "ur5", "panda", "suite", "plot", "perf", "table", "check-controller"]
     for name in ["flatness", "backstepping", "ctc", "pd", "nominal", "mismatch", "noise", "disturbance",
                  "saturation", "slow"]:
         assert f"\n  {name} " in blocks[1]
@@ -186,7 +186,7 @@ BAD_INPUT = [
     (["arm"], "bench: error: --traj is required; arm has trajectories 1-8"),
     (["robot", "--traj", "3"],
      "bench: error: unknown system or command 'robot'; known: arm, auv, ur5, panda, suite, plot, perf, "
-     "table"),
+     "table, check-controller"),
     (["arm", "--traj", "3", "--rate", "0"],
      "bench: error: argument --rate: 0 is not allowed; the control rate must be > 0 [Hz]"),
     (["arm", "--traj", "3", "--duration", "-1"],
@@ -202,7 +202,8 @@ BAD_INPUT = [
     (["arm", "--traj", "3", "--bogus"], "bench: error: unrecognized arguments: --bogus"),
     (["auv", "--traj", "9"], "bench: error: --traj 9 does not exist; auv has trajectories 1-8"),
     (["arm", "--traj", "3", "--controller", "lqr"],
-     "bench: error: argument --controller: unknown controller 'lqr'; known: flatness, backstepping, ctc, pd"),
+     "bench: error: argument --controller: unknown controller 'lqr'; known: flatness, backstepping, ctc, pd, "
+     "or module:attribute of your own"),
     (["arm", "--traj", "3", "--scenario", "nominal,wind"],
      "bench: error: argument --scenario: unknown scenario 'wind'; known: nominal, mismatch, noise, "
      "disturbance, saturation, slow"),

@@ -7,7 +7,8 @@ import pytest
 
 from bench.thresholds import violations
 from flatloops.case import run_case
-from flatloops.loops import Gains, LoopStep, SuccessiveLoops, lyapunov_gain_condition
+from flatloops.controllers import ControlOutput, Setup, SuccessiveLoops
+from flatloops.loops import Gains, lyapunov_gain_condition
 from flatloops.metrics import SETTLING_BAND, compute_metrics, settling_time
 from flatloops.models import PinocchioArm
 from flatloops.sim import simulate
@@ -17,20 +18,21 @@ class DroppedRateTerm(SuccessiveLoops):
     """A wrong derivative of the virtual control: dx46*/dt taken as xd'' (the -K1 e13' term
     is dropped). Used to show that the checks below can fail."""
 
-    def __call__(self, x13, x46, p, v, a):
+    def step(self, t, x13, x46, ref):
+        p, v, a = ref
         k1, k2 = self.gains.k1, self.gains.k2
         e13 = x13 - p
         x46_star = v - k1 * e13
         e46 = x46 - x46_star
         u = self.model.input_for(x13, x46, a - k2 * e46)
-        return LoopStep(u, x46_star, a, e13, e46, 0.5 * (e13 @ e13 + e46 @ e46))
+        return ControlOutput(u, x46_star, a, 0.5 * (e13 @ e13 + e46 @ e46))
 
 
 class SignError(SuccessiveLoops):
     """The reference velocity fed forward with the wrong sign."""
 
-    def __call__(self, x13, x46, p, v, a):
-        return super().__call__(x13, x46, p, -v, a)
+    def step(self, t, x13, x46, ref):
+        return super().step(t, x13, x46, ref._replace(v=-ref.v))
 
 
 class NoCoriolis(PinocchioArm):
@@ -65,7 +67,7 @@ def regulation_run(arm, controller_cls=SuccessiveLoops, model_cls=PinocchioArm):
     from flatloops.paths import asset_path
 
     plant = arm.make_plant()
-    controller = controller_cls(model_cls(asset_path("planar_arm.xml")), Gains.of(K1, K2, 3))
+    controller = controller_cls(Setup.for_model(model_cls(asset_path("planar_arm.xml")), Gains.of(K1, K2, 3)))
     return simulate(plant, controller, arm.trajectory(1, plant), duration=3.0, rate=1000.0)
 
 
@@ -131,7 +133,8 @@ def test_ci_thresholds_catch_a_broken_controller(arm, number, mutant):
         "sign error": (SignError, PinocchioArm),
     }[mutant]
     plant = arm.make_plant()
-    controller = controller_cls(model_cls(asset_path("planar_arm.xml")), Gains.of(arm.k1, arm.k2, 3))
+    model = model_cls(asset_path("planar_arm.xml"))
+    controller = controller_cls(Setup.for_model(model, Gains.of(arm.k1, arm.k2, 3)))
     run = simulate(plant, controller, arm.trajectory(number, plant), 10.0, 1000.0)
     assert violations(compute_metrics(run), "arm", number) != []
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from flatloops.case import run_case
-from flatloops.controllers import CONTROLLERS, build_controller, matched_gains
+from flatloops.controllers import CONTROLLERS, Setup, build_controller, matched_gains
 from flatloops.errors import InvalidParameter
 from flatloops.loops import Gains, lyapunov_gain_condition
 from flatloops.metrics import compute_metrics
@@ -15,6 +15,7 @@ from flatloops.models import AUVModel
 from flatloops.paths import asset_path
 from flatloops.sim import simulate
 from flatloops.systems import SYSTEMS
+from flatloops.trajectories import Reference
 
 ARM, AUV = SYSTEMS.get("arm"), SYSTEMS.get("auv")
 
@@ -29,10 +30,12 @@ def random_inputs(seed, n=3):
 def test_flatness_and_ctc_give_the_same_arm_torques(seed):
     model = ARM.make_model()
     gains = Gains.of([4.0, 6.0, 9.0], [15.0, 22.0, 30.0], 3)
-    flat = build_controller("flatness", model, gains, np.zeros(3))
-    ctc = build_controller("ctc", model, gains, np.zeros(3))
+    flat = build_controller("flatness", Setup.for_model(model, gains))
+    ctc = build_controller("ctc", Setup.for_model(model, gains))
     q, dq, p, v, a = random_inputs(seed)
-    np.testing.assert_allclose(flat(q, dq, p, v, a).u, ctc(q, dq, p, v, a).u, rtol=1e-12, atol=1e-10)
+    ref = Reference(p, v, a)
+    np.testing.assert_allclose(flat.step(0.0, q, dq, ref).u, ctc.step(0.0, q, dq, ref).u, rtol=1e-12,
+                               atol=1e-10)
 
 
 @pytest.mark.parametrize("system", ["arm", "auv"])
@@ -42,8 +45,8 @@ def test_backstepping_differs_from_flatness_by_the_cross_term(system, seed):
     sys_ = SYSTEMS.get(system)
     model = sys_.make_model()
     gains = Gains.of(2.0, 3.0, 3)
-    flat = build_controller("flatness", model, gains, np.zeros(3))
-    bs = build_controller("backstepping", model, gains, np.zeros(3), match=False)
+    flat = build_controller("flatness", Setup.for_model(model, gains))
+    bs = build_controller("backstepping", Setup.for_model(model, gains, match=False))
     x13, x46, p, v, a = random_inputs(seed)
     e13 = x13 - p
     if system == "arm":
@@ -58,7 +61,8 @@ def test_backstepping_differs_from_flatness_by_the_cross_term(system, seed):
         c, s = np.cos(x13[2]), np.sin(x13[2])
         rt_e = np.array([c * e13[0] + s * e13[1], -s * e13[0] + c * e13[1], e13[2]])
         cross = np.array([model.params.Mu, model.params.Mv, model.params.Mr]) * rt_e
-    diff = bs(x13, x46, p, v, a).u - flat(x13, x46, p, v, a).u
+    ref = Reference(p, v, a)
+    diff = bs.step(0.0, x13, x46, ref).u - flat.step(0.0, x13, x46, ref).u
     np.testing.assert_allclose(diff, -cross, atol=1e-10)
 
 
@@ -78,8 +82,10 @@ def _run_from_high_e46(controller, k1, k2, system=ARM, number=1):
     plant = system.make_plant()
     with plant:
         traj = system.trajectory(number, plant)
-        law = build_controller(controller, system.make_model(), Gains.of(k1, k2, 3),
-                               traj.sample(np.zeros(1)).p[0], match=False)
+        start = traj.sample(np.zeros(1))
+        law = build_controller(controller, Setup.for_model(
+            system.make_model(), Gains.of(k1, k2, 3),
+            reference_start=Reference(start.p[0], start.v[0], start.a[0]), match=False))
         x13, _ = traj.initial_state()
         e = traj.start_offset
         run = simulate(plant, law, traj, 15.0, 1000.0, initial_state=(x13, -k1 * e + e / (2 * k2)))
@@ -128,8 +134,9 @@ def test_pd_uses_no_model_while_running():
             Counting.calls += 1
             return super().drift(*args)
 
-    pd = build_controller("pd", Counting(), Gains.of(1.0, 4.0, 3), np.zeros(3))
-    pd(*random_inputs(0))
+    pd = build_controller("pd", Setup.for_model(Counting(), Gains.of(1.0, 4.0, 3)))
+    x13, x46, p, v, a = random_inputs(0)
+    pd.step(0.0, x13, x46, Reference(p, v, a))
     assert Counting.calls == 0
     np.testing.assert_allclose(np.diag(pd.m0), [AUV.make_model().params.Mu, AUV.make_model().params.Mv,
                                                 AUV.make_model().params.Mr])

@@ -6,17 +6,20 @@ import mujoco
 import numpy as np
 import pytest
 
+from flatloops.controllers import Setup, SuccessiveLoops
 from flatloops.errors import InvalidParameter
 from flatloops.kinematics import Identity, PlanarYaw
-from flatloops.loops import Gains, SuccessiveLoops, lyapunov_gain_condition
+from flatloops.loops import Gains, lyapunov_gain_condition
 from flatloops.models import PinocchioArm
+from flatloops.trajectories import Reference
 
 RNG = np.random.default_rng(7)
 
 
 @pytest.fixture(scope="module")
 def controller(arm_xml):
-    return SuccessiveLoops(PinocchioArm(arm_xml), Gains.of([4.0, 6.0, 9.0], [15.0, 20.0, 30.0], 3))
+    gains = Gains.of([4.0, 6.0, 9.0], [15.0, 20.0, 30.0], 3)
+    return SuccessiveLoops(Setup.for_model(PinocchioArm(arm_xml), gains))
 
 
 @pytest.mark.parametrize("seed", range(10))
@@ -33,11 +36,11 @@ def test_equals_computed_torque_control(controller, arm_xml, seed):
     mujoco.mj_fullM(model, data, m)
     k1, k2 = controller.gains.k1, controller.gains.k2
     ctc = m @ (a - (k1 + k2) * (dq - v) - k1 * k2 * (q - p)) + data.qfrc_bias
-    out = controller(q, dq, p, v, a)
+    out = controller.step(0.0, q, dq, Reference(p, v, a))
     np.testing.assert_allclose(out.u, ctc, atol=1e-9 * max(1.0, np.abs(ctc).max()), rtol=0)
     np.testing.assert_allclose(out.x46_star, v - k1 * (q - p))
-    np.testing.assert_allclose(out.e46, dq - out.x46_star)
-    assert out.lyapunov == pytest.approx(0.5 * (out.e13 @ out.e13 + out.e46 @ out.e46))
+    e13, e46 = q - p, dq - out.x46_star
+    assert out.lyapunov == pytest.approx(0.5 * (e13 @ e13 + e46 @ e46))
 
 
 @pytest.mark.parametrize("seed", range(5))

@@ -97,12 +97,13 @@ def test_readme_leaderboard_is_the_suites_leaderboard_of_the_committed_rows(mark
 def test_committed_suite_rows_are_current(key):
     """Rerun a few committed rows: the same metrics as the code gives now (to 1e-9 relative, so
     that another CPU's last-bit differences in vectorised math do not count as stale)."""
-    from bench.suite import case_key, read_rows, run_one
+    from bench.suite import read_rows
+    from flatloops.evaluation import case_key, run_row
 
     results = SUITE if key.startswith(("arm", "auv")) else SUITE_ROBOTS
     (row,) = [r for r in read_rows(results) if case_key(r) == key]
     case = {k: row[k] for k in ("system", "controller", "scenario", "trajectory", "seed")}
-    fresh = run_one(case, None, None)["metrics"]
+    fresh = run_row(case, None, None)["metrics"]
     assert fresh.keys() == row["metrics"].keys()
     for name, value in row["metrics"].items():
         if isinstance(value, (float, list)):

@@ -11,8 +11,9 @@ import pytest
 from bench.thresholds import violations
 from conftest import run_bench
 from flatloops.case import check_joint_limits
+from flatloops.controllers import Setup, SuccessiveLoops
 from flatloops.errors import InvalidParameter, UnknownName
-from flatloops.loops import Gains, SuccessiveLoops
+from flatloops.loops import Gains
 from flatloops.models import PinocchioArm
 from flatloops.robots import joint_limits, robot_urdf, urdf_path
 from flatloops.sim import simulate
@@ -106,7 +107,8 @@ def test_e13_decays_at_rate_k1(name):
     k1 = np.linspace(3.0, 8.0, n)
     with system.make_plant() as plant:
         traj = system.trajectory(1, plant)
-        run = simulate(plant, SuccessiveLoops(system.make_model(), Gains.of(k1, 40.0, n)), traj, 3.0, 1000.0)
+        law = SuccessiveLoops(Setup.for_model(system.make_model(), Gains.of(k1, 40.0, n)))
+        run = simulate(plant, law, traj, 3.0, 1000.0)
     for i in range(n):
         e = np.abs(run.e13[:, i])
         use = (run.t > 0.3) & (run.t < 2.5) & (e > 1e-6)
@@ -124,8 +126,8 @@ def test_gravity_matters_on_ur5():
     for gravity in (True, False):
         with system.make_plant() as plant:
             traj = system.trajectory(3, plant)
-            law = SuccessiveLoops(PinocchioArm(urdf=robot_urdf("ur5"), gravity=gravity),
-                                  Gains.of(system.k1, system.k2, 6))
+            law = SuccessiveLoops(Setup.for_model(PinocchioArm(urdf=robot_urdf("ur5"), gravity=gravity),
+                                                  Gains.of(system.k1, system.k2, 6)))
             run = simulate(plant, law, traj, 6.0, 1000.0)
         errors.append(np.sqrt(np.mean(run.e13[run.t >= 3.0] ** 2)))
     assert errors[1] > GRAVITY_FACTOR * errors[0]
@@ -137,7 +139,7 @@ def test_unknown_robot_lists_the_known_ones(tmp_path):
     proc = run_bench("ur10", "--traj", "3", cwd=tmp_path)
     assert proc.returncode == 2
     assert proc.stderr.strip() == ("bench: error: unknown system or command 'ur10'; known: arm, auv, ur5, "
-                                   "panda, suite, plot, perf, table")
+                                   "panda, suite, plot, perf, table, check-controller")
 
 
 def test_a_reference_leaving_the_limits_is_refused_naming_the_joint():

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from flatloops.case import run_case
+from flatloops.controllers import Setup, SuccessiveLoops
 from flatloops.errors import InvalidParameter, UnknownName
-from flatloops.loops import Gains, SuccessiveLoops
+from flatloops.loops import Gains
 from flatloops.paths import asset_path
 from flatloops.scenarios import SCENARIOS, compose, parse_scenarios
 from flatloops.sim import Noise, simulate
@@ -77,13 +78,13 @@ def test_noise_reaches_the_controller_with_the_documented_std(system):
     seen = []
 
     class Spy(SuccessiveLoops):
-        def __call__(self, x13, x46, p, v, a):
+        def step(self, t, x13, x46, ref):
             seen.append(np.concatenate([x13, x46]))
-            return super().__call__(x13, x46, p, v, a)
+            return super().step(t, x13, x46, ref)
 
     with sys_.make_plant() as plant:
         traj = sys_.trajectory(1, plant)
-        spy = Spy(sys_.make_model(), Gains.of(sys_.k1, sys_.k2, 3))
+        spy = Spy(Setup.for_model(sys_.make_model(), Gains.of(sys_.k1, sys_.k2, 3)))
         run = simulate(plant, spy, traj, 3.0, 1000.0, noise=Noise(*conditions.noise_std, seed=5))
     difference = np.array(seen) - np.column_stack([run.x13, run.x46])
     expected = np.concatenate(conditions.noise_std)

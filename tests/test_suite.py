@@ -9,15 +9,17 @@ import subprocess
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from bench.leaderboard import cvar, leaderboard
-from bench.suite import case_key, matrix, parse_trajectories, run_one
+from bench.suite import parse_trajectories
 from bench.thresholds import ci_cases, thresholds_for, violations
 from conftest import run_bench
 from flatloops.errors import InvalidParameter
+from flatloops.evaluation import case_key, matrix, run_row
 from flatloops.metrics import Metrics
 
 SMALL = ["--systems", "arm", "--scenarios", "nominal", "--trajs", "1-8", "--duration", "2", "--jobs", "2"]
@@ -76,12 +78,14 @@ def test_an_existing_results_file_needs_resume(tmp_path):
 
 BAD = [
     (["--controllers", "lqr"],
-     "argument --controllers: unknown controller 'lqr'; known: flatness, backstepping, ctc, pd"),
+     "argument --controllers: unknown controller 'lqr'; known: flatness, backstepping, ctc, pd, "
+     "or module:attribute of your own"),
     (["--scenarios", "nominal,wind"],
      "argument --scenarios: unknown scenario 'wind'; known: nominal, mismatch, noise, disturbance, "
      "saturation, slow"),
     (["--controllers", ","],
-     "argument --controllers: no controller given; known: flatness, backstepping, ctc, pd"),
+     "argument --controllers: no controller given; known: flatness, backstepping, ctc, pd, "
+     "or module:attribute of your own"),
     (["--jobs", "0"], "argument --jobs: 0 is not allowed; --jobs takes 1 or more"),
     (["--trajs", "1-x"], "argument --trajs: '1-x' is not a range like 1-8, 3 or 1,3,5-6"),
     (["--trajs", "0-3"], "argument --trajs: '0-3': trajectories are numbered 1-8, low to high"),
@@ -127,7 +131,7 @@ def test_cvar_and_leaderboard_on_known_rows():
 
 
 def _run(case):
-    return case, run_one({k: v for k, v in case.items() if k != "duration"}, case["duration"], None)
+    return case, run_row({k: v for k, v in case.items() if k != "duration"}, case["duration"], None)
 
 
 @pytest.fixture(scope="module")
@@ -158,3 +162,13 @@ def test_every_ci_case_has_thresholds():
         limits = thresholds_for(case["system"], case["trajectory"], case["controller"],
                                 (case["scenario"],), case["duration"])
         assert {"rms_e13", "max_e13"} <= set(limits)
+
+
+def test_ci_matrix_metrics_are_bitwise_those_before_the_controller_interface(ci_matrix_rows):
+    """The built-in controllers, rewritten on the public interface, give exactly the metrics
+    they gave before it (stored from the earlier code in tests/data)."""
+    before = json.loads((Path(__file__).parent / "data" / "ci_matrix_before_interface.json").read_text())
+    fresh = {case_key(row): row["metrics"] for _, row in ci_matrix_rows}
+    assert fresh.keys() == before["rows"].keys()
+    changed = [key for key, metrics in before["rows"].items() if fresh[key] != metrics]
+    assert changed == []

@@ -13,15 +13,17 @@ Matched gains. The cross term moves the poles: per axis (R = I) they are the roo
 :math:`s^2 + (k_1 + k_2) s + k_1 k_2 + 1`. :func:`matched_gains` picks
 :math:`k_1', k_2'` with :math:`k_1' + k_2' = k_1 + k_2` and :math:`k_1' k_2' + 1 = k_1 k_2`, the
 roots of :math:`\kappa^2 - (k_1 + k_2)\kappa + k_1 k_2 - 1`, so that backstepping has the poles
-:math:`-k_1, -k_2` of the flatness controller (possible when :math:`k_1 k_2 > 1`).
+:math:`-k_1, -k_2` of the flatness controller (possible when :math:`k_1 k_2 > 1`). With
+``setup.match`` False (``--no-match``) the gains are used as given.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from flatloops.controllers.flatness import SuccessiveLoops
 from flatloops.errors import InvalidParameter
-from flatloops.loops import Gains, SuccessiveLoops
+from flatloops.gains import Gains
 
 
 def matched_gains(gains: Gains) -> Gains:
@@ -42,6 +44,10 @@ class Backstepping(SuccessiveLoops):
     """Eq. 66: :class:`SuccessiveLoops` with the cross term :math:`-R^T e_{13}` in stage 2."""
 
     name = "backstepping"
+    description = "backstepping (paper Appendix, Eq. 66): successive loops plus the cross term -R^T e13"
+
+    def gains_for(self, setup):
+        return matched_gains(setup.gains) if setup.match else setup.gains
 
     def stage2_rate(self, x13, x46, e13, x46_star_dot, e46):
         cross, _ = self.model.stage1.pull_back(x13, x46, e13, e13)  # R^T e13

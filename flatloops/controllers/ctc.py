@@ -16,21 +16,25 @@ Matched gains: :math:`K_p = K_1 K_2`, :math:`K_d = K_1 + K_2` give the poles
 
 from __future__ import annotations
 
-from flatloops.loops import LoopStep, SuccessiveLoops, lyapunov
+from flatloops.controllers.base import ControlOutput
+from flatloops.controllers.flatness import SuccessiveLoops
+from flatloops.loops import lyapunov, outer_loop
 
 
 class ComputedTorque(SuccessiveLoops):
-    """CTC with :math:`K_p = K_1 K_2`, :math:`K_d = K_1 + K_2` from ``gains``; V and x46* are
-    reported with the flatness definitions (same K1) so that runs compare."""
+    """CTC with :math:`K_p = K_1 K_2`, :math:`K_d = K_1 + K_2` from ``setup.gains``; V and x46*
+    are reported with the flatness definitions (same K1) so that runs compare."""
 
     name = "ctc"
+    description = "computed-torque / inverse-dynamics control, PD on the configuration error"
 
-    def __call__(self, x13, x46, p, v, a):
+    def step(self, t, x13, x46, ref):
         k1, k2 = self.gains.k1, self.gains.k2
-        e13, x46_star, x46_star_dot, e46 = self.outer_loop(x13, x46, p, v, a)
-        stage1 = self.model.stage1
+        p, v, a = ref
+        stage1 = self._stage1
+        e13, x46_star, x46_star_dot, e46 = outer_loop(stage1, k1, x13, x46, p, v, a)
         eta_dot = stage1.rate(x13, x46)
         eta_ddot = a - (k1 + k2) * (eta_dot - v) - (k1 * k2) * e13
         _, nu_dot = stage1.pull_back(x13, x46, eta_dot, eta_ddot)
         u = self.model.input_for(x13, x46, nu_dot)
-        return LoopStep(u, x46_star, x46_star_dot, e13, e46, lyapunov(e13, e46))
+        return ControlOutput(u, x46_star, x46_star_dot, lyapunov(e13, e46))

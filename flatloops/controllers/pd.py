@@ -16,24 +16,29 @@ from __future__ import annotations
 
 import numpy as np
 
-from flatloops.loops import Gains, LoopStep, SuccessiveLoops, lyapunov
-from flatloops.models.base import TriangularModel
+from flatloops.controllers.base import ControlOutput
+from flatloops.controllers.flatness import SuccessiveLoops
+from flatloops.loops import lyapunov, outer_loop
 
 
 class PD(SuccessiveLoops):
-    """PD with the constant inertia ``m0`` (n x n) [kg, kg m^2]."""
+    """PD with the constant inertia ``m0`` (n x n) [kg, kg m^2] of the model at
+    ``setup.reference_start``."""
 
     name = "pd"
+    description = "model-free PD on the configuration error (constant inertia scaling)"
 
-    def __init__(self, model: TriangularModel, gains: Gains, m0: np.ndarray):
-        super().__init__(model, gains)
-        self.m0 = np.array(m0, dtype=float)
+    def __init__(self, setup):
+        super().__init__(setup)
+        p0 = np.asarray(setup.reference_start.p, float)
+        self.m0 = np.linalg.inv(self.model.input_gain(p0, np.zeros_like(p0)))
         self.m0.setflags(write=False)
 
-    def __call__(self, x13, x46, p, v, a):
+    def step(self, t, x13, x46, ref):
         k1, k2 = self.gains.k1, self.gains.k2
-        e13, x46_star, x46_star_dot, e46 = self.outer_loop(x13, x46, p, v, a)
-        stage1 = self.model.stage1
+        p, v, a = ref
+        stage1 = self._stage1
+        e13, x46_star, x46_star_dot, e46 = outer_loop(stage1, k1, x13, x46, p, v, a)
         force = -self.m0 @ ((k1 * k2) * e13 + (k1 + k2) * (stage1.rate(x13, x46) - v))
         u, _ = stage1.pull_back(x13, x46, force, force)  # R^T F
-        return LoopStep(u, x46_star, x46_star_dot, e13, e46, lyapunov(e13, e46))
+        return ControlOutput(u, x46_star, x46_star_dot, lyapunov(e13, e46))

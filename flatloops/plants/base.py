@@ -69,6 +69,13 @@ class MujocoPlant:
         )
 
 
+    def input_limits(self) -> np.ndarray:
+        """The actuators' limits :math:`|u_i| \\le` limit_i as MuJoCo enforces them (ctrlrange),
+        inf where an actuator is unlimited, in the order of the control vector."""
+        i = self.actuator_index
+        limited = self.model.actuator_ctrllimited[i].astype(bool)
+        return np.where(limited, np.abs(self.model.actuator_ctrlrange[i]).min(axis=1), np.inf)
+
     @property
     def timestep(self) -> float:
         """Physics timestep [s]."""

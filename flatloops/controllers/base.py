@@ -1,0 +1,237 @@
+r"""The controller interface: what a controller is given, and what it returns.
+
+This module is the contract between flatloops and every controller it runs, built-in or yours.
+A controller is a class (or any callable) that flatloops calls once per run with a
+:class:`Setup`, and whose :meth:`Controller.step` it calls at every control instant:
+
+.. code-block:: python
+
+    from flatloops.controllers import Controller, ControlOutput
+
+    class MyPD(Controller):
+        name = "my-pd"
+
+        def __init__(self, setup):
+            super().__init__(setup)
+            self.kp = setup.gains.k1 * setup.gains.k2     # [1/s^2]
+            self.kd = setup.gains.k1 + setup.gains.k2     # [1/s]
+
+        def step(self, t, x13, x46, ref):
+            return -self.kp * (x13 - ref.p) - self.kd * (x46 - ref.v)
+
+At the start of a run (``__init__``), a controller is given (:class:`Setup`):
+
+- ``setup.system`` (:class:`SystemInfo`): name, dimension ``n``, the labels of states and
+  inputs with units, the nominal input limits [N m or N] and the control period [s];
+- ``setup.model``: the **nominal** model, built fresh for this run and never the plant:
+  for the manipulators a :class:`~flatloops.models.PinocchioArm` (``.pin_model`` and
+  ``.pin_data``, built from the same file as the plant), for the AUV an
+  :class:`~flatloops.models.AUVModel` (``.params``: the Eq. 49-50 parameters); both expose
+  :math:`f(x)`, :math:`g(x)` and :math:`u = g^{-1}(\dot x_{46} - f)` (``drift``,
+  ``input_gain``, ``input_for``);
+- ``setup.gains``: the flatness gains :math:`K_1, K_2` of the run (the system's defaults
+  unless the user gave others), and ``setup.match``: whether the user asked for gains matched
+  to the flatness poles (``--no-match`` turns it off);
+- ``setup.reference_start``: the reference at t = 0 (a :class:`Reference` of vectors).
+
+At each control instant :math:`t_k` (``step(t, x13, x46, ref)``):
+
+- ``t``: time [s]; ``x13``, ``x46``: the *measured* state (noisy in the noise scenario),
+  arrays of shape (n,); ``ref``: the reference :math:`(x_{13}^d, \dot x_{13}^d, \ddot
+  x_{13}^d)` as ``ref.p``, ``ref.v``, ``ref.a``, each of shape (n,), analytic.
+  A controller is never given the plant or MuJoCo's data (a test walks every object it can
+  reach from its arguments).
+
+It returns the input ``u`` (shape (n,), finite), either as an array or as a
+:class:`ControlOutput`, which may also carry diagnostics: the virtual control
+:math:`x_{46}^*`, its time derivative, and a Lyapunov value V. The runner records them and the
+metrics that need them (``rms_e46``, ``V_floor``, ...) are computed from them; without them
+those metrics are reported as absent (``null``), never invented.
+
+A controller may keep internal state (an integrator, an observer, an adaptive estimate): it is
+created fresh for every run, so ``__init__`` is its reset.
+
+Batches. A later runner may step many copies of a system at once. It asks the controller class
+for :meth:`Controller.batch` over the copies' controllers; the default,
+:class:`LoopedBatch`, calls each copy's ``step`` in turn, so the per-run ``step`` is all a
+user writes. A controller that can do better overrides ``batch`` with a vectorised form over a
+leading copies axis, which must return what the loop would (a test of the base holds the
+default to the per-run calls).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from flatloops.gains import Gains
+from flatloops.models.base import TriangularModel
+from flatloops.trajectories.base import Reference
+
+
+@dataclass(frozen=True)
+class SystemInfo:
+    """What a controller may know of the system it controls.
+
+    Attributes:
+        name: the system's name (``arm``, ``auv``, ``ur5``, ``panda``).
+        n: dimension of :math:`x_{13}`, :math:`x_{46}` and :math:`u`.
+        x13_labels, x46_labels, u_labels: names with units, per axis.
+        u_limits: nominal input limits, :math:`|u_i| \\le` ``u_limits[i]`` [N m or N]; ``inf``
+            where the nominal plant has none (a scenario such as saturation may impose limits
+            the controller is not told of).
+        control_period: time between control instants [s] (a zero-order hold in between).
+    """
+
+    name: str
+    n: int
+    x13_labels: tuple[str, ...]
+    x46_labels: tuple[str, ...]
+    u_labels: tuple[str, ...]
+    u_limits: np.ndarray
+    control_period: float
+
+
+@dataclass(frozen=True)
+class Setup:
+    """What a controller is given at the start of a run (see the module docstring).
+
+    Attributes:
+        system: :class:`SystemInfo`.
+        model: the nominal controller-side model (never the plant).
+        gains: the run's flatness gains :math:`K_1, K_2` [1/s].
+        reference_start: the reference at t = 0, vectors of shape (n,).
+        match: whether gains should be matched to the flatness poles (built-ins do so).
+    """
+
+    system: SystemInfo
+    model: TriangularModel
+    gains: Gains
+    reference_start: Reference
+    match: bool = True
+
+    @classmethod
+    def of(cls, system, model: TriangularModel | None = None, gains: Gains | None = None,
+           rate: float = 1000.0, reference_start: Reference | None = None, match: bool = True) -> Setup:
+        """A setup for ``system`` (a name or :class:`~flatloops.systems.System`) with its
+        defaults: a fresh nominal model, its default gains, a reference at rest at zero."""
+        from flatloops.systems import SYSTEMS
+
+        sys_ = SYSTEMS.get(system) if isinstance(system, str) else system
+        n = sys_.n
+        zeros = np.zeros(n)
+        return cls(
+            system=system_info(sys_, rate),
+            model=sys_.make_model() if model is None else model,
+            gains=Gains.of(sys_.k1, sys_.k2, n) if gains is None else gains,
+            reference_start=Reference(zeros, zeros, zeros) if reference_start is None else reference_start,
+            match=match,
+        )
+
+
+    @classmethod
+    def for_model(cls, model: TriangularModel, gains: Gains, rate: float = 1000.0,
+                  reference_start: Reference | None = None, match: bool = True) -> Setup:
+        """A setup around ``model`` alone (a system described only by its dimension, with no
+        input limits): for trying a law on a model outside any registered system."""
+        n = model.n
+        zeros = np.zeros(n)
+        limits = np.full(n, np.inf)
+        limits.setflags(write=False)
+        info = SystemInfo("", n, tuple(f"x{i + 1}" for i in range(n)),
+                          tuple(f"x{n + i + 1}" for i in range(n)), tuple(f"u{i + 1}" for i in range(n)),
+                          limits, 1.0 / rate)
+        return cls(info, model, gains,
+                   Reference(zeros, zeros, zeros) if reference_start is None else reference_start, match)
+
+
+def system_info(system, rate: float) -> SystemInfo:
+    """The :class:`SystemInfo` of :class:`~flatloops.systems.System` ``system`` at control
+    rate ``rate`` [Hz]."""
+    limits = np.full(system.n, np.inf) if system.u_limits is None else np.array(system.u_limits, float)
+    limits.setflags(write=False)
+    return SystemInfo(system.name, system.n, system.x13_labels, system.x46_labels, system.u_labels,
+                      limits, 1.0 / rate)
+
+
+class ControlOutput(NamedTuple):
+    r"""What :meth:`Controller.step` returns: the input and optional diagnostics.
+
+    Attributes:
+        u: the control input, shape (n,) [N m or N], finite.
+        x46_star: the virtual control :math:`x_{46}^*` (the setpoint of stage 2), or None.
+        x46_star_dot: its time derivative :math:`\dot x_{46}^*`, or None.
+        lyapunov: a Lyapunov value V >= 0 of the controller's own, or None.
+    """
+
+    u: np.ndarray
+    x46_star: np.ndarray | None = None
+    x46_star_dot: np.ndarray | None = None
+    lyapunov: float | None = None
+
+
+class Controller:
+    """Base of the controllers: keeps ``setup`` and defines :meth:`step`.
+
+    Subclassing it is the documented way; any callable ``factory(setup)`` whose result has a
+    ``step`` method works too.
+
+    Attributes:
+        name: short label used in tables when the controller is given by class.
+        description: one line for ``python -m bench --list``.
+        systems: names of the systems it supports (None: every system).
+    """
+
+    name: str = ""
+    description: str = ""
+    systems: tuple[str, ...] | None = None
+
+    def __init__(self, setup: Setup):
+        self.setup = setup
+
+    def step(self, t: float, x13: np.ndarray, x46: np.ndarray, ref: Reference) -> ControlOutput | np.ndarray:
+        """The input at time ``t`` [s] for the measured state ``(x13, x46)`` and the
+        reference sample ``ref``: a :class:`ControlOutput` or the input array alone."""
+        raise NotImplementedError(f"{type(self).__name__} must define step(t, x13, x46, ref)")
+
+    @classmethod
+    def batch(cls, controllers: Sequence[Controller]) -> LoopedBatch:
+        """A batched form of ``controllers`` (one per copy, all of this class). Override to
+        vectorise; the default loops over the copies."""
+        return LoopedBatch(controllers)
+
+
+class LoopedBatch:
+    """The fallback batch: ``step`` calls every copy's own ``step`` and stacks the results.
+
+    Args:
+        controllers: one controller per copy.
+    """
+
+    def __init__(self, controllers: Sequence[Controller]):
+        self.controllers = list(controllers)
+
+    def step(self, t: float, x13: np.ndarray, x46: np.ndarray, ref: Reference) -> ControlOutput:
+        """Inputs for all copies: ``x13``, ``x46`` and each field of ``ref`` have shape
+        (copies, n); the outputs are stacked along the first axis (a diagnostic is None when
+        a copy did not give it)."""
+        outs = [as_output(c.step(t, x13[i], x46[i], Reference(ref.p[i], ref.v[i], ref.a[i])))
+                for i, c in enumerate(self.controllers)]
+
+        def stack(field):
+            values = [getattr(o, field) for o in outs]
+            return None if any(v is None for v in values) else np.array(values, dtype=float)
+
+        return ControlOutput(stack("u"), stack("x46_star"), stack("x46_star_dot"), stack("lyapunov"))
+
+
+def as_output(out) -> ControlOutput:
+    """``out`` as a :class:`ControlOutput` (a bare array is the input alone)."""
+    if type(out) is ControlOutput:
+        return out
+    if isinstance(out, ControlOutput):  # a subclass
+        return ControlOutput(*out)
+    return ControlOutput(np.asarray(out, dtype=float))

@@ -1,0 +1,52 @@
+r"""``flatness``: flatness-based control in successive loops (paper Eq. 40-41 and 56-57).
+
+.. math::
+
+    x_{46}^* = R^T(\dot x_{13}^d - K_1 e_{13}), \qquad
+    u = g(x)^{-1} \big(\dot x_{46}^* - f(x) - K_2 e_{46}\big)
+
+with the analytic :math:`\dot x_{46}^*` of :func:`flatloops.loops.outer_loop` (see
+:mod:`flatloops.loops` for the symbols and the closed loop).
+"""
+
+from __future__ import annotations
+
+from flatloops.controllers.base import Controller, ControlOutput, Setup
+from flatloops.gains import Gains
+from flatloops.loops import lyapunov, outer_loop
+
+
+class SuccessiveLoops(Controller):
+    """The two-loop successive controller of the paper for any triangular model.
+
+    Uses ``setup.model`` (the nominal model) and ``setup.gains`` as :math:`K_1, K_2`.
+    Reports :math:`x_{46}^*`, :math:`\\dot x_{46}^*` and V (Eq. 45).
+    """
+
+    name = "flatness"
+    description = "flatness-based control in successive loops (the paper, Eq. 40-41 / 56-57)"
+
+    def __init__(self, setup: Setup):
+        super().__init__(setup)
+        self.model = setup.model
+        self.gains = self.gains_for(setup)
+        self._stage1 = self.model.stage1
+        self._k1 = self.gains.k1
+
+    def gains_for(self, setup: Setup) -> Gains:
+        """The gains this law runs with (the setup's; backstepping matches them)."""
+        return setup.gains
+
+    def outer_loop(self, x13, x46, p, v, a):
+        """Stage 1: ``(e13, x46*, x46*', e46)`` with this controller's :math:`K_1`."""
+        return outer_loop(self._stage1, self._k1, x13, x46, p, v, a)
+
+    def stage2_rate(self, x13, x46, e13, x46_star_dot, e46):
+        """The rate :math:`\\dot x_{46}^* - K_2 e_{46}` the input must give stage 2."""
+        return x46_star_dot - self.gains.k2 * e46
+
+    def step(self, t, x13, x46, ref):
+        p, v, a = ref
+        e13, x46_star, x46_star_dot, e46 = outer_loop(self._stage1, self._k1, x13, x46, p, v, a)
+        u = self.model.input_for(x13, x46, self.stage2_rate(x13, x46, e13, x46_star_dot, e46))
+        return ControlOutput(u, x46_star, x46_star_dot, lyapunov(e13, e46))

@@ -1,0 +1,154 @@
+"""Finding a controller from what a user gives: a built-in name, an installed package's entry
+point, ``module:attribute``, or the factory itself.
+
+Resolution order for a string: the built-in registry :data:`CONTROLLERS`; then ``module:attribute``
+when the string has a colon (the module is imported from the current folder first, then the
+environment); then the entry points of the group ``flatloops.controllers``, which installed
+packages declare in their ``pyproject.toml``:
+
+.. code-block:: toml
+
+    [project.entry-points."flatloops.controllers"]
+    mine = "mypkg.ctrl:MyController"
+
+Every failure is an :class:`~flatloops.errors.InvalidParameter` whose one-line message names the
+spec and what went wrong.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.metadata
+import os
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
+
+from flatloops.errors import InvalidParameter
+from flatloops.registry import Registry
+
+#: The built-in controllers: name -> class (called with a :class:`~flatloops.controllers.Setup`).
+CONTROLLERS: Registry[str, Callable] = Registry("controller")
+ENTRY_POINT_GROUP = "flatloops.controllers"
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A resolved controller: what to call for each run and how to label its rows.
+
+    Attributes:
+        label: the name rows, tables and file names use (the spec as the user gave it).
+        factory: called with a :class:`~flatloops.controllers.Setup`, once per run.
+        description: one line for listings.
+        systems: the systems it declares it supports (None: every system).
+    """
+
+    label: str
+    factory: Callable
+    description: str = ""
+    systems: tuple[str, ...] | None = None
+
+    def check_system(self, system: str) -> None:
+        """Refuse ``system`` when the controller declares it does not support it."""
+        if self.systems is not None and system not in self.systems:
+            raise InvalidParameter(f"controller {self.label!r} supports {', '.join(self.systems)}, "
+                                   f"not {system!r}")
+
+    def supports(self, system: str) -> bool:
+        return self.systems is None or system in self.systems
+
+    def build(self, setup):
+        """A fresh controller for one run; its construction failing is a one-line error."""
+        try:
+            controller = self.factory(setup)
+        except InvalidParameter:
+            raise
+        except Exception as exc:
+            raise InvalidParameter(
+                f"controller {self.label!r} failed to start: {type(exc).__name__}: {exc}") from None
+        if not callable(getattr(controller, "step", None)):
+            raise InvalidParameter(f"controller {self.label!r} built a {type(controller).__name__}, "
+                                   "which has no step(t, x13, x46, ref) method")
+        return controller
+
+
+def resolve(spec) -> ControllerSpec:
+    """The :class:`ControllerSpec` of ``spec``: a name, ``module:attribute``, a factory, or a
+    :class:`ControllerSpec` already."""
+    if isinstance(spec, ControllerSpec):
+        return spec
+    if isinstance(spec, str):
+        return _resolve_text(spec)
+    return _spec_of(spec, None, repr(spec))
+
+
+def _resolve_text(text: str) -> ControllerSpec:
+    if not text.strip():
+        raise InvalidParameter(f"controller name is empty; {known_controllers()}")
+    entry_points = entry_point_controllers()
+    if text in CONTROLLERS:
+        if text in entry_points:
+            raise InvalidParameter(
+                f"controller {text!r} is built in and also an entry point of {entry_points[text].value!r}; "
+                "rename the entry point")
+        return _spec_of(CONTROLLERS.get(text), text, text)
+    if ":" in text:
+        return _spec_of(_import(text), text, text)
+    if text in entry_points:
+        target = entry_points[text]
+        try:
+            obj = target.load()
+        except Exception as exc:
+            raise InvalidParameter(f"controller {text!r}: its entry point {target.value!r} fails to load "
+                                   f"({type(exc).__name__}: {exc})") from None
+        return _spec_of(obj, text, text)
+    raise InvalidParameter(f"unknown controller {text!r}; {known_controllers()}")
+
+
+def known_controllers() -> str:
+    """``known: ...``: the names a spec may take, for messages."""
+    names = [*CONTROLLERS.keys(), *(n for n in entry_point_controllers() if n not in CONTROLLERS)]
+    return f"known: {', '.join(names)}, or module:attribute of your own"
+
+
+def _import(text: str):
+    module_name, _, attribute = text.partition(":")
+    if not module_name or not attribute:
+        raise InvalidParameter(f"controller {text!r} is not of the form module:attribute")
+    if os.getcwd() not in sys.path and "" not in sys.path:
+        sys.path.insert(0, os.getcwd())  # the current folder, as `python -m` would have it
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as exc:
+        raise InvalidParameter(
+            f"controller {text!r}: cannot import module {module_name!r} ({type(exc).__name__}: {exc})"
+        ) from None
+    obj = module
+    for part in attribute.split("."):
+        try:
+            obj = getattr(obj, part)
+        except AttributeError:
+            raise InvalidParameter(
+                f"controller {text!r}: module {module_name!r} has no attribute {attribute!r}") from None
+    return obj
+
+
+def _spec_of(obj, label: str | None, shown: str) -> ControllerSpec:
+    if not callable(obj):
+        raise InvalidParameter(f"controller {shown!r} is a {type(obj).__name__}, not a controller; give a "
+                               "Controller subclass or a factory(setup)")
+    if isinstance(obj, type) and not callable(getattr(obj, "step", None)):
+        raise InvalidParameter(f"controller {shown!r} is the class {obj.__name__}, which has no "
+                               "step(t, x13, x46, ref) method")
+    if label is None:
+        label = getattr(obj, "name", "") or f"{obj.__module__}:{obj.__qualname__}"
+    systems = getattr(obj, "systems", None)
+    return ControllerSpec(label, obj, getattr(obj, "description", "") or "", None if systems is None
+                          else tuple(systems))
+
+
+@cache
+def entry_point_controllers() -> dict[str, importlib.metadata.EntryPoint]:
+    """The controllers installed packages register under :data:`ENTRY_POINT_GROUP`, by name."""
+    return {ep.name: ep for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}

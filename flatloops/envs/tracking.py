@@ -1,0 +1,143 @@
+r"""A benchmark case as a Gymnasium environment: the same plant, physics step, zero-order
+hold, scenarios and seeds as ``python -m bench``, stepped by an agent.
+
+``gymnasium.make("flatloops/Arm-v0", trajectory=3, scenario="mismatch", seed=0)`` (likewise
+``AUV-v0``, ``UR5-v0``, ``Panda-v0``) builds :class:`TrackingEnv`. It is the benchmark, not a
+copy of it: both step :class:`flatloops.sim.Episode`, so driving the environment with a
+flatloops controller gives the benchmark's metrics for that case (a test holds them equal).
+
+Spaces, for a system with n inputs:
+
+- action: the input u (n,) [N m or N], a ``Box`` at the plant's actuator limits (MuJoCo's
+  ctrlrange; unbounded where the plant has none, as the nominal arm and AUV; half the effort
+  limits under ``saturation``). MuJoCo clamps to the limits, as in the benchmark.
+- observation (5n,), float64: ``[x13, x46, p, v, a]``, the *measured* state (noisy in the noise
+  scenario) and the reference :math:`x_{13}^d, \dot x_{13}^d, \ddot x_{13}^d` at that instant.
+
+One episode is one run: ``duration * rate + 1`` control instants :math:`t_k = k T`. The action
+given at instant k is held for :math:`[t_k, t_{k+1})`; the one given at the last instant is
+recorded but not applied (the benchmark's convention), and that step returns
+``truncated=True``. ``terminated=True`` when the run diverged (non-finite or runaway input, or
+MuJoCo found the physics unstable).
+
+Reward of the step taken at :math:`t_k`: :math:`r_k = -(|e_{13}(t_k)|^2 + w\,|u_k|^2)`, the true
+tracking error at the instant the action was chosen and its effort, with ``effort_weight`` w
+(default 1e-6, which keeps the effort a small part for torques of a few N m).
+
+``info``: ``t`` [s] of the next observation, the true ``x13``, ``x46`` and ``e13`` there, and
+``status``; on the last step also ``metrics`` (the benchmark's, as a dict) and ``failure``.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from flatloops.case import DEFAULT_RATE, prepare_case
+from flatloops.controllers import ControlOutput, Setup
+from flatloops.errors import InvalidParameter
+from flatloops.gains import Gains
+from flatloops.metrics import compute_metrics
+from flatloops.sim import Episode, Noise
+from flatloops.systems import SYSTEMS
+
+
+def _scenarios(scenario) -> tuple[str, ...]:
+    if isinstance(scenario, str):
+        names = tuple(s.strip() for s in scenario.replace("+", ",").split(",") if s.strip())
+    else:
+        names = tuple(scenario)
+    if not names:
+        raise InvalidParameter("no scenario given")
+    return names
+
+
+class TrackingEnv(gym.Env):
+    """One benchmark case as an environment (see the module docstring).
+
+    Args:
+        system: ``arm``, ``auv``, ``ur5`` or ``panda``.
+        trajectory: its trajectory number (1-8).
+        scenario: a scenario name, or several (``"mismatch,noise"``, ``"mismatch+noise"`` or a
+            tuple), composed as in the benchmark.
+        seed: the noise seed of the first episode (the benchmark's ``--seed``); a seed given to
+            :meth:`reset` replaces it.
+        duration: episode length [s] (default: the system's).
+        rate: control rate [Hz] (a scenario such as ``slow`` replaces it).
+        effort_weight: w in the reward.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, system: str = "arm", trajectory: int = 3, scenario="nominal", seed: int = 0,
+                 duration: float | None = None, rate: float = DEFAULT_RATE, effort_weight: float = 1e-6):
+        self.system = SYSTEMS.get(system)
+        if not (isinstance(seed, (int, np.integer)) and seed >= 0):
+            raise InvalidParameter(f"seed must be a whole number >= 0, got {seed!r}")
+        if not (np.isfinite(effort_weight) and effort_weight >= 0):
+            raise InvalidParameter(f"effort_weight must be finite and >= 0, got {effort_weight!r}")
+        self.scenarios = _scenarios(scenario)
+        self.case = prepare_case(self.system, trajectory, duration, rate, self.scenarios, int(seed))
+        self.seed, self.effort_weight = int(seed), float(effort_weight)
+        n = self.system.n
+        limits = self.case.plant.input_limits()
+        self.action_space = spaces.Box(-limits, limits, shape=(n,), dtype=np.float64)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(5 * n,), dtype=np.float64)
+        self.episode: Episode | None = None
+        self._first = True
+        self._last = None
+
+    def controller_setup(self, gains: Gains | None = None, match: bool = True) -> Setup:
+        """What a flatloops controller is given to drive this environment (nominal model,
+        the system's default gains unless ``gains``), as the benchmark gives it."""
+        sys_ = self.system
+        return self.case.setup(gains or Gains.of(sys_.k1, sys_.k2, sys_.n), match)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            noise_seed = int(seed)
+        elif self._first:
+            noise_seed = self.seed
+        else:
+            noise_seed = int(self.np_random.integers(2**31))
+        self._first = False
+        case = self.case
+        noise = Noise(*case.noise_std, seed=noise_seed) if case.noise_std else None
+        self.episode = Episode(case.plant, case.reference, case.t, case.rate, self.system.n,
+                               case.trajectory.initial_state(), noise, case.delay, label="agent")
+        return self._observe(), self._info()
+
+    def step(self, action):
+        episode = self.episode
+        if episode is None or episode.over:
+            raise RuntimeError("the episode is over (or never began): call reset()")
+        k = episode.k
+        u = np.asarray(action, dtype=np.float64)
+        going = episode.apply(ControlOutput(u))
+        e13 = episode.e13[k]
+        reward = -(float(e13 @ e13) + self.effort_weight * float(u @ u))
+        terminated = episode.status in ("diverged", "failed")
+        truncated = not going and not terminated
+        obs = self._observe() if going else self._last
+        info = self._info()
+        if not going:
+            run = episode.run()
+            info["metrics"] = compute_metrics(run, self.system.steady_after).as_dict()
+            info["failure"] = str(run.failure) if run.failure else None
+        return obs, reward, terminated, truncated, info
+
+    def _observe(self) -> np.ndarray:
+        t, x13, x46, ref = self.episode.observe()
+        self._last = np.concatenate([x13, x46, ref.p, ref.v, ref.a])
+        return self._last
+
+    def _info(self) -> dict:
+        k, x13, x46, e13 = self.episode.true_state()
+        return {"t": float(self.case.t[k]), "x13": x13, "x46": x46, "e13": e13,
+                "status": self.episode.status}
+
+    def close(self):
+        self.case.plant.close()
+        super().close()

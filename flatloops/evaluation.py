@@ -1,0 +1,114 @@
+"""Rows of results: the cases of a matrix, one row per run, and :func:`evaluate`, the suite
+from Python.
+
+A *case* is ``{"system", "controller", "scenario", "trajectory", "seed"}`` (``scenario`` joins
+composed scenarios with ``+``; ``controller`` is the label of the controller, e.g. ``flatness``
+or ``mypkg.ctrl:MyController``). A *row* is the case plus ``status``, ``metrics`` (the
+:class:`~flatloops.metrics.Metrics` as a dict, non-finite numbers as None; None when the run
+could not start), ``failure`` (the reason, or None) and ``wall_time`` [s]. The command line's
+``suite`` writes these rows to ``results.jsonl``; :func:`evaluate` returns them.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from flatloops.controllers import ControllerSpec, resolve
+from flatloops.errors import FlatloopsError, InvalidParameter
+from flatloops.io import file_stem, finite_or_none
+from flatloops.scenarios import SCENARIOS, compose
+from flatloops.systems import SYSTEMS
+
+
+def case_key(case: dict) -> str:
+    """``system/controller/scenario/trajectory/seed``: a case's identity in a results file."""
+    return f"{case['system']}/{case['controller']}/{case['scenario']}/{case['trajectory']}/{case['seed']}"
+
+
+def is_random(scenario: str, system: str) -> bool:
+    """Whether the (composed) ``scenario`` depends on the seed on ``system``."""
+    return any(SCENARIOS.get(s).conditions(system).random for s in scenario.split("+"))
+
+
+def matrix(systems, controllers, scenarios, trajectories, seeds: int) -> list[dict]:
+    """Every case; a random scenario gets seeds 0..seeds-1, the others seed 0.
+
+    ``controllers`` are labels (strings) or :class:`ControllerSpec`; a controller that declares
+    the systems it supports gets cases on those only.
+    """
+    cases = []
+    for system in systems:
+        for scenario in scenarios:
+            random = is_random(scenario, system)
+            for controller in controllers:
+                if isinstance(controller, ControllerSpec):
+                    if not controller.supports(system):
+                        continue
+                    controller = controller.label
+                for trajectory in trajectories:
+                    for seed in range(seeds if random else 1):
+                        cases.append({"system": system, "controller": controller, "scenario": scenario,
+                                      "trajectory": trajectory, "seed": seed})
+    return cases
+
+
+def run_row(case: dict, duration: float | None = None, record_dir: str | Path | None = None,
+            controller=None) -> dict:
+    """Run one case and return its row. ``controller`` (a spec or factory) replaces the one the
+    case names, for controllers that are objects rather than importable names.
+
+    A run that cannot start (a controller that fails to build or returns the wrong shape at
+    t = 0) gives a row with status ``error`` and the reason, not an exception.
+    """
+    from flatloops.case import record_case, run_case
+
+    started = time.perf_counter()
+    spec = resolve(case["controller"] if controller is None else controller)
+    try:
+        result = run_case(case["system"], case["trajectory"], duration, controller=spec,
+                          scenarios=tuple(case["scenario"].split("+")), seed=case["seed"])
+    except FlatloopsError as exc:
+        return dict(case, status="error", metrics=None, failure=str(exc),
+                    wall_time=time.perf_counter() - started)
+    row = dict(case, status=result.run.status, metrics=result.metrics.as_dict(),
+               failure=str(result.run.failure) if result.run.failure else None,
+               wall_time=time.perf_counter() - started)
+    if record_dir is not None:
+        record_case(result, Path(record_dir) / (file_stem(case_key(case)) + ".rrd"))
+    return finite_or_none(row)
+
+
+def evaluate(controller, system: str = "arm", trajectories=None, scenarios=("nominal",), seeds: int = 1,
+             duration: float | None = None) -> list[dict]:
+    """Run ``controller`` the way ``python -m bench suite`` does and return the rows.
+
+    Args:
+        controller: a built-in or entry-point name, ``module:attribute``, or the factory itself
+            (a :class:`~flatloops.controllers.Controller` subclass); its rows are labelled
+            with its ``name`` (or ``module:qualname``) unless given by a string.
+        system: a system name, or several as a list.
+        trajectories: trajectory numbers (default: all of each system's).
+        scenarios: scenario names; ``"a+b"`` composes.
+        seeds: seeds per random scenario (noise): 0..seeds-1.
+        duration: simulated time per run [s] (default: each system's).
+
+    Returns:
+        One row per case (see the module docstring), in the suite's order.
+    """
+    spec = resolve(controller)
+    systems = [system] if isinstance(system, str) else list(system)
+    scenarios = [scenarios] if isinstance(scenarios, str) else list(scenarios)
+    if not (isinstance(seeds, int) and seeds >= 1):
+        raise InvalidParameter(f"seeds must be a whole number >= 1, got {seeds!r}")
+    plan = []
+    for name in systems:
+        sys_ = SYSTEMS.get(name)
+        spec.check_system(name)
+        numbers = sys_.trajectories.keys() if trajectories is None else list(trajectories)
+        for number in numbers:
+            sys_.trajectories.get(number)  # an unknown number is bad input, not a failed row
+        for scenario in scenarios:
+            compose(tuple(scenario.split("+")), name)
+        plan += matrix([name], [spec], scenarios, numbers, seeds)
+    return [run_row(case, duration, controller=spec) for case in plan]

@@ -1,0 +1,128 @@
+"""A conformance check for controller authors: ``flatloops.testing.check_controller(MyController)``
+or ``python -m bench check-controller mypkg.ctrl:MyController``.
+
+On each system the controller declares (every system when it declares none) it runs a short
+case twice (trajectory 3, the noise scenario, seed 0) and checks that:
+
+- it builds from a :class:`~flatloops.controllers.Setup` and has ``step``;
+- every ``step`` returns an input of shape (n,) that is finite, and diagnostics, when given, of
+  shape (n,) (``x46_star``, ``x46_star_dot``) or a finite number (``lyapunov``);
+- it never changes the plant: MuJoCo's state, inputs, applied forces and model parameters are
+  the same after each ``step`` as before it (the plant is not among its arguments, but a
+  controller could still find it through global state);
+- it is deterministic: the second run gives bitwise the same inputs;
+- it finishes the short run without raising.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flatloops.case import prepare_case
+from flatloops.controllers import as_output, resolve
+from flatloops.errors import InvalidParameter
+from flatloops.gains import Gains
+from flatloops.sim import Episode
+from flatloops.systems import SYSTEMS
+
+CHECK_TRAJECTORY, CHECK_SCENARIO, CHECK_DURATION = 3, "noise", 0.5
+
+
+@dataclass
+class CheckReport:
+    """What :func:`check_controller` found: ``problems`` (one line each) per system checked."""
+
+    label: str
+    systems: list[str] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+    def __str__(self) -> str:
+        head = f"controller {self.label!r} on {', '.join(self.systems)}: "
+        if self.ok:
+            return head + "all checks passed"
+        return head + f"{len(self.problems)} problem(s)\n" + "\n".join(f"  - {p}" for p in self.problems)
+
+
+def _plant_snapshot(plant) -> list[np.ndarray]:
+    d, m = plant.data, plant.model
+    return [a.copy() for a in (d.qpos, d.qvel, d.act, d.ctrl, d.qfrc_applied, d.xfrc_applied, m.body_mass,
+                               m.body_inertia, m.body_ipos, m.actuator_ctrlrange, m.dof_damping,
+                               np.array([m.opt.timestep, d.time]))]
+
+
+def _run(spec, system, duration: float) -> tuple[list[np.ndarray], list[str]]:
+    """One checked run: the inputs of every step and the problems found (first of each kind)."""
+    case = prepare_case(system, CHECK_TRAJECTORY, duration, scenarios=(CHECK_SCENARIO,), seed=0)
+    n, problems, inputs = system.n, [], []
+    where = f"{system.name}"
+    with case.plant as plant:
+        try:
+            controller = spec.build(case.setup(Gains.of(system.k1, system.k2, n)))
+        except InvalidParameter as exc:
+            return inputs, [f"{where}: {exc}"]
+        episode = Episode(plant, case.reference, case.t, case.rate, n, case.trajectory.initial_state(),
+                          case.noise, case.delay, spec.label)
+        while True:
+            t, x13, x46, ref = episode.observe()
+            before = _plant_snapshot(plant)
+            try:
+                out = as_output(controller.step(t, x13, x46, ref))
+            except Exception as exc:
+                problems.append(f"{where}: step raised {type(exc).__name__}: {exc} at t = {t:.4f} s")
+                break
+            if any(not np.array_equal(a, b, equal_nan=True) for a, b in zip(before, _plant_snapshot(plant),
+                                                                              strict=True)):
+                problems.append(f"{where}: step changed the plant's MuJoCo data or model at t = {t:.4f} s")
+                break
+            bad = _bad_output(out, n)
+            if bad:
+                problems.append(f"{where}: {bad} at t = {t:.4f} s")
+                break
+            inputs.append(out.u.copy())
+            if not episode.apply(out):
+                if episode.failure is not None:
+                    problems.append(f"{where}: the short run failed: {episode.failure}")
+                break
+    return inputs, problems
+
+
+def _bad_output(out, n: int) -> str | None:
+    if out.u.shape != (n,):
+        return f"u has shape {out.u.shape}, needs ({n},)"
+    if not np.all(np.isfinite(out.u)):
+        return f"u is not finite ({out.u})"
+    for name in ("x46_star", "x46_star_dot"):
+        value = getattr(out, name)
+        if value is not None and np.shape(value) != (n,):
+            return f"{name} has shape {np.shape(value)}, needs ({n},)"
+    if out.lyapunov is not None and not (np.ndim(out.lyapunov) == 0 and np.isfinite(out.lyapunov)):
+        return f"lyapunov is {out.lyapunov!r}, needs a finite number"
+    return None
+
+
+def check_controller(controller, systems=None, duration: float = CHECK_DURATION) -> CheckReport:
+    """Check ``controller`` (a spec, a name or a factory) on ``systems`` (default: those it
+    declares, or all) and return the :class:`CheckReport`."""
+    spec = resolve(controller)
+    names = list(systems) if systems is not None else list(spec.systems or SYSTEMS.keys())
+    report = CheckReport(spec.label, names)
+    for name in names:
+        spec.check_system(name)
+        system = SYSTEMS.get(name)
+        first, problems = _run(spec, system, duration)
+        report.problems += problems
+        if problems:
+            continue
+        second, problems = _run(spec, system, duration)
+        report.problems += problems
+        differ = [k for k, (a, b) in enumerate(zip(first, second, strict=True)) if not np.array_equal(a, b)]
+        if not problems and differ:
+            report.problems.append(f"{name}: not deterministic: two runs with seed 0 differ first at step "
+                                   f"{differ[0]}")
+    return report
