@@ -63,6 +63,17 @@ def _best(repeat: int, fn: Callable[[], None]) -> float:
     return best
 
 
+def _best_alternating(repeat: int, *fns: Callable[[], None]) -> list[float]:
+    """The fastest of ``repeat`` timings of each of ``fns``, timed in turn [s]."""
+    best = [float("inf")] * len(fns)
+    for _ in range(repeat):
+        for i, fn in enumerate(fns):
+            start = time.perf_counter()
+            fn()
+            best[i] = min(best[i], time.perf_counter() - start)
+    return best
+
+
 def measure(system_name: str, duration: float, repeat: int) -> dict:
     """Per-step costs [s] of each part for ``system_name`` on trajectory 3 at 1 kHz."""
     system = SYSTEMS.get(system_name)
@@ -118,8 +129,8 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
         f["callback"] = _best(repeat, physics(plant)) / steps - f["mj_step"] if has_callbacks else 0.0
         f["model"] = _best(repeat, model_call) / steps
         f["model_literal"] = _best(repeat, literal_model_call) / steps
-        f["controller"] = _best(repeat, control) / steps
-        f["direct"] = _best(repeat, direct) / steps
+        # alternated, so that both see the same machine: the ratio is what counts
+        f["controller"], f["direct"] = (x / steps for x in _best_alternating(max(repeat, 5), control, direct))
         f["interface"] = f["controller"] / f["direct"]
         f["controller_logic"] = f["controller"] - f["model"]
         f["loop"] = _best(repeat, lambda: simulate(plant, controller, traj, duration, RATE)) / steps
