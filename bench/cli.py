@@ -20,7 +20,7 @@ from flatloops.errors import FlatloopsError, InvalidParameter
 from flatloops.io import file_stem
 from flatloops.metrics import SETTLING_BAND
 from flatloops.registry import Registry
-from flatloops.scenarios import SCENARIOS
+from flatloops.scenarios import SCENARIOS, is_random
 from flatloops.systems import SYSTEMS, System
 
 EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 1, 2, 3, 130
@@ -106,7 +106,7 @@ def case_name(system: str, number: int, controller: str, scenarios: tuple[str, .
     name = f"{system}-traj{number}"
     if (controller, tuple(scenarios)) != ("flatness", ("nominal",)):
         name += f"-{file_stem(controller)}-{'+'.join(scenarios)}"
-        if any(SCENARIOS.get(s).conditions(system).random for s in scenarios):
+        if is_random("+".join(scenarios), system):
             name += f"-seed{seed}"
     return name
 

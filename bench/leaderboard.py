@@ -14,7 +14,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from flatloops.scenarios import SCENARIOS
+from flatloops.scenarios import SCENARIOS, is_random
 
 
 def _fmt(x: float) -> str:
@@ -28,10 +28,6 @@ def cvar(values: np.ndarray, alpha: float = 0.5) -> float:
     return float(ordered[:k].mean())
 
 
-def _random(scenario: str, system: str) -> bool:
-    return any(SCENARIOS.get(s).conditions(system).random for s in scenario.split("+"))
-
-
 def leaderboard(rows: list[dict]) -> str:
     """Markdown tables, one per (system, scenario), rows ordered by the median error."""
     groups: dict[tuple[str, str], dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
@@ -41,7 +37,7 @@ def leaderboard(rows: list[dict]) -> str:
     for system in sorted({s for s, _ in groups}):
         scenarios = [sc for (sy, sc) in groups if sy == system]
         for scenario in sorted(set(scenarios), key=lambda s: list(SCENARIOS.keys()).index(s.split("+")[0])):
-            random = _random(scenario, system)
+            random = is_random(scenario, system)
             head = "| controller | median rms e13 | spread (IQR) | worst max e13 | median effort | failures |"
             rule = "|---|---|---|---|---|---|"
             if random:

@@ -17,18 +17,13 @@ from pathlib import Path
 from flatloops.controllers import ControllerSpec, resolve
 from flatloops.errors import FlatloopsError, InvalidParameter
 from flatloops.io import file_stem, finite_or_none
-from flatloops.scenarios import SCENARIOS, compose
+from flatloops.scenarios import compose, is_random
 from flatloops.systems import SYSTEMS
 
 
 def case_key(case: dict) -> str:
     """``system/controller/scenario/trajectory/seed``: a case's identity in a results file."""
     return f"{case['system']}/{case['controller']}/{case['scenario']}/{case['trajectory']}/{case['seed']}"
-
-
-def is_random(scenario: str, system: str) -> bool:
-    """Whether the (composed) ``scenario`` depends on the seed on ``system``."""
-    return any(SCENARIOS.get(s).conditions(system).random for s in scenario.split("+"))
 
 
 def matrix(systems, controllers, scenarios, trajectories, seeds: int) -> list[dict]:

@@ -172,6 +172,11 @@ def parse_scenarios(text: str) -> tuple[str, ...]:
     return names
 
 
+def is_random(scenario: str, system: str) -> bool:
+    """Whether ``scenario`` (names joined by ``+``) depends on the seed on ``system``."""
+    return any(SCENARIOS.get(s).conditions(system).random for s in scenario.split("+"))
+
+
 def compose(names: tuple[str, ...] | list[str], system: str) -> Conditions:
     """The conditions of scenarios ``names`` applied together to ``system``."""
     out = Conditions()

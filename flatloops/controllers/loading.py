@@ -51,7 +51,7 @@ class ControllerSpec:
 
     def check_system(self, system: str) -> None:
         """Refuse ``system`` when the controller declares it does not support it."""
-        if self.systems is not None and system not in self.systems:
+        if not self.supports(system):
             raise InvalidParameter(f"controller {self.label!r} supports {', '.join(self.systems)}, "
                                    f"not {system!r}")
 

@@ -39,18 +39,9 @@ from flatloops.controllers import ControlOutput, Setup
 from flatloops.errors import InvalidParameter
 from flatloops.gains import Gains
 from flatloops.metrics import compute_metrics
+from flatloops.scenarios import parse_scenarios
 from flatloops.sim import Episode, Noise
 from flatloops.systems import SYSTEMS
-
-
-def _scenarios(scenario) -> tuple[str, ...]:
-    if isinstance(scenario, str):
-        names = tuple(s.strip() for s in scenario.replace("+", ",").split(",") if s.strip())
-    else:
-        names = tuple(scenario)
-    if not names:
-        raise InvalidParameter("no scenario given")
-    return names
 
 
 class TrackingEnv(gym.Env):
@@ -77,7 +68,8 @@ class TrackingEnv(gym.Env):
             raise InvalidParameter(f"seed must be a whole number >= 0, got {seed!r}")
         if not (np.isfinite(effort_weight) and effort_weight >= 0):
             raise InvalidParameter(f"effort_weight must be finite and >= 0, got {effort_weight!r}")
-        self.scenarios = _scenarios(scenario)
+        text = scenario if isinstance(scenario, str) else ",".join(scenario)
+        self.scenarios = parse_scenarios(text.replace("+", ","))
         self.case = prepare_case(self.system, trajectory, duration, rate, self.scenarios, int(seed))
         self.seed, self.effort_weight = int(seed), float(effort_weight)
         n = self.system.n
