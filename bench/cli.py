@@ -11,16 +11,20 @@ import argparse
 import os
 import sys
 import time
+import uuid
 from pathlib import Path
 
 from bench import options
+from flatloops.case import DEFAULT_RATE
 from flatloops.controllers import CONTROLLERS
 from flatloops.controllers.loading import entry_point_controllers
 from flatloops.errors import FlatloopsError, InvalidParameter
+from flatloops.interrupts import deferred_interrupt
 from flatloops.io import file_stem
 from flatloops.metrics import SETTLING_BAND
 from flatloops.registry import Registry
-from flatloops.scenarios import SCENARIOS, is_random
+from flatloops.scenarios import SCENARIOS, compose, is_random
+from flatloops.sim import control_times
 from flatloops.systems import SYSTEMS, System
 
 EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 1, 2, 3, 130
@@ -52,18 +56,20 @@ def _add_run_options(p: argparse.ArgumentParser, system: System) -> None:
     p.add_argument("--list", action="store_true", help="list the trajectories with their purpose and exit")
     p.add_argument("--duration", type=options.positive("the duration", "[s]"), default=system.duration,
                    metavar="S", help=f"simulated time [s] (default: {system.duration:g})")
-    p.add_argument("--rate", type=options.positive("the control rate", "[Hz]"), default=1000.0, metavar="HZ",
-                   help="control rate [Hz], zero-order hold between samples (default: 1000); physics "
-                        "steps at the largest dt <= 1 ms that divides the period (RK4)")
-    p.add_argument("--k1", type=options.gain_list, metavar="a,b,c",
+    p.add_argument("--rate", type=options.positive("the control rate", "[Hz]"), default=None, metavar="HZ",
+                   help=f"control rate [Hz], zero-order hold between samples (default: {DEFAULT_RATE:g}); "
+                        "physics steps at the largest dt <= 1 ms that divides the period (RK4); not with "
+                        "a scenario that sets the rate (slow)")
+    gains_metavar = ",".join(["K"] * n)
+    p.add_argument("--k1", type=options.gain_list, metavar=gains_metavar,
                    help=f"stage-1 gains K1 [1/s], {n} comma-separated values or one for all "
                         f"(default: {','.join(f'{k:g}' for k in system.k1)})")
-    p.add_argument("--k2", type=options.gain_list, metavar="a,b,c",
+    p.add_argument("--k2", type=options.gain_list, metavar=gains_metavar,
                    help=f"stage-2 gains K2 [1/s], {n} values or one "
                         f"(default: {','.join(f'{k:g}' for k in system.k2)})")
-    p.add_argument("--out", metavar="PATH", type=Path,
+    p.add_argument("--out", metavar="PATH", type=options.path("--out"),
                    help=f"Rerun recording to write (default: runs/{system.name}-traj<N>.rrd)")
-    p.add_argument("--json", metavar="PATH", type=Path,
+    p.add_argument("--json", metavar="PATH", type=options.path("--json"),
                    help="metrics as JSON (default: the recording's path with .json)")
     p.add_argument("--no-record", action="store_true", help="write no Rerun recording")
     p.add_argument("--check", action="store_true",
@@ -101,13 +107,27 @@ def _gains_for(system: System, option: str, values: list[float] | None) -> list[
     return values
 
 
-def case_name(system: str, number: int, controller: str, scenarios: tuple[str, ...], seed: int) -> str:
-    """File stem of a case: ``arm-traj3`` for the defaults, else with controller, scenarios, seed."""
+def case_name(system: str, number: int, controller: str, scenarios: tuple[str, ...], seed: int,
+              settings: dict | None = None) -> str:
+    """File stem of a case: ``arm-traj3`` for the defaults, else with controller, scenarios,
+    seed, and every setting that differs from its default (``settings``: ``duration`` [s],
+    ``rate`` [Hz], ``k1``, ``k2``, ``match``; None where default), so that runs with other
+    settings never overwrite each other's files: ``arm-traj3-d2s-500hz-k1_3_3_3``."""
     name = f"{system}-traj{number}"
     if (controller, tuple(scenarios)) != ("flatness", ("nominal",)):
         name += f"-{file_stem(controller)}-{'+'.join(scenarios)}"
         if is_random("+".join(scenarios), system):
             name += f"-seed{seed}"
+    settings = settings or {}
+    if settings.get("duration") is not None:
+        name += f"-d{settings['duration']:g}s"
+    if settings.get("rate") is not None:
+        name += f"-{settings['rate']:g}hz"
+    for gain in ("k1", "k2"):
+        if settings.get(gain) is not None:
+            name += f"-{gain}_" + "_".join(f"{k:g}" for k in settings[gain])
+    if settings.get("match") is False:
+        name += "-nomatch"
     return name
 
 
@@ -126,12 +146,17 @@ def metrics_rows(result) -> list[tuple[str, str]]:
     """The metrics table as (label, value) rows; values are the JSON's numbers to 6 digits."""
     m, sys_ = result.metrics, result.system
     after = f"t >= {m.steady_after:g} s"
+    steady = m.rms_e13 is not None
+
+    def _steady(value):
+        return _fmt(value) if steady else "no steady part"
+
     unit13, unit46 = sys_.e13_unit, sys_.e46_unit
     rows = [
-        (f"rms_e13 ({after}) {unit13}", _fmt(m.rms_e13)),
-        (f"max_e13 ({after}) {unit13}", _fmt(m.max_e13)),
-        (f"rms_e46 ({after}) {unit46}", _fmt(m.rms_e46)),
-        (f"max_e46 ({after}) {unit46}", _fmt(m.max_e46)),
+        (f"rms_e13 ({after}) {unit13}", _steady(m.rms_e13)),
+        (f"max_e13 ({after}) {unit13}", _steady(m.max_e13)),
+        (f"rms_e46 ({after}) {unit46}", _steady(m.rms_e46)),
+        (f"max_e46 ({after}) {unit46}", _steady(m.max_e46)),
         (f"settling_time ({SETTLING_BAND:.0%} band) [s]", _fmt(m.settling_time)),
     ]
     rows += [(f"peak_u{i + 1} |{lab.split()[0]}| {' '.join(lab.split()[1:])}", _fmt(v))
@@ -139,7 +164,7 @@ def metrics_rows(result) -> list[tuple[str, str]]:
     rows += [
         (f"effort (integral of |u|^2 dt) {sys_.effort_unit}", _fmt(m.effort)),
         ("final_V", _fmt(m.final_V)),
-        ("V_floor (max V, steady part)", _fmt(m.V_floor)),
+        ("V_floor (max V, steady part)", _steady(m.V_floor)),
         ("V_monotone (until the floor)", "n/a" if m.V_monotone is None else "yes" if m.V_monotone else "no"),
         ("V_max_rise (relative to V(0))", _fmt(m.V_max_rise)),
     ]
@@ -163,20 +188,36 @@ def _run(args: argparse.Namespace, system: System) -> int:
     number = _trajectory_number(system, args.traj)
     k1 = _gains_for(system, "--k1", args.k1)
     k2 = _gains_for(system, "--k2", args.k2)
-    stem = case_name(system.name, number, args.controller, args.scenario, args.seed)
+    scenario_rate = compose(args.scenario, system.name).rate
+    if args.rate is not None and scenario_rate is not None:
+        raise InvalidParameter(f"--rate {args.rate:g} conflicts with the scenario "
+                               f"{'+'.join(args.scenario)!r}, which controls at {scenario_rate:g} Hz; "
+                               "drop one of them")
+    if args.no_record and args.out is not None:
+        raise InvalidParameter("--out names the recording, and --no-record writes none; drop one of them")
+    duration = system.duration if args.duration is None else args.duration
+    rate = args.rate or DEFAULT_RATE
+    changed = {"duration": None if duration == system.duration else duration, "rate": args.rate,
+               "k1": k1, "k2": k2, "match": not args.no_match}
+    stem = case_name(system.name, number, args.controller, args.scenario, args.seed, changed)
     out = args.out or Path("runs") / f"{stem}.rrd"
     json_path = args.json or out.with_suffix(".json")
+    if not args.no_record and json_path.resolve() == out.resolve():
+        raise InvalidParameter(f"--json {str(json_path)!r} is the recording's path too; give them different "
+                               "names")
     if args.check:  # fail before the run when this case has no thresholds
         from bench.thresholds import thresholds_for
 
-        thresholds_for(system.name, number, args.controller, args.scenario, args.duration)
+        thresholds_for(system.name, number, args.controller, args.scenario, duration)
     if not args.no_record:
         ensure_writable(out, "--out")
     ensure_writable(json_path, "--json")
-    print(f"{system.name} trajectory {number}: simulating {args.duration:g} s at {args.rate:g} Hz ...",
+    rate_used = scenario_rate or rate
+    control_times(duration, rate_used, system.n)  # refuse a run beyond the memory budget now
+    print(f"{system.name} trajectory {number}: simulating {duration:g} s at {rate_used:g} Hz ...",
           file=sys.stderr, flush=True)
     started = time.perf_counter()
-    result = run_case(system, number, args.duration, args.rate, k1, k2, args.controller, args.scenario,
+    result = run_case(system, number, duration, rate, k1, k2, args.controller, args.scenario,
                       args.seed, match=not args.no_match)
     wall = time.perf_counter() - started
     rows = metrics_rows(result)
@@ -192,20 +233,24 @@ def _run(args: argparse.Namespace, system: System) -> int:
     for k, v in rows:
         print(f"  {k:<{width}}  {v}")
     print(f"  {wall_label:<{width}}  {wall:.3f} ({result.run.t[-1] / wall:.1f}x)")
+    run_id = str(uuid.uuid4())
+    with deferred_interrupt():  # the recording and its JSON are replaced together, or neither
+        if not args.no_record:
+            record_case(result, out, _summary(result, rows), recording_id=run_id)
+        write_json(json_path, {
+            "run_id": run_id,
+            "system": system.name,
+            "trajectory": number,
+            "purpose": result.trajectory.purpose,
+            "status": result.run.status,
+            "failure": str(result.run.failure) if result.run.failure else None,
+            "settings": s,
+            "metrics": result.metrics.as_dict(),
+            "recording": None if args.no_record else str(out),
+            "wall_time": wall,
+        })
     if not args.no_record:
-        record_case(result, out, _summary(result, rows))
         print(f"recording: {out}  (open with: rerun {out})")
-    write_json(json_path, {
-        "system": system.name,
-        "trajectory": number,
-        "purpose": result.trajectory.purpose,
-        "status": result.run.status,
-        "failure": str(result.run.failure) if result.run.failure else None,
-        "settings": s,
-        "metrics": result.metrics.as_dict(),
-        "recording": None if args.no_record else str(out),
-        "wall_time": wall,
-    })
     print(f"metrics: {json_path}")
     if result.run.status == "interrupted":
         print(f"bench: interrupted at t = {result.run.t[-1]:.3f} s; kept what ran until then",
@@ -309,7 +354,7 @@ def _build_parser() -> tuple[_Parser, Registry]:
                        help=f"parallel processes (default: {os.cpu_count() or 1}, the cores)")
     suite.add_argument("--duration", type=options.positive("the duration", "[s]"), default=None, metavar="S",
                        help="simulated time per run [s] (default: each system's)")
-    suite.add_argument("--out", type=Path, default=Path("runs") / "suite", metavar="DIR",
+    suite.add_argument("--out", type=options.path("--out"), default=Path("runs") / "suite", metavar="DIR",
                        help="folder for results.jsonl, leaderboard.md, recordings (default: runs/suite)")
     suite.add_argument("--resume", action="store_true", help="skip the runs already in results.jsonl")
     suite.add_argument("--record", action="store_true", help="also write a Rerun recording per run")
@@ -317,7 +362,8 @@ def _build_parser() -> tuple[_Parser, Registry]:
     plot = sub.add_parser("plot", help="PNG of the four controllers' tracking errors (needs matplotlib)",
                           description="Error curves of the four controllers on one trajectory per "
                                       "system, nominal and perturbed (pip install 'flatloops[plot]').")
-    plot.add_argument("--out", type=Path, default=Path("docs") / "controllers.png", metavar="PATH",
+    plot.add_argument("--out", type=options.path("--out"), default=Path("docs") / "controllers.png",
+                      metavar="PATH",
                       help="PNG to write (default: docs/controllers.png)")
     commands.register("plot", _plot_command)
     perf = sub.add_parser("perf", help="measure the cost of each part of a control step",

@@ -46,8 +46,9 @@ def leaderboard(rows: list[dict]) -> str:
             table = []
             for controller, runs in groups[(system, scenario)].items():
                 ok = [r for r in runs if r["status"] == "ok"]
-                rms = np.array([r["metrics"]["rms_e13"] for r in ok])
-                worst = max((r["metrics"]["max_e13"] for r in ok), default=float("nan"))
+                steady = [r for r in ok if r["metrics"]["rms_e13"] is not None]  # a steady part
+                rms = np.array([r["metrics"]["rms_e13"] for r in steady])
+                worst = max((r["metrics"]["max_e13"] for r in steady), default=float("nan"))
                 effort = np.median([r["metrics"]["effort"] for r in ok]) if ok else float("nan")
                 median = float(np.median(rms)) if len(rms) else float("inf")
                 spread = float(np.subtract(*np.percentile(rms, [75, 25]))) if len(rms) else float("nan")

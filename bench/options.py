@@ -1,16 +1,32 @@
 """Parsers of command-line values: each turns a bad value into a one-line message that names
-it and says what is allowed (argparse prefixes the option)."""
+it and says what is allowed (argparse prefixes the option).
+
+One rule for lists everywhere (systems, controllers, scenarios, trajectories, gains of a single
+run's scenario list): an empty entry or an entry given twice is refused, never dropped or
+merged silently.
+"""
 
 from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 
 from flatloops.controllers import resolve
 from flatloops.controllers.loading import known_controllers
 from flatloops.errors import InvalidParameter
 from flatloops.scenarios import SCENARIOS
 from flatloops.systems import SYSTEMS
+
+
+def path(option: str):
+    """A file path; the empty string is refused (it would mean the current folder)."""
+    def parse(text: str) -> Path:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"{text!r} is empty; {option} needs a file name")
+        return Path(text)
+
+    return parse
 
 
 def positive(name: str, unit: str):
@@ -40,6 +56,22 @@ def whole(name: str, minimum: int):
     return parse
 
 
+def _entries(text: str, what: str, known: str, sep: str = ",") -> list[str]:
+    """The entries of a list, refusing none at all, an empty entry and a duplicate."""
+    parts = [x.strip() for x in text.split(sep)]
+    if not any(parts):
+        raise argparse.ArgumentTypeError(f"no {what} given; {known}")
+    if "" in parts:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} has an empty entry; give {what} names separated by {sep!r}")
+    seen = set()
+    for part in parts:
+        if part in seen:
+            raise argparse.ArgumentTypeError(f"{text!r} names {what} {part!r} twice; give each once")
+        seen.add(part)
+    return parts
+
+
 def controller_name(text: str) -> str:
     """A built-in or entry-point name, or ``module:attribute``: resolved (imported) now, so that
     a bad one fails before any run."""
@@ -49,12 +81,12 @@ def controller_name(text: str) -> str:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def scenario_names(text: str) -> tuple[str, ...]:
-    names = tuple(x.strip() for x in text.split(",") if x.strip())
+def scenario_names(text: str, sep: str = ",") -> tuple[str, ...]:
+    known = f"known: {', '.join(SCENARIOS.keys())}"
+    names = tuple(_entries(text, "scenario", known, sep))
     unknown = [x for x in names if x not in SCENARIOS]
-    if unknown or not names:
-        what = f"unknown scenario {unknown[0]!r}" if unknown else "no scenario given"
-        raise argparse.ArgumentTypeError(f"{what}; known: {', '.join(SCENARIOS.keys())}")
+    if unknown:
+        raise argparse.ArgumentTypeError(f"unknown scenario {unknown[0]!r}; {known}")
     return names
 
 
@@ -71,17 +103,12 @@ def gain_list(text: str) -> list[float]:
 
 
 def controller_list(text: str) -> list[str]:
-    names = [x for x in text.split(",") if x]
-    if not names:
-        raise argparse.ArgumentTypeError(f"no controller given; {known_controllers()}")
-    return [controller_name(x) for x in names]
+    return [controller_name(x) for x in _entries(text, "controller", known_controllers())]
 
 
 def scenario_list(text: str) -> list[str]:
-    entries = [x for x in text.split(",") if x]
-    if not entries:
-        raise argparse.ArgumentTypeError(f"no scenario given; known: {', '.join(SCENARIOS.keys())}")
-    return ["+".join(scenario_names(entry.replace("+", ","))) for entry in entries]
+    entries = _entries(text, "scenario", f"known: {', '.join(SCENARIOS.keys())}")
+    return ["+".join(scenario_names(entry, "+")) for entry in entries]
 
 
 def trajectory_range(text: str) -> list[int]:
@@ -94,10 +121,8 @@ def trajectory_range(text: str) -> list[int]:
 
 
 def system_list(text: str) -> list[str]:
-    names = [x for x in text.split(",") if x]
+    names = _entries(text, "system", f"known: {', '.join(SYSTEMS.keys())}")
     for name in names:
         if name not in SYSTEMS:
             raise argparse.ArgumentTypeError(f"unknown system {name!r}; known: {', '.join(SYSTEMS.keys())}")
-    if not names:
-        raise argparse.ArgumentTypeError(f"no system given; known: {', '.join(SYSTEMS.keys())}")
     return names

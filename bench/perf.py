@@ -37,7 +37,7 @@ from flatloops.controllers import ControlOutput, Setup, SuccessiveLoops, as_outp
 from flatloops.loops import Gains, lyapunov
 from flatloops.models.base import TriangularModel
 from flatloops.plants import callbacks
-from flatloops.sim import simulate
+from flatloops.sim import check_timing, simulate
 from flatloops.systems import SYSTEMS
 from flatloops.trajectories import Reference
 
@@ -146,6 +146,7 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
 
 
 def main(args: argparse.Namespace) -> int:
+    check_timing(args.duration, RATE)  # at least one control step, within the memory budget
     print(f"cost per control step (1 kHz, trajectory {TRAJECTORY}, {args.duration:g} s simulated, "
           f"best of {args.repeat}) [us]")
     for name in args.systems:

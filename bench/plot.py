@@ -12,6 +12,8 @@ import numpy as np
 from flatloops.case import run_case
 from flatloops.controllers import CONTROLLERS
 from flatloops.errors import InvalidParameter
+from flatloops.interrupts import deferred_interrupt
+from flatloops.io import ensure_writable, temporary_path
 
 PANELS = [("arm", 3, "nominal"), ("arm", 3, "mismatch"), ("auv", 3, "nominal"), ("auv", 3, "disturbance")]
 COLORS = {"flatness": "#1f77b4", "backstepping": "#ff7f0e", "ctc": "#2ca02c", "pd": "#d62728"}
@@ -41,14 +43,18 @@ def plot(path: Path) -> Path:
     axes.flat[0].legend(loc="lower left")
     fig.suptitle("Tracking error of the four controllers (MuJoCo in the loop, 1 kHz; "
                  "flatness, backstepping and ctc overlap on the arm: the same law)")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(path)
+    tmp = temporary_path(path)
+    with deferred_interrupt():
+        try:
+            fig.savefig(tmp, dpi=110, format="png")
+            tmp.replace(path)
+        finally:
+            plt.close(fig)
+            tmp.unlink(missing_ok=True)
     return path
 
 
 def main(args: argparse.Namespace) -> int:
+    ensure_writable(args.out, "--out")  # before the 20 s of runs
     print(f"figure: {plot(args.out)}")
     return 0

@@ -2,7 +2,11 @@
 (x seeds for random scenarios), run in parallel processes.
 
 Each finished run is appended to ``OUT/results.jsonl`` as one complete line (flushed and
-synced), so an interruption leaves only whole rows; ``--resume`` skips the rows already there.
+synced), so an interruption leaves only whole rows (and at most a torn last line, which
+``--resume`` cuts off with a notice); ``--resume`` skips the rows already there. The suite's
+settings are stored in ``OUT/suite.json``; resuming with other settings is refused, naming the
+setting (see :mod:`flatloops.results`). Workers end when the suite's process dies, even by
+``kill -9``.
 ``OUT/leaderboard.md`` is written (atomically) from all rows at the end, and recordings only
 with ``--record`` (``OUT/recordings/``).
 """
@@ -10,11 +14,13 @@ with ``--record`` (``OUT/recordings/``).
 from __future__ import annotations
 
 import argparse
-import json
+import ctypes
 import multiprocessing
 import os
 import signal
 import sys
+import threading
+import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
@@ -23,22 +29,30 @@ from flatloops.controllers import resolve
 from flatloops.errors import InvalidParameter
 from flatloops.evaluation import case_key, matrix, run_row
 from flatloops.io import ensure_writable, write_text
+from flatloops.results import RESULTS, RowWriter, check_manifest, drop_torn_tail, read_results
+from flatloops.sim import check_timing
+from flatloops.systems import SYSTEMS
 
-RESULTS, LEADERBOARD = "results.jsonl", "leaderboard.md"
+LEADERBOARD = "leaderboard.md"
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
 RECORDINGS_PER_WORKER = 20
 
 
 def parse_trajectories(text: str) -> list[int]:
-    """``"1-8"``, ``"3"``, ``"1,3,5-6"`` -> sorted numbers in 1..8."""
+    """``"1-8"``, ``"3"``, ``"1,3,5-6"`` -> sorted numbers in 1..8; a number given twice (also
+    through overlapping ranges) is refused."""
     numbers: set[int] = set()
     for part in text.split(","):
         try:
-            lo, _, hi = part.strip().partition("-")
-            a, b = int(lo), int(hi or lo)
+            lo, dash, hi = part.strip().partition("-")
+            a, b = int(lo), int(hi if dash else lo)
         except ValueError:
             raise InvalidParameter(f"{text!r} is not a range like 1-8, 3 or 1,3,5-6") from None
         if not (1 <= a <= b <= 8):
             raise InvalidParameter(f"{text!r}: trajectories are numbered 1-8, low to high")
+        twice = numbers & set(range(a, b + 1))
+        if twice:
+            raise InvalidParameter(f"{text!r} names trajectory {min(twice)} twice; give each once")
         numbers.update(range(a, b + 1))
     return sorted(numbers)
 
@@ -57,20 +71,38 @@ def progress(finished: int, total: int, case: dict, row: dict) -> None:
     sys.stderr.flush()
 
 
-def _quiet_worker() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+def _worker_start(parent: int) -> None:
+    """In each worker: ignore Ctrl-C (the parent handles it) and end when the parent dies, even
+    by ``kill -9`` (Linux: the kernel's parent-death signal; elsewhere a watchdog thread)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="flatloops-parent-watch").start()
 
 
 def read_rows(path: Path) -> list[dict]:
-    """The complete rows of a results file (a torn last line, if any, is dropped)."""
-    rows = []
-    if path.exists():
-        for line in path.read_text().splitlines():
-            try:
-                rows.append(json.loads(line))
-            except json.JSONDecodeError:
-                break
-    return rows
+    """The rows of a results file (see :func:`flatloops.results.read_results`)."""
+    return read_results(path).rows
+
+
+def suite_settings(args: argparse.Namespace) -> dict:
+    """The settings every row of a suite shares, stored in its manifest: resuming with others is
+    refused (``duration`` None: each system's default)."""
+    from flatloops.case import DEFAULT_RATE
+
+    return {"duration": args.duration, "rate": DEFAULT_RATE, "k1": None, "k2": None, "match": True}
 
 
 def run_suite(args: argparse.Namespace) -> int:
@@ -82,15 +114,23 @@ def run_suite(args: argparse.Namespace) -> int:
         if skipped:
             print(f"suite: controller {spec.label!r} supports {', '.join(spec.systems)}; its "
                   f"{', '.join(skipped)} cases are left out", file=sys.stderr)
+    settings = suite_settings(args)
+    for name in args.systems:  # a duration beyond the memory budget is refused before any run
+        system = SYSTEMS.get(name)
+        check_timing(system.duration if args.duration is None else args.duration, settings["rate"], system.n)
     cases = matrix(args.systems, specs, args.scenarios, args.trajs, args.seeds)
     if not cases:
         raise InvalidParameter("the matrix is empty; give at least one system, controller, scenario "
                                "and trajectory")
     if results.exists() and results.stat().st_size and not args.resume:
         raise InvalidParameter(f"{results} exists; pass --resume to finish it or choose another --out")
-    existing = read_rows(results)
-    if results.exists():  # keep only whole lines: a torn last line from a hard kill goes
-        write_text(results, "".join(json.dumps(r) + "\n" for r in existing))
+    found = read_results(results)  # refuses a file that is not whole rows, before touching it
+    check_manifest(out, settings, bool(found.rows))
+    if found.torn:
+        drop_torn_tail(results, found)
+        print(f"suite: dropped the torn last line of {results} (an interrupted write); "
+              f"{len(found.rows)} whole rows kept", file=sys.stderr)
+    existing = found.rows
     done = {case_key(r) for r in existing}
     todo = [c for c in cases if case_key(c) not in done]
     record_dir = None
@@ -105,8 +145,8 @@ def run_suite(args: argparse.Namespace) -> int:
     if args.record:  # each Rerun stream leaks two threads and some memory: recycle the workers
         pool_options = {"mp_context": multiprocessing.get_context("spawn"),
                         "max_tasks_per_child": RECORDINGS_PER_WORKER}
-    with open(results, "a") as sink, ProcessPoolExecutor(args.jobs, initializer=_quiet_worker,
-                                                         **pool_options) as pool:
+    with RowWriter(results) as sink, ProcessPoolExecutor(args.jobs, initializer=_worker_start,
+                                                         initargs=(os.getpid(),), **pool_options) as pool:
         pending = {pool.submit(run_row, c, args.duration, record_dir): c for c in todo}
         try:
             while pending:
@@ -114,9 +154,7 @@ def run_suite(args: argparse.Namespace) -> int:
                 for future in ready:
                     case = pending.pop(future)
                     row = future.result()
-                    sink.write(json.dumps(row) + "\n")
-                    sink.flush()
-                    os.fsync(sink.fileno())
+                    sink.write(row)
                     finished += 1
                     progress(finished, total, case, row)
         except KeyboardInterrupt:

@@ -73,7 +73,11 @@ def violations(metrics: Metrics, system: str, trajectory: int, controller: str =
     limits = thresholds_for(system, trajectory, controller, scenarios, metrics.duration)
     for name, (lower, upper) in limits.items():
         value = getattr(metrics, name)
-        if not value <= upper:
+        if value is None:
+            out.append(f"{system} trajectory {trajectory}: {name} has no value (no steady part: the run "
+                       f"reached {metrics.duration:g} s, the steady part starts at "
+                       f"{metrics.steady_after:g} s)")
+        elif not value <= upper:
             out.append(f"{system} trajectory {trajectory}: {name} = {value:.6g} exceeds {upper:.6g}")
         elif value < lower:
             out.append(f"{system} trajectory {trajectory}: {name} = {value:.6g} is below {lower:.6g} "

@@ -17,11 +17,9 @@ from flatloops.gains import Gains
 from flatloops.metrics import Metrics, compute_metrics
 from flatloops.plants.base import MujocoPlant
 from flatloops.scenarios import compose
-from flatloops.sim import Noise, Run, control_times, simulate
+from flatloops.sim import DEFAULT_RATE, Noise, Run, control_times, simulate
 from flatloops.systems import SYSTEMS, System
 from flatloops.trajectories.base import Reference, Trajectory
-
-DEFAULT_RATE = 1000.0  # [Hz]
 
 
 @dataclass
@@ -130,7 +128,7 @@ def prepare_case(system: System, trajectory: int, duration: float | None = None,
     duration = system.duration if duration is None else duration
     rate = conditions.rate or rate
     noise = Noise(*conditions.noise_std, seed=seed) if conditions.noise_std else None
-    t = control_times(duration, rate)
+    t = control_times(duration, rate, system.n)
     plant = system.make_plant(**conditions.plant_options)
     try:
         traj = system.make_trajectory(traj_cls, plant)
@@ -155,7 +153,8 @@ def check_joint_limits(number: int, t: np.ndarray, p: np.ndarray, lower, upper, 
             f"[{lower[i]:.4g}, {upper[i]:.4g}] rad: it reaches {p[k, i]:.4g} rad at t = {t[k]:.3f} s")
 
 
-def record_case(result: CaseResult, path: str | Path, summary: str = "") -> Path:
+def record_case(result: CaseResult, path: str | Path, summary: str = "",
+                recording_id: str | None = None) -> Path:
     """Write the Rerun recording of ``result`` to ``path``."""
     from flatloops.record import SCENE_HZ, Scene, write_recording  # rerun loads only to record
 
@@ -164,4 +163,4 @@ def record_case(result: CaseResult, path: str | Path, summary: str = "") -> Path
     scene = Scene(run.t[::stride], *plant.draw(run.x13[::stride]), plant.draw(run.x13_ref[::stride])[1])
     labels = {"x13": result.system.x13_labels, "x46": result.system.x46_labels,
               "u": result.system.u_labels}
-    return write_recording(path, result.system.name, run, labels, scene, summary)
+    return write_recording(path, result.system.name, run, labels, scene, summary, recording_id)

@@ -18,6 +18,7 @@ from flatloops.controllers import ControllerSpec, resolve
 from flatloops.errors import FlatloopsError, InvalidParameter
 from flatloops.io import file_stem, finite_or_none
 from flatloops.scenarios import compose, is_random
+from flatloops.sim import DEFAULT_RATE, check_timing
 from flatloops.systems import SYSTEMS
 
 
@@ -104,6 +105,8 @@ def evaluate(controller, system: str = "arm", trajectories=None, scenarios=("nom
         for number in numbers:
             sys_.trajectories.get(number)  # an unknown number is bad input, not a failed row
         for scenario in scenarios:
-            compose(tuple(scenario.split("+")), name)
+            conditions = compose(tuple(scenario.split("+")), name)
+            check_timing(sys_.duration if duration is None else duration, conditions.rate or DEFAULT_RATE,
+                         sys_.n)
         plan += matrix([name], [spec], scenarios, numbers, seeds)
     return [run_row(case, duration, controller=spec) for case in plan]

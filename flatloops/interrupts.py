@@ -7,21 +7,34 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
+_depth: list[int] = []  #: one entry per open block (main thread)
+
 
 @contextmanager
 def deferred_interrupt() -> Iterator[None]:
     """Hold SIGINT inside the block and raise ``KeyboardInterrupt`` after it, if one came.
 
-    Outside the main thread (where handlers cannot be set) the block runs unprotected.
+    Blocks nest: an inner block inside an outer one defers to the outer, so that several writes
+    that belong together (a recording and its JSON) complete together. Outside the main thread
+    (where handlers cannot be set) the block runs unprotected.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    if _depth:  # inside an outer block: it holds the interrupt
+        _depth.append(1)
+        try:
+            yield
+        finally:
+            _depth.pop()
+        return
     received: list[int] = []
     previous = signal.signal(signal.SIGINT, lambda signum, frame: received.append(signum))
+    _depth.append(1)
     try:
         yield
     finally:
+        _depth.pop()
         signal.signal(signal.SIGINT, previous)
     if received:
         raise KeyboardInterrupt

@@ -22,6 +22,11 @@ Definitions (``Run`` samples at the control instants :math:`t_k`, period :math:`
   plant; ``V_max_rise``: the largest rise of V between two samples of that stretch, relative to
   V(0) (0 when V only fell).
 
+A run with no steady part (shorter than ``steady_after``, or ended before it) has no steady
+metrics: ``rms_e13``, ``max_e13``, ``rms_e46``, ``max_e46`` and ``V_floor`` are None ("no
+steady part" in tables), and ``--check`` fails on them. ``duration`` is the simulated time the
+run reached: its last sample, or the time of its failure.
+
 Diagnostics a controller did not give are absent, never invented: without a virtual control
 :math:`x_{46}^*` the ``e46`` metrics are None, without a Lyapunov value the ``V`` metrics are
 None (``null`` in JSON, ``n/a`` in tables).
@@ -43,8 +48,8 @@ FLOOR_BAND = 2.0
 
 @dataclass(frozen=True)
 class Metrics:
-    rms_e13: float
-    max_e13: float
+    rms_e13: float | None
+    max_e13: float | None
     rms_e46: float | None
     max_e46: float | None
     settling_time: float
@@ -78,16 +83,15 @@ def settling_time(t: np.ndarray, e13: np.ndarray, band: float = SETTLING_BAND) -
 def compute_metrics(run: Run, steady_after: float = STEADY_AFTER) -> Metrics:
     """The :class:`Metrics` of ``run`` (see the module docstring for each definition)."""
     steady = run.t >= steady_after - 1e-12
-    if not steady.any():  # a run shorter than the window: judge its last sample
-        steady = np.zeros(len(run.t), bool)
-        steady[-1] = True
+    has_steady = bool(steady.any())  # not when the run is shorter, or ended before
     e13, e46 = run.e13[steady], run.e46[steady]
     applied = run.u[:-1] if len(run.u) > 1 else run.u
-    has_e46 = not np.isnan(run.e46).all()
-    lyapunov = _lyapunov_metrics(run.lyapunov, steady) if not np.isnan(run.lyapunov).all() else {}
+    has_e46 = has_steady and not np.isnan(run.e46).all()
+    has_v = not np.isnan(run.lyapunov).all()
+    lyapunov = _lyapunov_metrics(run.lyapunov, steady if has_steady else None) if has_v else {}
     return Metrics(
-        rms_e13=float(np.sqrt(np.mean(e13**2))),
-        max_e13=float(np.abs(e13).max()),
+        rms_e13=float(np.sqrt(np.mean(e13**2))) if has_steady else None,
+        max_e13=float(np.abs(e13).max()) if has_steady else None,
         rms_e46=float(np.sqrt(np.mean(e46**2))) if has_e46 else None,
         max_e46=float(np.abs(e46).max()) if has_e46 else None,
         settling_time=settling_time(run.t, run.e13),
@@ -98,13 +102,20 @@ def compute_metrics(run: Run, steady_after: float = STEADY_AFTER) -> Metrics:
         V_monotone=lyapunov.get("V_monotone"),
         V_max_rise=lyapunov.get("V_max_rise"),
         steady_after=float(steady_after),
-        duration=float(run.t[-1]),
+        duration=float(run.failure.t) if run.failure is not None else float(run.t[-1]),
         status=run.status,
     )
 
 
-def _lyapunov_metrics(lyap: np.ndarray, steady: np.ndarray) -> dict:
-    """``final_V``, ``V_floor``, ``V_monotone``, ``V_max_rise`` of the V samples ``lyap``."""
+def _lyapunov_metrics(lyap: np.ndarray, steady: np.ndarray | None) -> dict:
+    """``final_V``, ``V_floor``, ``V_monotone``, ``V_max_rise`` of the V samples ``lyap``
+    (``steady``: the steady samples, None when there are none: then no floor, and V is checked
+    over the whole run)."""
+    if steady is None:
+        rises = np.diff(lyap) / lyap[0] if lyap[0] > 0 else np.zeros(0)
+        max_rise = max(float(rises.max()), 0.0) if rises.size else 0.0
+        return {"final_V": float(lyap[-1]), "V_floor": None, "V_monotone": bool(max_rise <= V_ROUNDOFF),
+                "V_max_rise": max_rise}
     v_floor = float(lyap[steady].max())
     # first sample at or below the floor; a V that never fell below V(0) is checked throughout
     band = FLOOR_BAND * v_floor

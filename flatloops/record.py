@@ -30,6 +30,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from flatloops.interrupts import deferred_interrupt
+from flatloops.io import temporary_path
 from flatloops.sim import Run
 
 APP_ID = "flatloops"
@@ -140,12 +141,15 @@ def _log_scene(rec: rr.RecordingStream, system: str, scene: Scene) -> None:
 
 
 def write_recording(path: str | Path, system: str, run: Run, labels: dict[str, tuple[str, ...]],
-                    scene: Scene | None = None, summary: str = "") -> Path:
-    """Write ``run`` to the Rerun file ``path`` (complete or not at all); return the path."""
+                    scene: Scene | None = None, summary: str = "", recording_id: str | None = None) -> Path:
+    """Write ``run`` to the Rerun file ``path`` (complete or not at all); return the path.
+
+    ``recording_id`` (default: a fresh UUID) is the recording's id in Rerun; the command line
+    gives the run's id, which its JSON also carries, so that the pair can be matched."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp = temporary_path(path)
     with deferred_interrupt():
-        rec = rr.RecordingStream(APP_ID, recording_id=str(uuid.uuid4()))
+        rec = rr.RecordingStream(APP_ID, recording_id=recording_id or str(uuid.uuid4()))
         try:
             rec.save(tmp, default_blueprint=blueprint(system, run.x13.shape[1]))
             log_run(rec, system, run, labels, scene, summary)

@@ -26,6 +26,8 @@ from flatloops.trajectories.base import Reference, Trajectory
 
 _new = tuple.__new__
 
+DEFAULT_RATE = 1000.0  #: the control rate of a run unless told otherwise [Hz]
+
 #: V or |u|^2 beyond this counts as divergence (the run is lost long before).
 RUNAWAY = 1e16
 
@@ -65,13 +67,33 @@ class Run:
         return len(self.t)
 
 
-def check_timing(duration: float, rate: float) -> int:
-    """Validate a run's duration [s] and control rate [Hz]; return the number of control steps."""
+#: Memory a run may take for its samples [bytes]; a longer run is refused before it starts.
+MEMORY_BUDGET = 2 * 1024**3
+#: Bytes per control step and axis for the samples (7 arrays of n floats, V, the reference),
+#: plus per step: the time and V.
+_BYTES_PER_STEP_AXIS, _BYTES_PER_STEP = 8 * 10, 8 * 2
+
+
+def run_memory(steps: int, n: int) -> int:
+    """Bytes the samples of a run of ``steps`` control steps on ``n`` axes take."""
+    return (steps + 1) * (_BYTES_PER_STEP_AXIS * n + _BYTES_PER_STEP)
+
+
+def check_timing(duration: float, rate: float, n: int = 1) -> int:
+    """Validate a run's duration [s] and control rate [Hz] for a system of ``n`` axes; return the
+    number of control steps. A run whose samples would exceed :data:`MEMORY_BUDGET` is refused."""
     if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
         raise InvalidParameter(f"rate must be a finite number > 0 Hz, got {rate!r}")
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise InvalidParameter(f"duration must be a finite number > 0 s, got {duration!r}")
-    steps = round(duration * rate)
+    product = duration * rate
+    if not math.isfinite(product) or run_memory(int(min(product, 1e15)), n) > MEMORY_BUDGET:
+        need = run_memory(int(min(product, 1e15)), n) if math.isfinite(product) else float("inf")
+        raise InvalidParameter(
+            f"a run of {duration:g} s at {rate:g} Hz has {product:.3g} control steps and needs "
+            f"{need / 2**30:.3g} GiB for its samples; the budget is {MEMORY_BUDGET / 2**30:g} GiB: "
+            "shorten the duration or lower the rate")
+    steps = round(product)
     if steps < 1:
         raise InvalidParameter(
             f"duration {duration:g} s is shorter than one control period at {rate:g} Hz"
@@ -79,9 +101,10 @@ def check_timing(duration: float, rate: float) -> int:
     return steps
 
 
-def control_times(duration: float, rate: float) -> np.ndarray:
-    """The control instants :math:`t_k = k / \\text{rate}`, k = 0..steps [s], validated."""
-    return np.arange(check_timing(duration, rate) + 1) * (1.0 / rate)
+def control_times(duration: float, rate: float, n: int = 1) -> np.ndarray:
+    """The control instants :math:`t_k = k / \\text{rate}`, k = 0..steps [s], validated for a
+    system of ``n`` axes."""
+    return np.arange(check_timing(duration, rate, n) + 1) * (1.0 / rate)
 
 
 @dataclass(frozen=True)

@@ -127,7 +127,7 @@ def test_a_controller_and_scenario_case_is_named_and_recorded_as_such(tmp_path):
                      "--scenario", "mismatch,noise", "--seed", "4", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "controller backstepping, scenario mismatch+noise, seed 4" in proc.stdout
-    stem = tmp_path / "runs" / "arm-traj3-backstepping-mismatch+noise-seed4"
+    stem = tmp_path / "runs" / "arm-traj3-backstepping-mismatch+noise-seed4-d2s"  # settings in the name
     data = json.loads(stem.with_suffix(".json").read_text())
     assert data["settings"]["controller"] == "backstepping"
     assert data["settings"]["scenarios"] == ["mismatch", "noise"] and data["settings"]["seed"] == 4
@@ -150,7 +150,7 @@ def test_check_works_for_the_ci_matrix_and_refuses_cases_without_thresholds(tmp_
 def test_auv_run_records_the_xy_path_and_hull(tmp_path):
     proc = run_bench("auv", "--traj", "3", "--duration", "5", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    path = tmp_path / "runs" / "auv-traj3.rrd"
+    path = tmp_path / "runs" / "auv-traj3-d5s.rrd"
     reader = rr.chunk.RrdReader(str(path))
     entities = {c.entity_path for c in reader.stream()}
     assert {"/auv/plane/xy/path", "/auv/plane/xy/reference", "/auv/plane/xy/body", "/auv/scene/body",
@@ -252,9 +252,9 @@ def test_a_diverging_run_says_when_and_why_and_keeps_its_recording(tmp_path):
     last = proc.stderr.strip().splitlines()[-1]
     assert last.startswith("bench: run failed: run diverged at t = 0.0")
     assert "unstable physics" in last
-    series = read_series(tmp_path / "runs" / "arm-traj1.rrd")
+    series = read_series(tmp_path / "runs" / "arm-traj1-100hz-k2_5000.rrd")
     assert 2 <= len(series["/arm/lyapunov/V"]) < 10
-    data = json.loads((tmp_path / "runs" / "arm-traj1.json").read_text())
+    data = json.loads((tmp_path / "runs" / "arm-traj1-100hz-k2_5000.json").read_text())
     assert data["status"] == "diverged" and data["failure"].startswith("run diverged at t = ")
 
 
@@ -267,10 +267,10 @@ def test_ctrl_c_keeps_a_readable_recording_and_no_half_json(tmp_path):
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "interrupted at t = " in err and "Traceback" not in err
-    series = read_series(tmp_path / "runs" / "arm-traj3.rrd")
+    series = read_series(tmp_path / "runs" / "arm-traj3-d600s.rrd")
     n = len(series["/arm/lyapunov/V"])
     assert 100 < n < 600_000
-    data = json.loads((tmp_path / "runs" / "arm-traj3.json").read_text())  # whole, parseable
+    data = json.loads((tmp_path / "runs" / "arm-traj3-d600s.json").read_text())  # whole
     assert data["status"] == "interrupted"
     assert data["metrics"]["duration"] == pytest.approx(series["/arm/lyapunov/V@t"][-1])
     assert not list((tmp_path / "runs").glob(".*tmp"))

@@ -93,7 +93,7 @@ def test_outside_controller_runs_from_the_command_line_and_passes_the_conformanc
                          text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     assert "controller pid, scenario nominal" in run.stdout
-    metrics = json.loads((tmp_path / "runs" / "ur5-traj3-pid-nominal.json").read_text())
+    metrics = json.loads((tmp_path / "runs" / "ur5-traj3-pid-nominal-d1s.json").read_text())
     assert metrics["settings"]["controller"] == "pid" and metrics["metrics"]["V_floor"] is None
     listed = subprocess.run([sys.executable, "-m", "bench", "--list"], cwd=tmp_path, env=env,
                             capture_output=True, text=True, timeout=120)
@@ -171,7 +171,7 @@ class BareArray(Controller):
 def test_a_bare_array_is_an_input_and_the_diagnostic_metrics_are_absent():
     from flatloops.case import run_case
 
-    m = run_case("arm", 1, duration=1.0, controller=BareArray).metrics
+    m = run_case("arm", 1, duration=4.0, controller=BareArray).metrics
     assert m.status == "ok" and np.isfinite(m.rms_e13)
     assert (m.rms_e46, m.max_e46, m.final_V, m.V_floor, m.V_monotone, m.V_max_rise) == (None,) * 6
 
@@ -284,7 +284,7 @@ def test_in_the_suite_a_failing_controller_gives_failed_rows_and_the_others_run(
     assert rows[("flatness", "arm")]["status"] == rows[("flatness", "auv")]["status"] == "ok"
     late = rows[("badctrl:RaisesLater", "arm")]
     assert late["status"] == "failed" and "at t = 0.2500 s" in late["failure"]
-    assert late["metrics"]["duration"] == pytest.approx(0.249)  # the last sample before the failure
+    assert late["metrics"]["duration"] == 0.25  # the time of the failure, as its message says
     shape = rows[("badctrl:WrongShape", "auv")]
     assert shape["status"] == "error" and shape["metrics"] is None and "shape (2,)" in shape["failure"]
     assert "| badctrl:WrongShape |" in (out / "leaderboard.md").read_text()

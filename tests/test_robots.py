@@ -173,7 +173,7 @@ def test_robot_recording_has_every_joint_and_the_3d_robot(tmp_path):
 
     proc = run_bench("panda", "--traj", "3", "--duration", "1", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    reader = rr.chunk.RrdReader(str(tmp_path / "runs" / "panda-traj3.rrd"))
+    reader = rr.chunk.RrdReader(str(tmp_path / "runs" / "panda-traj3-d1s.rrd"))
     entities = {c.entity_path for c in reader.stream()}
     assert {f"/panda/state/x{i}" for i in range(1, 15)} <= entities
     assert {"/panda/input/u7", "/panda/scene/body", "/panda/scene/path", "/panda/lyapunov/V"} <= entities

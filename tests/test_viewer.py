@@ -28,7 +28,7 @@ def test_the_viewer_opens_a_recording_and_draws_it(tmp_path):
     shot = tmp_path / "shot.png"
     env = dict(os.environ, CI="true")
     proc = subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 1600x1000x24", str(RERUN),
-                           str(tmp_path / "runs" / "auv-traj5.rrd"), "--screenshot-to", str(shot),
+                           str(tmp_path / "runs" / "auv-traj5-d20s.rrd"), "--screenshot-to", str(shot),
                            "--window-size", "1600x1000"],
                           capture_output=True, text=True, timeout=300, env=env)
     assert proc.returncode == 0, proc.stderr[-2000:]

@@ -16,6 +16,24 @@ import numpy as np
 from flatloops.errors import InvalidParameter
 from flatloops.plants import callbacks
 
+
+def _keep_warnings_in_memory() -> None:
+    """MuJoCo's default warning handler appends to ``MUJOCO_LOG.TXT`` in the working folder
+    (on a diverging run, say). flatloops reads MuJoCo's warning counters instead
+    (:meth:`MujocoPlant.bad_physics`), so unless the user set a handler of their own, warnings
+    only go to :data:`MUJOCO_WARNINGS` (the last few, for diagnosis)."""
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(lambda message: _remember(MUJOCO_WARNINGS, message))
+
+
+def _remember(log: list[str], message: str, keep: int = 20) -> None:
+    log.append(message)
+    del log[:-keep]
+
+
+MUJOCO_WARNINGS: list[str] = []
+_keep_warnings_in_memory()
+
 #: Largest physics timestep [s]; the runner shortens it so that it divides the control period.
 MAX_PHYSICS_DT = 1e-3
 

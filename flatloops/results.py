@@ -1,0 +1,118 @@
+"""The one reader and writer of results files: ``results.jsonl`` (one row per finished run,
+appended and synced line by line) and ``suite.json`` beside it (the settings its rows were run
+with).
+
+Nothing is lost: a row is appended as one line and synced before the next is written, so an
+interruption can leave at most a torn *last* line (no newline at its end). :func:`read_results`
+drops such a line (and :func:`drop_torn_tail` cuts it off the file, keeping every byte before
+it); any other unreadable line, a row of the wrong shape or a file that is not a results file is
+an error naming the file and the line, and the file is left untouched. No code path rewrites a
+results file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import NamedTuple
+
+from flatloops.errors import InvalidParameter
+from flatloops.io import write_json
+
+RESULTS, MANIFEST = "results.jsonl", "suite.json"
+MANIFEST_FORMAT = "flatloops-suite/1"
+#: What every row has (see :mod:`flatloops.evaluation`).
+ROW_KEYS = ("system", "controller", "scenario", "trajectory", "seed", "status", "metrics", "failure",
+            "wall_time")
+
+
+class Results(NamedTuple):
+    """The rows of a results file, and the byte length of its complete lines (less than the
+    file's size when the last line is torn)."""
+
+    rows: list[dict]
+    complete_bytes: int
+    torn: bool
+
+
+def read_results(path: str | Path) -> Results:
+    """The rows of ``path`` (none when it does not exist); see the module docstring."""
+    path = Path(path)
+    if not path.exists():
+        return Results([], 0, False)
+    data = path.read_bytes()
+    end = data.rfind(b"\n") + 1  # bytes of complete lines
+    rows = []
+    for number, line in enumerate(data[:end].split(b"\n")[:-1], start=1):
+        where = f"{path} line {number}"
+        try:
+            row = json.loads(line)
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            raise InvalidParameter(f"{where} is not JSON; this is not a whole results file (fix or move "
+                                   "it; nothing was changed)") from None
+        missing = [k for k in ROW_KEYS if not isinstance(row, dict) or k not in row]
+        if missing:
+            raise InvalidParameter(f"{where} is not a results row (no {missing[0]!r}); fix or move the "
+                                   "file (nothing was changed)")
+        rows.append(row)
+    return Results(rows, end, end < len(data))
+
+
+def drop_torn_tail(path: str | Path, results: Results) -> None:
+    """Cut a torn last line off ``path``: the file keeps its first ``complete_bytes`` bytes."""
+    if results.torn:
+        os.truncate(path, results.complete_bytes)
+
+
+class RowWriter:
+    """Appends rows to a results file, each as one line, flushed and synced."""
+
+    def __init__(self, path: str | Path):
+        self._file = open(path, "a")  # noqa: SIM115 (closed by close / the context manager)
+
+    def write(self, row: dict) -> None:
+        self._file.write(json.dumps(row) + "\n")
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def check_manifest(folder: str | Path, settings: dict, has_rows: bool) -> None:
+    """Refuse to add to ``folder`` when its rows were run with other ``settings``; write the
+    manifest when the folder has none and no rows.
+
+    Raises:
+        InvalidParameter: naming the first setting that differs, or when rows exist without a
+            manifest (their settings cannot be known).
+    """
+    path = Path(folder) / MANIFEST
+    if not path.exists():
+        if has_rows:
+            raise InvalidParameter(f"{Path(folder) / RESULTS} has rows but no {MANIFEST}: the settings they "
+                                   "were run with are unknown; choose another --out")
+        write_json(path, {"format": MANIFEST_FORMAT, "settings": settings})
+        return
+    try:
+        stored = json.loads(path.read_text())
+        assert stored["format"] == MANIFEST_FORMAT
+        before = stored["settings"]
+    except (ValueError, KeyError, TypeError, AssertionError):
+        raise InvalidParameter(f"{path} is not a flatloops suite manifest; choose another --out") from None
+    for name, value in settings.items():
+        if before.get(name, value) != value:
+            raise InvalidParameter(f"{Path(folder)} was run with {name} = {_show(before.get(name))}, this "
+                                   f"suite has {name} = {_show(value)}: resume with the same settings or "
+                                   "choose another --out")
+
+
+def _show(value) -> str:
+    return "each system's default" if value is None else json.dumps(value)
