@@ -202,3 +202,20 @@ def test_a_diverged_run_reports_one_time_everywhere(tmp_path):
     assert data["metrics"]["duration"] == pytest.approx(t, abs=5e-5)
     assert data["metrics"]["rms_e13"] is None  # it ended long before the steady part
     assert "no steady part" in proc.stdout
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()  # MuJoCo's warning went to memory, not a file
+
+
+def test_resume_cuts_off_a_torn_last_line_and_keeps_every_other_byte(tmp_path):
+    args = ["suite", "--systems", "arm", "--controllers", "flatness", "--scenarios", "nominal", "--trajs",
+            "1-3", "--duration", "1", "--jobs", "1", "--out", str(tmp_path / "s")]
+    assert run_bench(*args, cwd=tmp_path).returncode == 0
+    results = tmp_path / "s" / "results.jsonl"
+    whole = results.read_bytes()
+    lines = whole.splitlines(keepends=True)
+    results.write_bytes(b"".join(lines[:2]) + lines[2][:25])  # as a kill during the write leaves it
+    again = run_bench(*args, "--resume", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert f"suite: dropped the torn last line of {results} (an interrupted write); 2 whole rows kept" \
+        in again.stderr
+    after = results.read_bytes()
+    assert after.startswith(b"".join(lines[:2])) and len(read_results(results).rows) == 3
