@@ -12,9 +12,11 @@ fastest of ``--repeat`` timings:
 - ``controller``: the whole law, model call included, and the logic around it, called as the
   runner calls it through the controller interface (``step(t, x13, x46, ref)`` with the
   reference sample built and the output checked);
-- ``direct``: the same law called directly, as before the interface existed (stage 1, stage 2,
-  the model call and a tuple of the results, with the reference rows as arguments); the ratio
-  ``interface`` = controller / direct is the interface's cost (target at most 1.10);
+- ``direct``: the same law called directly (:func:`flatloops.loops.successive_loops` with the
+  reference rows), without the interface; the ratio ``interface`` = controller / direct is the
+  interface's cost (target at most 1.10);
+- ``two_stage``: the specialised two-stage law that the generic n-stage one replaced (stage 1,
+  stage 2, the model call and a tuple of the results), for what the generality costs;
 - ``recording``: writing the .rrd of the run, per step;
 - ``loop``: :func:`flatloops.sim.simulate`, everything but recording;
 - ratios: loop / (mj_step + model) (target below 4 for the arm) and loop / (mj_step + callback +
@@ -34,7 +36,7 @@ import numpy as np
 
 from flatloops.case import record_case, run_case
 from flatloops.controllers import ControlOutput, Setup, SuccessiveLoops, as_output
-from flatloops.loops import Gains, lyapunov
+from flatloops.loops import Gains, lyapunov, successive_loops
 from flatloops.models.base import TriangularModel
 from flatloops.plants import callbacks
 from flatloops.sim import check_timing, simulate
@@ -45,7 +47,7 @@ TRAJECTORY = 3
 RATE = 1000.0
 
 
-class _Direct(NamedTuple):  # the result type of the law before the interface (LoopStep)
+class _Direct(NamedTuple):  # the result type of the two-stage law before the interface (LoopStep)
     u: np.ndarray
     x46_star: np.ndarray
     x46_star_dot: np.ndarray
@@ -115,7 +117,14 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
                 if out.u.shape != (n,):
                     raise AssertionError
 
-        def direct():  # the call as it was before the interface: law(x13, x46, p, v, a) -> 6-tuple
+        gains = controller.gains.stages
+
+        def direct():  # the same law without the interface: successive_loops(x13, x46, (p, v, a))
+            for k in range(steps):
+                x13, x46 = states[k]
+                successive_loops(model, gains, x13, x46, (ref.p[k], ref.v[k], ref.a[k]))
+
+        def two_stage():  # the specialised two-stage law the generic n-stage one replaced
             law = controller
             for k in range(steps):
                 x13, x46 = states[k]
@@ -130,7 +139,8 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
         f["model"] = _best(repeat, model_call) / steps
         f["model_literal"] = _best(repeat, literal_model_call) / steps
         # alternated, so that both see the same machine: the ratio is what counts
-        f["controller"], f["direct"] = (x / steps for x in _best_alternating(max(repeat, 5), control, direct))
+        f["controller"], f["direct"], f["two_stage"] = (
+            x / steps for x in _best_alternating(max(repeat, 5), control, direct, two_stage))
         f["interface"] = f["controller"] / f["direct"]
         f["controller_logic"] = f["controller"] - f["model"]
         f["loop"] = _best(repeat, lambda: simulate(plant, controller, traj, duration, RATE)) / steps
@@ -160,6 +170,7 @@ def main(args: argparse.Namespace) -> int:
             ("model, paper's literal g^-1 (a - f) with solve", f["model_literal"]),
             ("controller through the interface (law incl. model)", f["controller"]),
             ("the same law called directly (no interface)", f["direct"]),
+            ("two-stage law before the n-stage engine", f["two_stage"]),
             ("controller logic (law minus model call)", f["controller_logic"]),
             ("recording (.rrd, per step)", f["recording"]),
             ("whole loop (simulate)", f["loop"]),

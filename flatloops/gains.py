@@ -1,4 +1,5 @@
-"""The diagonal gains :math:`K_1, K_2` of the successive loops, validated on construction."""
+"""The diagonal gains :math:`K_1, K_2, \\dots, K_n` of the successive loops, one per stage,
+validated on construction."""
 
 from __future__ import annotations
 
@@ -24,21 +25,32 @@ def _positive_vector(name: str, value, n: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Gains:
-    """Diagonal gains :math:`K_1` (stage 1) and :math:`K_2` (stage 2) [1/s].
+    """Diagonal gains :math:`K_1` (stage 1), :math:`K_2` (stage 2) and, for chains of more than
+    two stages, :math:`K_3, \\dots` in ``more`` [1/s].
 
     Args:
         k1, k2: one entry per axis, or a single value for all; every entry finite and > 0.
         n: number of axes.
+        more: the gains of stages 3, 4, ..., each like k1.
     """
 
     k1: np.ndarray
     k2: np.ndarray
+    more: tuple[np.ndarray, ...] = ()
 
     @classmethod
-    def of(cls, k1, k2, n: int) -> Gains:
-        return cls(_positive_vector("k1", k1, n), _positive_vector("k2", k2, n))
+    def of(cls, k1, k2, n: int, *more) -> Gains:
+        return cls(_positive_vector("k1", k1, n), _positive_vector("k2", k2, n),
+                   tuple(_positive_vector(f"k{i + 3}", k, n) for i, k in enumerate(more)))
 
     def __post_init__(self):
         n = np.size(self.k1)
         object.__setattr__(self, "k1", _positive_vector("k1", self.k1, n))
         object.__setattr__(self, "k2", _positive_vector("k2", self.k2, n))
+        object.__setattr__(self, "more", tuple(_positive_vector(f"k{i + 3}", k, n)
+                                               for i, k in enumerate(self.more)))
+
+    @property
+    def stages(self) -> tuple[np.ndarray, ...]:
+        """:math:`(K_1, K_2, \\dots)`, one per stage."""
+        return (self.k1, self.k2, *self.more)

@@ -38,12 +38,15 @@ For a manipulator (:math:`R = I`, :math:`g = M^{-1}`, :math:`f = -M^{-1}(C + G)`
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from flatloops.gains import Gains
 from flatloops.kinematics import Stage1Map
 
-__all__ = ["Gains", "lyapunov", "lyapunov_gain_condition", "outer_loop"]
+__all__ = ["Gains", "LoopsResult", "chain_gain_condition", "lyapunov", "lyapunov_gain_condition",
+           "outer_loop", "successive_loops"]
 
 
 def lyapunov_gain_condition(gains: Gains) -> bool:
@@ -75,3 +78,86 @@ def outer_loop(stage1: Stage1Map, k1: np.ndarray, x13, x46, p, v, a):
     w_dot = a - k1 * (stage1.rate(x13, x46) - v)
     x46_star, x46_star_dot = stage1.pull_back(x13, x46, w, w_dot)
     return e13, x46_star, x46_star_dot, x46 - x46_star
+
+
+class LoopsResult(NamedTuple):
+    """One evaluation of the n-stage successive loops.
+
+    Attributes:
+        u: the input (the last stage's virtual control).
+        virtual: the jets of the virtual controls :math:`\\alpha_1, \\dots, \\alpha_{n-1}` (value
+            first, then as many time derivatives as the next stages need).
+        errors: :math:`z_1, \\dots, z_n`, :math:`z_i = x_i - \\alpha_{i-1}`.
+        lyapunov: :math:`V = \\tfrac12 \\sum_i |z_i|^2`.
+    """
+
+    u: np.ndarray
+    virtual: list[list[np.ndarray]]
+    errors: list[np.ndarray]
+    lyapunov: float
+
+
+def successive_loops(model, gains, x13: np.ndarray, x46: np.ndarray, reference) -> LoopsResult:
+    r"""The successive loops for a chain of ``model.stages`` stages (paper Section 2).
+
+    With :math:`\alpha_0 = x_1^d` (the reference, ``reference[k]`` its k-th time derivative) and
+    :math:`z_i = x_i - \alpha_{i-1}`, stage by stage:
+
+    .. math::
+
+        \alpha_i = g_i^{-1}\big(\dot\alpha_{i-1} - f_i - K_i z_i\big), \qquad u = \alpha_n,
+
+    every :math:`\dot\alpha_{i-1}` analytic: the model's :meth:`stage_states` gives the jets of
+    the stage states (their derivatives along its own dynamics) and :meth:`stage_inverse` the jet
+    of :math:`\alpha_i` from the jet of the rate :math:`\dot\alpha_{i-1} - K_i z_i`. For two
+    stages this is Eq. 40-41 / 56-57 operation for operation.
+
+    Args:
+        model: a :class:`~flatloops.models.base.TriangularModel` (or any model with
+            ``stages``, ``stage_states`` and ``stage_inverse``).
+        gains: :math:`K_1, \dots, K_n` [1/s], one array per stage.
+        x13, x46: the measured configuration and velocity.
+        reference: :math:`x_1^d` and its first ``stages`` time derivatives.
+    """
+    n = model.stages
+    states = model.stage_states(x13, x46)
+    alpha = reference
+    errors, virtual = [], []
+    v = 0.0
+    for s in range(n):  # plain loops: this runs at every control step
+        x, k = states[s], gains[s]
+        rate = []
+        for j in range(n - s):
+            z = x[j] - alpha[j]
+            if j == 0:
+                errors.append(z)
+                v += float(z @ z)
+            rate.append(alpha[j + 1] - k * z)
+        alpha = model.stage_inverse(s + 1, x13, x46, rate, states)
+        virtual.append(alpha)
+    return LoopsResult(alpha[0], virtual[:-1], errors, 0.5 * v)
+
+
+def chain_gain_condition(gains, couplings) -> bool:
+    r"""Whether :math:`V = \tfrac12 \sum |z_i|^2` decreases along the exact closed loop
+    :math:`\dot z_i = -K_i z_i + g_i z_{i+1}` (:math:`\dot z_n = -K_n z_n`) for every error.
+
+    :math:`\dot V = z^T A z` with :math:`A` block upper bidiagonal (:math:`-K_i` on the
+    diagonal, :math:`g_i` above it); it is negative for all :math:`z \ne 0` iff the symmetric
+    part :math:`(A + A^T)/2` is negative definite. Per axis with scalar couplings
+    :math:`c_i = |g_i|` this is a tridiagonal test; for two stages and :math:`c_1 = 1` it is
+    :math:`4 k_1 k_2 > 1` (:func:`lyapunov_gain_condition`).
+
+    Args:
+        gains: per stage, the gains of one axis (scalars) or of all axes (arrays, checked axis
+            by axis).
+        couplings: :math:`c_1, \dots, c_{n-1}` (same shapes): bounds of the couplings
+            :math:`g_i` (for a manipulator's elastic stage, :math:`\|M^{-1} K\|`).
+    """
+    k = np.atleast_2d(np.array([np.broadcast_to(g, np.shape(gains[0])) for g in gains], float).T)
+    c = np.atleast_2d(np.array([np.broadcast_to(g, np.shape(gains[0])) for g in couplings], float).T)
+    for k_axis, c_axis in zip(k, c, strict=True):
+        a = -np.diag(k_axis) + np.diag(c_axis, 1)
+        if not np.all(np.linalg.eigvalsh((a + a.T) / 2) < 0):
+            return False
+    return True

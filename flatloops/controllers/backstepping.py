@@ -21,9 +21,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from flatloops.controllers.base import ControlOutput
 from flatloops.controllers.flatness import SuccessiveLoops
 from flatloops.errors import InvalidParameter
 from flatloops.gains import Gains
+from flatloops.loops import lyapunov
 
 
 def matched_gains(gains: Gains) -> Gains:
@@ -52,3 +54,9 @@ class Backstepping(SuccessiveLoops):
     def stage2_rate(self, x13, x46, e13, x46_star_dot, e46):
         cross, _ = self.model.stage1.pull_back(x13, x46, e13, e13)  # R^T e13
         return x46_star_dot - self.gains.k2 * e46 - cross
+
+    def step(self, t, x13, x46, ref):
+        p, v, a = ref
+        e13, x46_star, x46_star_dot, e46 = self.outer_loop(x13, x46, p, v, a)
+        u = self.model.input_for(x13, x46, self.stage2_rate(x13, x46, e13, x46_star_dot, e46))
+        return ControlOutput(u, x46_star, x46_star_dot, lyapunov(e13, e46))

@@ -13,11 +13,12 @@ from __future__ import annotations
 
 from flatloops.controllers.base import Controller, ControlOutput, Setup
 from flatloops.gains import Gains
-from flatloops.loops import lyapunov, outer_loop
+from flatloops.loops import outer_loop, successive_loops
 
 
 class SuccessiveLoops(Controller):
-    """The two-loop successive controller of the paper for any triangular model.
+    """The successive loops of the paper for any triangular model, of two stages (the case
+    studies) or more (:func:`flatloops.loops.successive_loops`).
 
     Uses ``setup.model`` (the nominal model) and ``setup.gains`` as :math:`K_1, K_2`.
     Reports :math:`x_{46}^*`, :math:`\\dot x_{46}^*` and V (Eq. 45).
@@ -32,6 +33,7 @@ class SuccessiveLoops(Controller):
         self.gains = self.gains_for(setup)
         self._stage1 = self.model.stage1
         self._k1 = self.gains.k1
+        self._stages = self.gains.stages
 
     def gains_for(self, setup: Setup) -> Gains:
         """The gains this law runs with (the setup's; backstepping matches them)."""
@@ -46,7 +48,5 @@ class SuccessiveLoops(Controller):
         return x46_star_dot - self.gains.k2 * e46
 
     def step(self, t, x13, x46, ref):
-        p, v, a = ref
-        e13, x46_star, x46_star_dot, e46 = outer_loop(self._stage1, self._k1, x13, x46, p, v, a)
-        u = self.model.input_for(x13, x46, self.stage2_rate(x13, x46, e13, x46_star_dot, e46))
-        return ControlOutput(u, x46_star, x46_star_dot, lyapunov(e13, e46))
+        u, virtual, _, v = successive_loops(self.model, self._stages, x13, x46, ref)
+        return ControlOutput(u, virtual[0][0], virtual[0][1], v)

@@ -23,10 +23,29 @@ class TriangularModel(ABC):
     Attributes:
         n: dimension of :math:`x_{13}`, :math:`x_{46}` and :math:`u`.
         stage1: the map :math:`R` of stage 1.
+        stages: the number of stages of the chain (2 here; see :mod:`flatloops.loops` for more).
+
+    The generic successive loops (:func:`flatloops.loops.successive_loops`) use a model through
+    :meth:`stage_states` and :meth:`stage_inverse`; this class defines them for two stages.
     """
 
     n: int
     stage1: Stage1Map
+    stages: int = 2
+
+    def stage_states(self, x13: np.ndarray, x46: np.ndarray) -> list[list[np.ndarray]]:
+        """The jet of each stage's state, as far as the loops need it: ``[[x13, x13'], [x46]]``
+        with :math:`\\dot x_{13} = R x_{46}`."""
+        return [[x13, self.stage1.rate(x13, x46)], [x46]]
+
+    def stage_inverse(self, stage: int, x13: np.ndarray, x46: np.ndarray, rate: list[np.ndarray],
+                      states: list[list[np.ndarray]]) -> list[np.ndarray]:
+        """The jet of stage ``stage``'s virtual control (the input for the last stage), given
+        the jet ``rate`` that the stage's state must follow: stage 1, :math:`(R^T w, (R^T w)')`;
+        stage 2, :math:`u = g^{-1}(\\dot x_{46}^* - f)`."""
+        if stage == 1:
+            return list(self.stage1.pull_back(x13, x46, rate[0], rate[1]))
+        return [self.input_for(x13, x46, rate[0])]
     input_method: str = "g^-1 (a - f) with a linear solve"  #: how input_for computes u, for reports
 
     @abstractmethod
