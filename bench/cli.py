@@ -16,7 +16,7 @@ from pathlib import Path
 
 from bench import options
 from flatloops.case import DEFAULT_RATE
-from flatloops.controllers import CONTROLLERS
+from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.controllers.loading import entry_point_controllers
 from flatloops.errors import FlatloopsError, InvalidParameter
 from flatloops.interrupts import deferred_interrupt
@@ -67,6 +67,11 @@ def _add_run_options(p: argparse.ArgumentParser, system: System) -> None:
     p.add_argument("--k2", type=options.gain_list, metavar=gains_metavar,
                    help=f"stage-2 gains K2 [1/s], {n} values or one "
                         f"(default: {','.join(f'{k:g}' for k in system.k2)})")
+    for stage in range(3, system.stages + 1):
+        default = system.more_gains[stage - 3]
+        p.add_argument(f"--k{stage}", type=options.gain_list, metavar=gains_metavar,
+                       help=f"stage-{stage} gains K{stage} [1/s], {n} values or one "
+                            f"(default: {','.join(f'{k:g}' for k in default)})")
     p.add_argument("--out", metavar="PATH", type=options.path("--out"),
                    help=f"Rerun recording to write (default: runs/{system.name}-traj<N>.rrd)")
     p.add_argument("--json", metavar="PATH", type=options.path("--json"),
@@ -123,7 +128,7 @@ def case_name(system: str, number: int, controller: str, scenarios: tuple[str, .
         name += f"-d{settings['duration']:g}s"
     if settings.get("rate") is not None:
         name += f"-{settings['rate']:g}hz"
-    for gain in ("k1", "k2"):
+    for gain in sorted(k for k in settings if k.startswith("k") and k[1:].isdigit()):
         if settings.get(gain) is not None:
             name += f"-{gain}_" + "_".join(f"{k:g}" for k in settings[gain])
     if settings.get("match") is False:
@@ -188,6 +193,7 @@ def _run(args: argparse.Namespace, system: System) -> int:
     number = _trajectory_number(system, args.traj)
     k1 = _gains_for(system, "--k1", args.k1)
     k2 = _gains_for(system, "--k2", args.k2)
+    k_more = [_gains_for(system, f"--k{i}", getattr(args, f"k{i}")) for i in range(3, system.stages + 1)]
     scenario_rate = compose(args.scenario, system.name).rate
     if args.rate is not None and scenario_rate is not None:
         raise InvalidParameter(f"--rate {args.rate:g} conflicts with the scenario "
@@ -198,7 +204,8 @@ def _run(args: argparse.Namespace, system: System) -> int:
     duration = system.duration if args.duration is None else args.duration
     rate = args.rate or DEFAULT_RATE
     changed = {"duration": None if duration == system.duration else duration, "rate": args.rate,
-               "k1": k1, "k2": k2, "match": not args.no_match}
+               "k1": k1, "k2": k2, "match": not args.no_match,
+               **{f"k{i + 3}": k for i, k in enumerate(k_more)}}
     stem = case_name(system.name, number, args.controller, args.scenario, args.seed, changed)
     out = args.out or Path("runs") / f"{stem}.rrd"
     json_path = args.json or out.with_suffix(".json")
@@ -214,20 +221,22 @@ def _run(args: argparse.Namespace, system: System) -> int:
     ensure_writable(json_path, "--json")
     rate_used = scenario_rate or rate
     control_times(duration, rate_used, system.n)  # refuse a run beyond the memory budget now
+    resolve(args.controller).check_system(system.name)
     print(f"{system.name} trajectory {number}: simulating {duration:g} s at {rate_used:g} Hz ...",
           file=sys.stderr, flush=True)
     started = time.perf_counter()
     result = run_case(system, number, duration, rate, k1, k2, args.controller, args.scenario,
-                      args.seed, match=not args.no_match)
+                      args.seed, match=not args.no_match, k_more=k_more)
     wall = time.perf_counter() - started
     rows = metrics_rows(result)
     s = result.settings()
     print(f"{system.name} trajectory {number}: {result.trajectory.purpose}")
     if (args.controller, args.scenario) != ("flatness", ("nominal",)):
         print(f"controller {args.controller}, scenario {'+'.join(args.scenario)}, seed {args.seed}")
+    gains = "".join(f"K{i} = {','.join(f'{k:g}' for k in s[f'k{i}'])}, "
+                    for i in range(1, 10) if f"k{i}" in s)
     print(f"control {s['rate']:g} Hz (ZOH), physics {s['integrator']} dt {s['physics_dt'] * 1e3:g} ms "
-          f"x{s['substeps']}, K1 = {','.join(f'{k:g}' for k in s['k1'])}, "
-          f"K2 = {','.join(f'{k:g}' for k in s['k2'])}, status {result.run.status}")
+          f"x{s['substeps']}, {gains}status {result.run.status}")
     wall_label = "wall time [s] (real-time factor)"
     width = max(len(k) for k in [wall_label, *(k for k, _ in rows)])
     for k, v in rows:

@@ -36,12 +36,11 @@ import numpy as np
 
 from flatloops.case import record_case, run_case
 from flatloops.controllers import ControlOutput, Setup, SuccessiveLoops, as_output
-from flatloops.loops import Gains, lyapunov, successive_loops
+from flatloops.loops import lyapunov, successive_loops
 from flatloops.models.base import TriangularModel
 from flatloops.plants import callbacks
 from flatloops.sim import check_timing, simulate
 from flatloops.systems import SYSTEMS
-from flatloops.trajectories import Reference
 
 TRAJECTORY = 3
 RATE = 1000.0
@@ -80,7 +79,8 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
     """Per-step costs [s] of each part for ``system_name`` on trajectory 3 at 1 kHz."""
     system = SYSTEMS.get(system_name)
     model = system.make_model()
-    controller = SuccessiveLoops(Setup.for_model(model, Gains.of(system.k1, system.k2, system.n)))
+    controller = SuccessiveLoops(Setup.for_model(model, system.default_gains()))
+    chain = system.stages > 2  # the elastic arm: its model call is the RNEA jets of stage 2
     steps = round(duration * RATE)
     with system.make_plant() as plant:
         traj = system.trajectory(TRAJECTORY, plant)
@@ -99,7 +99,11 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
 
         def model_call():
             for k in range(steps):
-                model.input_for(states[k][0], states[k][1], ref.a[k])
+                if chain:
+                    jets = model.stage_states(*states[k])
+                    model.stage_inverse(2, *states[k], jets[1], jets)
+                else:
+                    model.input_for(states[k][0], states[k][1], ref.a[k])
 
         def literal_model_call():
             for k in range(steps):
@@ -110,7 +114,7 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
         def control():  # what Episode does around the call
             step = controller.step
             for k in range(steps):
-                sample = tuple.__new__(Reference, (ref.p[k], ref.v[k], ref.a[k]))
+                sample = tuple.__new__(type(ref), tuple(f[k] for f in ref))
                 out = step(ref_t[k], states[k][0], states[k][1], sample)
                 if type(out) is not ControlOutput:
                     out = as_output(out)
@@ -122,7 +126,7 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
         def direct():  # the same law without the interface: successive_loops(x13, x46, (p, v, a))
             for k in range(steps):
                 x13, x46 = states[k]
-                successive_loops(model, gains, x13, x46, (ref.p[k], ref.v[k], ref.a[k]))
+                successive_loops(model, gains, x13, x46, tuple(f[k] for f in ref))
 
         def two_stage():  # the specialised two-stage law the generic n-stage one replaced
             law = controller
@@ -137,10 +141,11 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
         has_callbacks = bare is not plant
         f["callback"] = _best(repeat, physics(plant)) / steps - f["mj_step"] if has_callbacks else 0.0
         f["model"] = _best(repeat, model_call) / steps
-        f["model_literal"] = _best(repeat, literal_model_call) / steps
+        f["model_literal"] = float("nan") if chain else _best(repeat, literal_model_call) / steps
         # alternated, so that both see the same machine: the ratio is what counts
-        f["controller"], f["direct"], f["two_stage"] = (
-            x / steps for x in _best_alternating(max(repeat, 5), control, direct, two_stage))
+        timed = _best_alternating(max(repeat, 5), control, direct, *([] if chain else [two_stage]))
+        f["controller"], f["direct"] = timed[0] / steps, timed[1] / steps
+        f["two_stage"] = float("nan") if chain else timed[2] / steps
         f["interface"] = f["controller"] / f["direct"]
         f["controller_logic"] = f["controller"] - f["model"]
         f["loop"] = _best(repeat, lambda: simulate(plant, controller, traj, duration, RATE)) / steps

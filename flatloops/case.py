@@ -46,6 +46,7 @@ class CaseResult:
             "rate": self.run.rate,
             "k1": self.gains.k1.tolist(),
             "k2": self.gains.k2.tolist(),
+            **{f"k{i + 3}": k.tolist() for i, k in enumerate(getattr(self.gains, "more", ()))},
             "physics_dt": self.run.physics_dt,
             "substeps": self.run.substeps,
             "integrator": self.run.integrator,
@@ -64,6 +65,7 @@ def run_case(
     scenarios: tuple[str, ...] | list[str] = ("nominal",),
     seed: int = 0,
     match: bool = True,
+    k_more=None,
 ) -> CaseResult:
     """Simulate trajectory ``trajectory`` of ``system`` and compute its metrics.
 
@@ -78,13 +80,16 @@ def run_case(
             :class:`~flatloops.controllers.ControllerSpec`; it is built fresh for this run.
         scenarios: names of :data:`flatloops.scenarios.SCENARIOS`, composed.
         seed: seed of the random scenarios (noise).
+        k_more: gains of stages 3, 4, ... for chains of more stages (default: the system's).
 
     The plant is closed (its callbacks removed) when the run is over; it can still draw.
     """
     sys_ = SYSTEMS.get(system) if isinstance(system, str) else system
     spec = resolve(controller)
     spec.check_system(sys_.name)
-    gains = Gains.of(sys_.k1 if k1 is None else k1, sys_.k2 if k2 is None else k2, sys_.n)
+    more = sys_.more_gains if k_more is None else [m if m is not None else d
+                                                    for m, d in zip(k_more, sys_.more_gains, strict=True)]
+    gains = Gains.of(sys_.k1 if k1 is None else k1, sys_.k2 if k2 is None else k2, sys_.n, *more)
     case = prepare_case(sys_, trajectory, duration, rate, scenarios, seed)
     with case.plant as plant:
         law = spec.build(case.setup(gains, match))
@@ -116,7 +121,7 @@ class PreparedCase:
         """What a controller is given at the start (the nominal model, built fresh)."""
         ref = self.reference
         return Setup(system_info(self.system, self.rate), self.system.make_model(), gains,
-                     Reference(ref.p[0], ref.v[0], ref.a[0]), match)
+                     type(ref)(*(f[0] for f in ref)), match)
 
 
 def prepare_case(system: System, trajectory: int, duration: float | None = None,

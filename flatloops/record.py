@@ -51,7 +51,7 @@ class Scene(NamedTuple):
     path_ref: np.ndarray
 
 
-def blueprint(system: str, n: int) -> rrb.Blueprint:
+def blueprint(system: str, n: int, n_inputs: int | None = None) -> rrb.Blueprint:
     """The layout of the paper's figures: states against setpoints; inputs and V; the plant."""
     states = rrb.Grid(
         *[rrb.TimeSeriesView(origin=f"/{system}/state/x{i}", name=f"x{i}") for i in range(1, 2 * n + 1)],
@@ -59,7 +59,8 @@ def blueprint(system: str, n: int) -> rrb.Blueprint:
         name="states vs setpoints",
     )
     inputs = rrb.Grid(
-        *[rrb.TimeSeriesView(origin=f"/{system}/input/u{i}", name=f"u{i}") for i in range(1, n + 1)],
+        *[rrb.TimeSeriesView(origin=f"/{system}/input/u{i}", name=f"u{i}")
+          for i in range(1, (n if n_inputs is None else n_inputs) + 1)],
         rrb.TimeSeriesView(origin=f"/{system}/lyapunov", name="Lyapunov V"),
         grid_columns=2,
         name="inputs and V",
@@ -98,20 +99,27 @@ def log_run(rec: rr.RecordingStream, system: str, run: Run, labels: dict[str, tu
         summary: Markdown shown in the summary tab.
     """
     times = _time_column(run.t)
-    n = run.x13.shape[1]
+    n, m = run.x13.shape[1], run.u.shape[1]  # state halves; inputs = the reference's axes
     colors = [MEASURED, SETPOINT]
-    for i in range(n):
-        _series(rec, f"{system}/state/x{i + 1}", times,
-                np.column_stack([run.x13[:, i], run.x13_ref[:, i]]),
-                [f"x{i + 1} = {labels['x13'][i]}", f"x{i + 1} reference"], colors)
-        _series(rec, f"{system}/state/x{n + i + 1}", times,
-                np.column_stack([run.x46[:, i], run.x46_star[:, i]]),
-                [f"x{n + i + 1} = {labels['x46'][i]}", f"x{n + i + 1}* virtual control"], colors)
+    for i in range(n):  # the flat output's axes with their setpoints, the others (rotors) alone
+        if i < m:
+            _series(rec, f"{system}/state/x{i + 1}", times,
+                    np.column_stack([run.x13[:, i], run.x13_ref[:, i]]),
+                    [f"x{i + 1} = {labels['x13'][i]}", f"x{i + 1} reference"], colors)
+            _series(rec, f"{system}/state/x{n + i + 1}", times,
+                    np.column_stack([run.x46[:, i], run.x46_star[:, i]]),
+                    [f"x{n + i + 1} = {labels['x46'][i]}", f"x{n + i + 1}* virtual control"], colors)
+        else:
+            _series(rec, f"{system}/state/x{i + 1}", times, run.x13[:, i : i + 1],
+                    [f"x{i + 1} = {labels['x13'][i]}"], [MEASURED])
+            _series(rec, f"{system}/state/x{n + i + 1}", times, run.x46[:, i : i + 1],
+                    [f"x{n + i + 1} = {labels['x46'][i]}"], [MEASURED])
+    for i in range(m):
         _series(rec, f"{system}/input/u{i + 1}", times, run.u[:, i : i + 1],
                 [f"u{i + 1} = {labels['u'][i]}"], [MEASURED])
     _series(rec, f"{system}/lyapunov/V", times, run.lyapunov[:, None], ["V"], [SETPOINT])
-    _series(rec, f"{system}/error/e13", times, run.e13, [f"e13[{i + 1}]" for i in range(n)])
-    _series(rec, f"{system}/error/e46", times, run.e46, [f"e46[{i + 1}]" for i in range(n)])
+    _series(rec, f"{system}/error/e13", times, run.e13, [f"e13[{i + 1}]" for i in range(m)])
+    _series(rec, f"{system}/error/e46", times, run.e46, [f"e46[{i + 1}]" for i in range(m)])
     if scene is not None:
         _log_scene(rec, system, scene)
     if summary:
@@ -151,7 +159,7 @@ def write_recording(path: str | Path, system: str, run: Run, labels: dict[str, t
     with deferred_interrupt():
         rec = rr.RecordingStream(APP_ID, recording_id=recording_id or str(uuid.uuid4()))
         try:
-            rec.save(tmp, default_blueprint=blueprint(system, run.x13.shape[1]))
+            rec.save(tmp, default_blueprint=blueprint(system, run.x13.shape[1], run.u.shape[1]))
             log_run(rec, system, run, labels, scene, summary)
             rec.disconnect()
             os.replace(tmp, path)

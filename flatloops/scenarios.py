@@ -19,6 +19,10 @@ saturation     actuator limits in MuJoCo's ctrlrange, unknown to the controller:
 slow           control at 100 Hz with one sample of delay (the first period holds u = 0)
 =============  ===================================================================================
 
+Elastic-joint arm (flexarm, flexarm-stiff): nominal; noise of 1 mrad on link and rotor angles,
+10 mrad/s on their rates; slow (its inner loops at 60-600 /s do not survive 100 Hz: the run
+diverges, as it should be reported). Its mismatch, disturbance and saturation are to come.
+
 UR5 and Panda: mismatch = a 1 kg payload at the tool and link inertias x1.2, x0.8, ... alternating;
 noise as the arm; disturbance = a torque pulse of 5 % of each effort limit for 0.2 s at t = 2 s
 plus 2 % of it times sin(pi t); saturation = half the effort limits; slow as the others.
@@ -103,10 +107,11 @@ def _auv_mismatch(p: AUVParameters = BLUEROV2_HEAVY) -> AUVParameters:
 
 
 ROBOT_NAMES = ("ur5", "panda")
+FLEX_NAMES = ("flexarm", "flexarm-stiff")
 
 
 def _both(conditions: Conditions) -> dict[str, Conditions]:
-    return {name: conditions for name in ("arm", "auv", *ROBOT_NAMES)}
+    return {name: conditions for name in ("arm", "auv", *ROBOT_NAMES, *FLEX_NAMES)}
 
 
 class _TorqueDisturbance:
@@ -148,6 +153,7 @@ SCENARIOS.register("noise", Scenario(
     "noise", "Gaussian measurement noise on positions and velocities, seeded",
     {"arm": Conditions(noise_std=((1e-3,) * 3, (1e-2,) * 3), random=True),
      "auv": Conditions(noise_std=((0.02, 0.02, 0.01), (0.01, 0.01, 0.005)), random=True),
+     **{name: Conditions(noise_std=((1e-3,) * 6, (1e-2,) * 6), random=True) for name in FLEX_NAMES},
      **_robot("noise")}))
 SCENARIOS.register("disturbance", Scenario(
     "disturbance", "external torque pulse and sinusoid | ocean current and a slowly varying force",

@@ -136,7 +136,9 @@ class Episode:
         reference: the reference sampled at the control instants ``t``.
         t: the control instants [s], ``control_times(duration, rate)``.
         rate: control rate [Hz].
-        n: dimension of the input and of each half of the state.
+        n: dimension of the input and of the reference (the flat output); the state's halves
+            x13, x46 may be larger (the elastic arm's (q, theta)), their first n entries being
+            the flat output's.
         initial_state: ``(x13, x46)`` at t = 0.
         noise: measurement noise, or None.
         delay: control samples between computing an input and applying it.
@@ -155,12 +157,16 @@ class Episode:
         self.substeps = plant.set_timestep_for(1.0 / rate)
         self.reference = reference
         plant.reset(*initial_state)
-        self._n13, self._n46 = noise.samples(self.steps + 1, n) if noise is not None else (None, None)
+        n_state = len(initial_state[0])
+        self._flat = None if n_state == n else slice(0, n)  # the flat output's part of the state
+        self._n13, self._n46 = noise.samples(self.steps + 1, n_state) if noise is not None else (None, None)
         self._delay = delay
         self._pending = deque([np.zeros(n)] * delay)
         size = self.steps + 1
-        self.x13, self.x46, self.x46_star, self.x46_star_dot, self.u, self.e13, self.e46 = (
-            np.full((size, n), np.nan) for _ in range(7))
+        self.x13, self.x46 = np.full((size, n_state), np.nan), np.full((size, n_state), np.nan)
+        self.x46_star, self.x46_star_dot, self.u, self.e13, self.e46 = (
+            np.full((size, n), np.nan) for _ in range(5))
+        self._sample = type(reference)
         self.lyapunov = np.full(size, np.nan)
         self.k = 0  #: the next control instant; also the number of samples recorded
         self.status: str = "ok"
@@ -176,7 +182,10 @@ class Episode:
         k = self._observed = self.k
         xk, dxk = self._true = self._measure()
         ref = self.reference
-        sample = _new(Reference, (ref.p[k], ref.v[k], ref.a[k]))  # Reference(...), without its __new__
+        if self._sample is Reference:  # Reference(...), without its __new__
+            sample = _new(Reference, (ref.p[k], ref.v[k], ref.a[k]))
+        else:
+            sample = _new(self._sample, tuple(f[k] for f in ref))
         if self._n13 is not None:
             xk, dxk = xk + self._n13[k], dxk + self._n46[k]
         self._seen = dxk
@@ -193,12 +202,13 @@ class Episode:
             return self._bad_shape(u)
         xk, dxk = self._true
         self.x13[k], self.x46[k], self.u[k] = xk, dxk, u
+        flat = self._flat
         if out.x46_star is not None:
             self.x46_star[k] = out.x46_star
-            self.e46[k] = self._seen - out.x46_star
+            self.e46[k] = (self._seen if flat is None else self._seen[flat]) - out.x46_star
         if out.x46_star_dot is not None:
             self.x46_star_dot[k] = out.x46_star_dot
-        self.e13[k] = xk - self.reference.p[k]
+        self.e13[k] = (xk if flat is None else xk[flat]) - self.reference.p[k]
         v = out.lyapunov
         if v is not None:
             self.lyapunov[k] = v
@@ -223,7 +233,7 @@ class Episode:
         """``(k, x13, x46, e13)``: the true state and tracking error at the instant last
         observed, k."""
         k, (x13, x46) = self._observed, self._true
-        return k, x13, x46, x13 - self.reference.p[k]
+        return k, x13, x46, (x13 if self._flat is None else x13[self._flat]) - self.reference.p[k]
 
     def controller_raised(self, exc: Exception) -> None:
         """End the episode: the controller raised ``exc`` at the current instant."""

@@ -8,19 +8,23 @@ from dataclasses import dataclass
 
 import mujoco
 
+from flatloops.gains import Gains
 from flatloops.models.auv import AUVModel
 from flatloops.models.base import TriangularModel
+from flatloops.models.flex_arm import FlexArmModel
 from flatloops.models.pinocchio_arm import PinocchioArm
 from flatloops.paths import asset_path
 from flatloops.plants.arm import ASSET, ArmPlant
 from flatloops.plants.auv import AUVPlant
 from flatloops.plants.base import MujocoPlant
+from flatloops.plants.flex_arm import ROTOR_INERTIA, SOFT, STIFF, FlexArmPlant
 from flatloops.plants.serial import SerialArmPlant, SerialArmSpec
 from flatloops.registry import Registry
 from flatloops.robots import ROBOTS, joint_limits, robot_urdf
 from flatloops.trajectories.arm import ARM_TRAJECTORIES
 from flatloops.trajectories.auv import AUV_TRAJECTORIES
 from flatloops.trajectories.base import Trajectory
+from flatloops.trajectories.flex_arm import FLEX_ARM_TRAJECTORIES
 from flatloops.trajectories.joint_space import JOINT_SPACE_TRAJECTORIES, UR5_TRAJECTORIES
 from flatloops.trajectories.task_space import ToolCircle  # noqa: F401  (registers UR5 trajectory 8)
 
@@ -45,6 +49,7 @@ class System:
         joint_limits: ``(lower, upper, names)``: a reference must stay inside [rad].
         u_limits: the nominal plant's input limits (MuJoCo's ctrlrange), None when unlimited.
         env_name: the name in the Gymnasium id ``flatloops/<env_name>-v0``.
+        more_gains: default gains of stages 3, 4, ... [1/s] (empty for two stages).
     """
 
     name: str
@@ -66,13 +71,22 @@ class System:
     joint_limits: tuple | None = None  #: (lower, upper, names) [rad], checked before a run
     u_limits: tuple[float, ...] | None = None  #: nominal input limits [N m or N]; None: unlimited
     env_name: str = ""  #: Gymnasium id ``flatloops/<env_name>-v0``
+    more_gains: tuple[tuple[float, ...], ...] = ()  #: default K3, K4, ... for chains of more stages
 
     def trajectory(self, number: int, plant: MujocoPlant) -> Trajectory:
         return self.make_trajectory(self.trajectories.get(number), plant)
 
     @property
     def n(self) -> int:
+        """Inputs, and the reference's (flat output's) dimension."""
         return len(self.k1)
+
+    @property
+    def stages(self) -> int:
+        return 2 + len(self.more_gains)
+
+    def default_gains(self) -> Gains:
+        return Gains.of(self.k1, self.k2, self.n, *self.more_gains)
 
 
 SYSTEMS: Registry[str, System] = Registry("system")
@@ -158,3 +172,36 @@ SYSTEMS.register("ur5", _robot(
 SYSTEMS.register("panda", _robot(
     "panda", "Panda", "Franka Emika Panda from example-robot-data, 7 arm joints (fingers locked), gravity on",
     JOINT_SPACE_TRAJECTORIES))
+
+
+def _flex_arm(name: str, env_name: str, stiffness: float, setting: str, gains: tuple[float, ...]) -> System:
+    return System(
+        name=name,
+        description=f"3-link planar arm with elastic joints (Spong's model, 4 stages), {setting} springs "
+                    f"K = {stiffness:g} N m/rad, rotor torque control",
+        make_plant=lambda **options: FlexArmPlant(stiffness, **options),
+        make_model=lambda: FlexArmModel(asset_path("flex_arm.xml"), stiffness, ROTOR_INERTIA),
+        trajectories=FLEX_ARM_TRAJECTORIES,
+        make_trajectory=lambda cls, plant: cls(),
+        k1=(gains[0],) * 3,
+        k2=(gains[1],) * 3,
+        more_gains=((gains[2],) * 3, (gains[3],) * 3),
+        x13_labels=("q1 [rad]", "q2 [rad]", "q3 [rad]", "theta1 [rad]", "theta2 [rad]", "theta3 [rad]"),
+        x46_labels=("dq1 [rad/s]", "dq2 [rad/s]", "dq3 [rad/s]", "dtheta1 [rad/s]", "dtheta2 [rad/s]",
+                    "dtheta3 [rad/s]"),
+        u_labels=("tau_m1 [N m]", "tau_m2 [N m]", "tau_m3 [N m]"),
+        e13_unit="[rad]",
+        e46_unit="[rad/s]",
+        effort_unit="[(N m)^2 s]",
+        duration=10.0,
+        steady_after=3.0,
+        env_name=env_name,
+    )
+
+
+# Default gains: the inner stages well above the outer ones, since the zero-order hold's error
+# reaches the links through M^-1 K (stiffer springs need faster inner loops: 10x smaller errors
+# for 2-4x the peak torque of the start transient; measured in the README).
+SYSTEMS.register("flexarm", _flex_arm("flexarm", "FlexArm", SOFT, "soft", (20.0, 20.0, 60.0, 120.0)))
+SYSTEMS.register("flexarm-stiff", _flex_arm("flexarm-stiff", "FlexArmStiff", STIFF, "stiff",
+                                            (20.0, 40.0, 200.0, 600.0)))

@@ -116,7 +116,8 @@ def test_top_level_list_shows_systems_commands_controllers_and_scenarios(tmp_pat
     assert top.returncode == 0
     blocks = top.stdout.split("\n\n")
     assert [line.split()[0] for line in blocks[0].splitlines()] == [
-        "arm", "auv", "ur5", "panda", "suite", "plot", "perf", "table", "check-controller"]
+        "arm", "auv", "ur5", "panda", "flexarm", "flexarm-stiff", "suite", "plot", "perf", "table",
+        "check-controller"]
     for name in ["flatness", "backstepping", "ctc", "pd", "nominal", "mismatch", "noise", "disturbance",
                  "saturation", "slow"]:
         assert f"\n  {name} " in blocks[1]
@@ -166,7 +167,7 @@ def test_perf_prints_its_figures(tmp_path):
     assert proc.returncode == 0, proc.stderr
     for fragment in ["mj_step (bare physics, RK4)", "hydrodynamics callback (per physics step)",
                      "whole loop (simulate)", "loop / (mj_step + model call)", "real-time factor"]:
-        assert proc.stdout.count(fragment) == 4  # arm, auv, ur5, panda
+        assert proc.stdout.count(fragment) == 6  # arm, auv, ur5, panda, flexarm, flexarm-stiff
 
 
 def test_help_explains_options_with_units_and_defaults(tmp_path):
@@ -185,8 +186,8 @@ BAD_INPUT = [
     (["arm", "--traj", "x"], "bench: error: --traj 'x' is not a whole number; arm has trajectories 1-8"),
     (["arm"], "bench: error: --traj is required; arm has trajectories 1-8"),
     (["robot", "--traj", "3"],
-     "bench: error: unknown system or command 'robot'; known: arm, auv, ur5, panda, suite, plot, perf, "
-     "table, check-controller"),
+     "bench: error: unknown system or command 'robot'; known: arm, auv, ur5, panda, flexarm, "
+     "flexarm-stiff, suite, plot, perf, table, check-controller"),
     (["arm", "--traj", "3", "--rate", "0"],
      "bench: error: argument --rate: 0 is not allowed; the control rate must be > 0 [Hz]"),
     (["arm", "--traj", "3", "--duration", "-1"],
@@ -216,7 +217,8 @@ BAD_INPUT = [
     (["perf", "--repeat", "0"],
      "bench: error: argument --repeat: 0 is not allowed; --repeat takes 1 or more"),
     (["table", "--systems", "arm,boat"],
-     "bench: error: argument --systems: unknown system 'boat'; known: arm, auv, ur5, panda"),
+     "bench: error: argument --systems: unknown system 'boat'; known: arm, auv, ur5, panda, "
+     "flexarm, flexarm-stiff"),
 ]
 
 

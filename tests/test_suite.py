@@ -89,7 +89,8 @@ BAD = [
     (["--jobs", "0"], "argument --jobs: 0 is not allowed; --jobs takes 1 or more"),
     (["--trajs", "1-x"], "argument --trajs: '1-x' is not a range like 1-8, 3 or 1,3,5-6"),
     (["--trajs", "0-3"], "argument --trajs: '0-3': trajectories are numbered 1-8, low to high"),
-    (["--systems", "boat"], "argument --systems: unknown system 'boat'; known: arm, auv, ur5, panda"),
+    (["--systems", "boat"], "argument --systems: unknown system 'boat'; known: arm, auv, ur5, panda, "
+     "flexarm, flexarm-stiff"),
 ]
 
 

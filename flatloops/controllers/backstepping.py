@@ -46,6 +46,7 @@ class Backstepping(SuccessiveLoops):
     """Eq. 66: :class:`SuccessiveLoops` with the cross term :math:`-R^T e_{13}` in stage 2."""
 
     name = "backstepping"
+    systems = ("arm", "auv", "ur5", "panda")  # a two-stage law
     description = "backstepping (paper Appendix, Eq. 66): successive loops plus the cross term -R^T e13"
 
     def gains_for(self, setup):

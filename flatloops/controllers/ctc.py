@@ -26,6 +26,7 @@ class ComputedTorque(SuccessiveLoops):
     are reported with the flatness definitions (same K1) so that runs compare."""
 
     name = "ctc"
+    systems = ("arm", "auv", "ur5", "panda")  # a two-stage law
     description = "computed-torque / inverse-dynamics control, PD on the configuration error"
 
     def step(self, t, x13, x46, ref):

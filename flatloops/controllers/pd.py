@@ -26,6 +26,7 @@ class PD(SuccessiveLoops):
     ``setup.reference_start``."""
 
     name = "pd"
+    systems = ("arm", "auv", "ur5", "panda")  # a two-stage law
     description = "model-free PD on the configuration error (constant inertia scaling)"
 
     def __init__(self, setup):

@@ -21,6 +21,18 @@ class Reference(NamedTuple):
     a: np.ndarray
 
 
+class Reference4(NamedTuple):
+    """Reference samples with derivatives up to the fourth, for chains of four stages (the
+    elastic-joint arm's flat output needs its fourth derivative for the input): position,
+    velocity, acceleration, jerk, snap, each of shape (N, n)."""
+
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    j: np.ndarray
+    s: np.ndarray
+
+
 class Trajectory(ABC):
     """A numbered reference with a one-line purpose and an initial state off the reference.
 

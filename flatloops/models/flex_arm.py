@@ -1,0 +1,100 @@
+r"""The elastic-joint arm as the controller sees it: Spong's reduced model in four stages, the
+links' dynamics from Pinocchio, built from the same MJCF file as the plant.
+
+.. math::
+
+    M(q) \ddot q + C(q, \dot q)\dot q + G(q) = K(\theta - q), \qquad J\ddot\theta + K(\theta - q) = u
+
+In the triangular form of the successive loops (:func:`flatloops.loops.successive_loops`),
+:math:`x_1 = q`, :math:`x_2 = \dot q`, :math:`x_3 = \theta`, :math:`x_4 = \dot\theta`:
+
+=====  ==========================================  ===================
+stage  :math:`f_i`                                 :math:`g_i`
+=====  ==========================================  ===================
+1      0                                           I
+2      :math:`-M^{-1}(Kq + C\dot q + G)`           :math:`M^{-1} K`
+3      0                                           I
+4      :math:`-J^{-1} K(\theta - q)`               :math:`J^{-1}`
+=====  ==========================================  ===================
+
+so :math:`\alpha_1 = r_1`, :math:`\alpha_2 = q + K^{-1}\,\mathrm{RNEA}(q, \dot q, r_2)`,
+:math:`\alpha_3 = r_3`, :math:`u = J r_4 + K(\theta - q)`, with :math:`r_i` the rate the stage
+must follow. The jets the loops need: the links' :math:`\ddot q` from the model
+(``pinocchio.aba``), :math:`\dddot q` from ``computeABADerivatives`` (exact), and the first two
+time derivatives of RNEA along the motion from :class:`~flatloops.models.rnea_jets.RneaJets`
+(exact). The state is ``x13 = (q, theta)``, ``x46 = (q', theta')``.
+
+Pinocchio's ``buildModelFromMJCF`` keeps only the first top-level body of the file: the links
+come first in ``assets/flex_arm.xml``, the world-mounted rotors after, and the model is checked
+to hold exactly the link joints, so that this can never silently change.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from flatloops.errors import InvalidParameter
+from flatloops.kinematics import Identity
+from flatloops.models.rnea_jets import RneaJets
+
+LINK_JOINTS = ("shoulder", "elbow", "wrist")
+
+
+class FlexArmModel:
+    """Spong's model of the elastic-joint arm in ``mjcf``, with spring stiffness ``stiffness``
+    [N m/rad] and rotor inertia ``rotor_inertia`` [kg m^2] (per joint, or one value for all).
+
+    Attributes:
+        n: inputs (one per joint), and the dimension of each stage.
+        stages: 4.
+    """
+
+    stages = 4
+    input_method = "four-stage successive loops, RNEA jets"
+
+    def __init__(self, mjcf: str | Path, stiffness, rotor_inertia):
+        self.pin_model = pin.buildModelFromMJCF(str(mjcf))
+        names = tuple(self.pin_model.names[1:])
+        if names != LINK_JOINTS:
+            raise InvalidParameter(f"the Pinocchio model of {mjcf} has the joints {names}, not the links "
+                                   f"{LINK_JOINTS}: the links must be the file's first top-level body")
+        self.pin_data = self.pin_model.createData()
+        self.n = self.pin_model.nv
+        self.stiffness = np.broadcast_to(np.asarray(stiffness, float), (self.n,)).copy()
+        self.rotor_inertia = np.broadcast_to(np.asarray(rotor_inertia, float), (self.n,)).copy()
+        for name, value in (("stiffness", self.stiffness), ("rotor_inertia", self.rotor_inertia)):
+            if not np.all(np.isfinite(value) & (value > 0)):
+                raise InvalidParameter(f"{name} must be finite and > 0, got {value.tolist()}")
+        self.jets = RneaJets(self.pin_model)
+        self.stage1 = Identity(self.n)
+
+    def split(self, x13: np.ndarray, x46: np.ndarray):
+        """``(q, theta, q', theta')`` of the state."""
+        n = self.n
+        return x13[:n], x13[n:], x46[:n], x46[n:]
+
+    def link_acceleration(self, q, dq, theta) -> np.ndarray:
+        """:math:`\\ddot q = M^{-1}(K(\\theta - q) - C\\dot q - G)` [rad/s^2]."""
+        return pin.aba(self.pin_model, self.pin_data, q, dq, self.stiffness * (theta - q)).copy()
+
+    def stage_states(self, x13, x46):
+        """Jets ``[[q, q', q'', q'''], [q', q'', q'''], [theta, theta'], [theta']]``; q'' and
+        q''' from the model."""
+        q, theta, dq, dtheta = self.split(x13, x46)
+        spring = self.stiffness * (theta - q)
+        ddq_dq, ddq_dv, minv = pin.computeABADerivatives(self.pin_model, self.pin_data, q, dq, spring)
+        ddq = self.pin_data.ddq.copy()
+        dddq = ddq_dq @ dq + ddq_dv @ ddq + minv @ (self.stiffness * (dtheta - dq))
+        return [[q, dq, ddq, dddq], [dq, ddq, dddq], [theta, dtheta], [dtheta]]
+
+    def stage_inverse(self, stage, x13, x46, rate, states):
+        if stage in (1, 3):  # g = I, f = 0
+            return rate
+        if stage == 2:  # alpha_2 = q + K^-1 RNEA(q, q', r2), with its first two derivatives
+            tau = self.jets.torque(np.array(states[0][:3]), np.array(states[1]), np.array(rate))
+            return [states[0][k] + tau[k] / self.stiffness for k in range(3)]
+        q, theta, _, _ = self.split(x13, x46)
+        return [self.rotor_inertia * rate[0] + self.stiffness * (theta - q)]
