@@ -349,9 +349,9 @@ def _build_parser() -> tuple[_Parser, Registry]:
     suite.add_argument("--systems", type=options.system_list, default=list(SUITE_SYSTEMS), metavar="A,B",
                        help=f"comma-separated systems, any of {', '.join(SYSTEMS.keys())} (default: "
                             f"{','.join(SUITE_SYSTEMS)}, the paper's two case studies)")
-    suite.add_argument("--controllers", type=options.controller_list, default=CONTROLLERS.keys(),
-                       metavar="A,B",
-                       help=f"comma-separated controllers (default: {','.join(CONTROLLERS.keys())})")
+    suite.add_argument("--controllers", type=options.controller_list, default=None, metavar="A,B",
+                       help=f"comma-separated controllers (default: every built-in one, "
+                            f"{','.join(CONTROLLERS.keys())}, on the systems it supports)")
     suite.add_argument("--scenarios", type=options.scenario_list, default=SCENARIOS.keys(), metavar="A,B+C",
                        help="comma-separated scenarios, '+' composes (e.g. nominal,mismatch+noise; "
                             f"default: {','.join(SCENARIOS.keys())})")

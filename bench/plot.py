@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from flatloops.case import run_case
-from flatloops.controllers import CONTROLLERS
+from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.errors import InvalidParameter
 from flatloops.interrupts import deferred_interrupt
 from flatloops.io import ensure_writable, temporary_path
@@ -31,7 +31,7 @@ def plot(path: Path) -> Path:
             "python -m bench plot needs matplotlib: pip install 'flatloops[plot]'") from None
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), constrained_layout=True)
     for ax, (system, traj, scenario) in zip(axes.flat, PANELS, strict=True):
-        for controller in CONTROLLERS.keys():
+        for controller in [c for c in CONTROLLERS.keys() if resolve(c).supports(system)]:
             run = run_case(system, traj, controller=controller, scenarios=(scenario,)).run
             stride = max(1, len(run.t) // 2000)
             ax.semilogy(run.t[::stride], np.abs(run.e13[::stride]).max(axis=1), STYLES[controller],

@@ -25,7 +25,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from bench.leaderboard import leaderboard
-from flatloops.controllers import resolve
+from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.errors import InvalidParameter
 from flatloops.evaluation import case_key, matrix, run_row
 from flatloops.io import ensure_writable, write_text
@@ -108,12 +108,8 @@ def suite_settings(args: argparse.Namespace) -> dict:
 def run_suite(args: argparse.Namespace) -> int:
     out = Path(args.out)
     results = ensure_writable(out / RESULTS, "--out")
-    specs = [resolve(c) for c in args.controllers]
-    for spec in specs:
-        skipped = [s for s in args.systems if not spec.supports(s)]
-        if skipped:
-            print(f"suite: controller {spec.label!r} supports {', '.join(spec.systems)}; its "
-                  f"{', '.join(skipped)} cases are left out", file=sys.stderr)
+    named = args.controllers is not None  # the default: every built-in, where it applies
+    specs = [resolve(c) for c in (args.controllers if named else CONTROLLERS.keys())]
     settings = suite_settings(args)
     for name in args.systems:  # a duration beyond the memory budget is refused before any run
         system = SYSTEMS.get(name)
@@ -137,6 +133,11 @@ def run_suite(args: argparse.Namespace) -> int:
     if args.record:
         record_dir = str(out / "recordings")
         os.makedirs(record_dir, exist_ok=True)
+    for spec in specs if named else ():  # a controller the user named is never left out silently
+        skipped = [s for s in args.systems if not spec.supports(s)]
+        if skipped:
+            print(f"suite: controller {spec.label!r} supports {', '.join(spec.systems)}; its "
+                  f"{', '.join(skipped)} cases are left out", file=sys.stderr)
     total, finished = len(cases), len(cases) - len(todo)
     print(f"suite: {total} runs, {finished} already in {results}, {len(todo)} to go on {args.jobs} "
           f"processes", file=sys.stderr, flush=True)

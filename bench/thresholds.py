@@ -30,13 +30,14 @@ CI_MATRIX = {"arm": (3, 10.0), "auv": (3, 20.0), "ur5": (3, 10.0), "panda": (3, 
 
 def ci_cases() -> list[dict]:
     """The cases of the CI matrix, as suite cases (with their duration)."""
-    from flatloops.controllers import CONTROLLERS
+    from flatloops.controllers import CONTROLLERS, resolve
     from flatloops.scenarios import SCENARIOS
 
     return [{"system": system, "controller": controller, "scenario": scenario, "trajectory": traj,
              "seed": 0, "duration": duration}
             for system, (traj, duration) in CI_MATRIX.items()
-            for scenario in SCENARIOS.keys() for controller in CONTROLLERS.keys()]
+            for scenario in SCENARIOS.keys() for controller in CONTROLLERS.keys()
+            if resolve(controller).supports(system)]
 
 
 def thresholds_for(system: str, trajectory: int, controller: str = "flatness",

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from flatloops.case import run_case
-from flatloops.controllers import CONTROLLERS, Setup, build_controller, matched_gains
+from flatloops.controllers import CONTROLLERS, Setup, build_controller, matched_gains, resolve
 from flatloops.errors import InvalidParameter
 from flatloops.loops import Gains, lyapunov_gain_condition
 from flatloops.metrics import compute_metrics
@@ -112,7 +112,7 @@ def test_backstepping_v_never_increases_on_the_auv():
     assert metrics.V_monotone
 
 
-@pytest.mark.parametrize("controller", CONTROLLERS.keys())
+@pytest.mark.parametrize("controller", [c for c in CONTROLLERS.keys() if resolve(c).supports("arm")])
 @pytest.mark.parametrize("system", ["arm", "auv"])
 def test_every_controller_tracks_and_stays_finite(system, controller):
     result = run_case(system, 3, duration=4.0, controller=controller)

@@ -77,15 +77,18 @@ SUITE = REPO / "docs" / "suite" / "results.jsonl"
 
 
 SUITE_ROBOTS = REPO / "docs" / "suite-robots" / "results.jsonl"
+SUITE_FLEX = REPO / "docs" / "suite-flex" / "results.jsonl"
 
 
-@pytest.mark.parametrize("marker, results", [("leaderboard", SUITE), ("leaderboard:robots", SUITE_ROBOTS)])
-def test_readme_leaderboard_is_the_suites_leaderboard_of_the_committed_rows(marker, results):
+@pytest.mark.parametrize("marker, results, size", [("leaderboard", SUITE, 512),
+                                                   ("leaderboard:robots", SUITE_ROBOTS, 512),
+                                                   ("leaderboard:flex", SUITE_FLEX, 320)])
+def test_readme_leaderboard_is_the_suites_leaderboard_of_the_committed_rows(marker, results, size):
     from bench.leaderboard import leaderboard
     from bench.suite import read_rows
 
     rows = read_rows(results)
-    assert len(rows) == 512  # the matrix, complete
+    assert len(rows) == size  # the matrix, complete
     assert between(marker).strip() == leaderboard(rows).strip()
     board = (results.parent / "leaderboard.md").read_text()
     assert board.strip().endswith(leaderboard(rows).strip())
@@ -93,14 +96,16 @@ def test_readme_leaderboard_is_the_suites_leaderboard_of_the_committed_rows(mark
 
 @pytest.mark.parametrize("key", ["arm/flatness/mismatch/3/0", "arm/pd/noise/2/1", "arm/ctc/slow/7/0",
                                  "auv/backstepping/disturbance/5/0", "ur5/pd/saturation/8/0",
-                                 "panda/flatness/mismatch/4/0"])
+                                 "panda/flatness/mismatch/4/0", "flexarm/flatness/nominal/3/0",
+                                 "flexarm-stiff/flat-ff-pd/noise/5/1"])
 def test_committed_suite_rows_are_current(key):
     """Rerun a few committed rows: the same metrics as the code gives now (to 1e-9 relative, so
     that another CPU's last-bit differences in vectorised math do not count as stale)."""
     from bench.suite import read_rows
     from flatloops.evaluation import case_key, run_row
 
-    results = SUITE if key.startswith(("arm", "auv")) else SUITE_ROBOTS
+    results = (SUITE if key.startswith(("arm", "auv")) else SUITE_FLEX if key.startswith("flexarm")
+               else SUITE_ROBOTS)
     (row,) = [r for r in read_rows(results) if case_key(r) == key]
     case = {k: row[k] for k in ("system", "controller", "scenario", "trajectory", "seed")}
     fresh = run_row(case, None, None)["metrics"]

@@ -79,13 +79,13 @@ def test_an_existing_results_file_needs_resume(tmp_path):
 BAD = [
     (["--controllers", "lqr"],
      "argument --controllers: unknown controller 'lqr'; known: flatness, backstepping, ctc, pd, "
-     "or module:attribute of your own"),
+     "rigid-ctc, composite, flat-ff-pd, or module:attribute of your own"),
     (["--scenarios", "nominal,wind"],
      "argument --scenarios: unknown scenario 'wind'; known: nominal, mismatch, noise, disturbance, "
      "saturation, slow"),
     (["--controllers", ","],
      "argument --controllers: no controller given; known: flatness, backstepping, ctc, pd, "
-     "or module:attribute of your own"),
+     "rigid-ctc, composite, flat-ff-pd, or module:attribute of your own"),
     (["--jobs", "0"], "argument --jobs: 0 is not allowed; --jobs takes 1 or more"),
     (["--trajs", "1-x"], "argument --trajs: '1-x' is not a range like 1-8, 3 or 1,3,5-6"),
     (["--trajs", "0-3"], "argument --trajs: '0-3': trajectories are numbered 1-8, low to high"),

@@ -7,7 +7,9 @@ Built in, with ``setup.match`` (the default) every one gets the nominal closed-l
 - ``backstepping``: Eq. 66 with the matched gains of :func:`backstepping.matched_gains`
   (``match=False``: K1, K2 as given);
 - ``ctc``: computed torque, Kp = K1 K2, Kd = K1 + K2;
-- ``pd``: PD with Kp = M0 K1 K2, Kd = M0 (K1 + K2), M0 the model's inertia at the start.
+- ``pd``: PD with Kp = M0 K1 K2, Kd = M0 (K1 + K2), M0 the model's inertia at the start;
+- on the elastic-joint arm, ``rigid-ctc``, ``composite`` and ``flat-ff-pd``
+  (:mod:`flatloops.controllers.elastic`).
 
 Any other controller is given by a spec that :func:`resolve` turns into a factory: a name
 registered by an installed package under the entry-point group ``flatloops.controllers``, or
@@ -27,11 +29,13 @@ from flatloops.controllers.base import (
     system_info,
 )
 from flatloops.controllers.ctc import ComputedTorque
+from flatloops.controllers.elastic import Composite, FlatFeedforwardPD, RigidComputedTorque
 from flatloops.controllers.flatness import SuccessiveLoops
 from flatloops.controllers.loading import CONTROLLERS, ENTRY_POINT_GROUP, ControllerSpec, resolve
 from flatloops.controllers.pd import PD
 
-for _cls in (SuccessiveLoops, Backstepping, ComputedTorque, PD):
+for _cls in (SuccessiveLoops, Backstepping, ComputedTorque, PD, RigidComputedTorque, Composite,
+             FlatFeedforwardPD):
     CONTROLLERS.register(_cls.name, _cls)
 
 
