@@ -23,7 +23,6 @@ import numpy as np
 from flatloops.case import prepare_case
 from flatloops.controllers import as_output, resolve
 from flatloops.errors import InvalidParameter
-from flatloops.gains import Gains
 from flatloops.sim import Episode
 from flatloops.systems import SYSTEMS
 
@@ -63,7 +62,7 @@ def _run(spec, system, duration: float) -> tuple[list[np.ndarray], list[str]]:
     where = f"{system.name}"
     with case.plant as plant:
         try:
-            controller = spec.build(case.setup(Gains.of(system.k1, system.k2, n)))
+            controller = spec.build(case.setup(system.default_gains()))
         except InvalidParameter as exc:
             return inputs, [f"{where}: {exc}"]
         episode = Episode(plant, case.reference, case.t, case.rate, n, case.trajectory.initial_state(),

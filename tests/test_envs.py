@@ -15,9 +15,11 @@ from flatloops.case import run_case
 from flatloops.controllers import build_controller
 from flatloops.errors import InvalidParameter
 from flatloops.trajectories import Reference
+from flatloops.trajectories.base import Reference4
 
 IDS = {"arm": "flatloops/Arm-v0", "auv": "flatloops/AUV-v0", "ur5": "flatloops/UR5-v0",
-       "panda": "flatloops/Panda-v0"}
+       "panda": "flatloops/Panda-v0", "flexarm": "flatloops/FlexArm-v0",
+       "flexarm-stiff": "flatloops/FlexArmStiff-v0"}
 DIAGNOSTIC = {"rms_e46", "max_e46", "final_V", "V_floor", "V_monotone", "V_max_rise"}
 
 
@@ -28,7 +30,9 @@ def test_check_env_passes(system):
         warnings.simplefilter("ignore")  # unbounded Box warnings: the plants have no limits there
         check_env(env.unwrapped, skip_render_check=True)
     n = env.unwrapped.system.n
-    assert env.observation_space.shape == (5 * n,) and env.action_space.shape == (n,)
+    n_state = len(env.unwrapped.system.x13_labels)
+    fields = 5 if env.unwrapped.system.stages == 4 else 3
+    assert env.observation_space.shape == (2 * n_state + fields * n,) and env.action_space.shape == (n,)
     env.close()
 
 
@@ -37,11 +41,14 @@ def drive(env_id: str, controller: str = "flatness", **kwargs):
     env = gym.make(env_id, **kwargs)
     law = build_controller(controller, env.unwrapped.controller_setup())
     obs, info = env.reset()
-    n = env.unwrapped.system.n
+    system = env.unwrapped.system
+    n, n_state = system.n, len(system.x13_labels)
     rewards, steps = [], 0
     while True:
-        x13, x46, p, v, a = obs.reshape(5, n)
-        u = law.step(info["t"], x13, x46, Reference(p, v, a)).u
+        x13, x46 = obs[:n_state], obs[n_state:2 * n_state]
+        fields = obs[2 * n_state:].reshape(-1, n)
+        ref = Reference(*fields) if len(fields) == 3 else Reference4(*fields)
+        u = law.step(info["t"], x13, x46, ref).u
         obs, reward, terminated, truncated, info = env.step(u)
         rewards.append(reward)
         steps += 1
@@ -52,7 +59,8 @@ def drive(env_id: str, controller: str = "flatness", **kwargs):
 
 @pytest.mark.parametrize("system, scenario, controller", [
     ("arm", "nominal", "flatness"), ("arm", "slow", "flatness"), ("auv", "noise", "flatness"),
-    ("ur5", "mismatch", "backstepping"), ("panda", "saturation", "pd")])
+    ("ur5", "mismatch", "backstepping"), ("panda", "saturation", "pd"), ("flexarm", "noise", "flatness"),
+    ("flexarm-stiff", "nominal", "flat-ff-pd")])
 def test_the_environment_driven_by_a_controller_is_the_benchmark_run(system, scenario, controller):
     info, rewards, steps, terminated = drive(IDS[system], controller, trajectory=3, scenario=scenario,
                                              seed=1, duration=2.0)

@@ -126,7 +126,7 @@ class Setup:
         return cls(
             system=system_info(sys_, rate),
             model=sys_.make_model() if model is None else model,
-            gains=Gains.of(sys_.k1, sys_.k2, n) if gains is None else gains,
+            gains=sys_.default_gains() if gains is None else gains,
             reference_start=Reference(zeros, zeros, zeros) if reference_start is None else reference_start,
             match=match,
         )

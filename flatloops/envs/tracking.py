@@ -11,8 +11,11 @@ Spaces, for a system with n inputs:
 - action: the input u (n,) [N m or N], a ``Box`` at the plant's actuator limits (MuJoCo's
   ctrlrange; unbounded where the plant has none, as the nominal arm and AUV; half the effort
   limits under ``saturation``). MuJoCo clamps to the limits, as in the benchmark.
-- observation (5n,), float64: ``[x13, x46, p, v, a]``, the *measured* state (noisy in the noise
-  scenario) and the reference :math:`x_{13}^d, \dot x_{13}^d, \ddot x_{13}^d` at that instant.
+- observation, float64: ``[x13, x46, p, v, a]`` (5n values), the *measured* state (noisy in
+  the noise scenario) and the reference :math:`x_{13}^d, \dot x_{13}^d, \ddot x_{13}^d` at
+  that instant; for the elastic-joint arm (``FlexArm-v0``, ``FlexArmStiff-v0``) the state is
+  (q, theta), (q', theta') and the reference adds its jerk and snap: ``[x13, x46, p, v, a, j, s]``
+  (12 + 15 values).
 
 One episode is one run: ``duration * rate + 1`` control instants :math:`t_k = k T`. The action
 given at instant k is held for :math:`[t_k, t_{k+1})`; the one given at the last instant is
@@ -75,7 +78,9 @@ class TrackingEnv(gym.Env):
         n = self.system.n
         limits = self.case.plant.input_limits()
         self.action_space = spaces.Box(-limits, limits, shape=(n,), dtype=np.float64)
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(5 * n,), dtype=np.float64)
+        n_state = len(self.case.trajectory.initial_state()[0])
+        size = 2 * n_state + len(self.case.reference) * n  # state halves, reference and derivatives
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float64)
         self.episode: Episode | None = None
         self._first = True
         self._last = None
@@ -84,7 +89,7 @@ class TrackingEnv(gym.Env):
         """What a flatloops controller is given to drive this environment (nominal model,
         the system's default gains unless ``gains``), as the benchmark gives it."""
         sys_ = self.system
-        return self.case.setup(gains or Gains.of(sys_.k1, sys_.k2, sys_.n), match)
+        return self.case.setup(gains or sys_.default_gains(), match)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -122,7 +127,7 @@ class TrackingEnv(gym.Env):
 
     def _observe(self) -> np.ndarray:
         t, x13, x46, ref = self.episode.observe()
-        self._last = np.concatenate([x13, x46, ref.p, ref.v, ref.a])
+        self._last = np.concatenate([x13, x46, *ref])
         return self._last
 
     def _info(self) -> dict:
