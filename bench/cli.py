@@ -271,7 +271,7 @@ def _run(args: argparse.Namespace, system: System) -> int:
     if args.check:
         from bench.thresholds import violations
 
-        failed = violations(result.metrics, system.name, number, args.controller, args.scenario)
+        failed = violations(result.metrics, system.name, number, args.controller, args.scenario, duration)
         for line in failed:
             print(f"check FAILED: {line}", file=sys.stderr)
         if failed:

@@ -25,7 +25,8 @@ def load_thresholds() -> dict:
 
 #: The reduced matrix CI runs for the scenarios: per system, one trajectory and a duration [s]
 #: (every controller x every scenario, seed 0).
-CI_MATRIX = {"arm": (3, 10.0), "auv": (3, 20.0), "ur5": (3, 10.0), "panda": (3, 10.0)}
+CI_MATRIX = {"arm": (3, 10.0), "auv": (3, 20.0), "ur5": (3, 10.0), "panda": (3, 10.0),
+             "flexarm": (3, 10.0), "flexarm-stiff": (3, 10.0)}
 
 
 def ci_cases() -> list[dict]:
@@ -40,13 +41,8 @@ def ci_cases() -> list[dict]:
             if resolve(controller).supports(system)]
 
 
-def thresholds_for(system: str, trajectory: int, controller: str = "flatness",
-                   scenarios=("nominal",), duration: float | None = None) -> dict[str, tuple[float, float]]:
-    """Limits for one case: ``{metric: (lower, upper)}`` (lower is 0 where none is set).
-
-    The nominal flatness case of every trajectory at the system's default duration has an
-    entry; any controller and scenario has one on the CI matrix's trajectory and duration.
-    """
+def _entry(system: str, trajectory: int, controller: str, scenarios, duration: float | None) -> dict:
+    """The thresholds file's entry for one case (see :func:`thresholds_for`)."""
     table = load_thresholds()
     scenario = "+".join(scenarios)
     if (controller, scenario) == ("flatness", "nominal") and duration in (None, _default(system)):
@@ -58,7 +54,27 @@ def thresholds_for(system: str, trajectory: int, controller: str = "flatness",
     if entry is None:
         raise UnknownName(f"no CI thresholds for {system} trajectory {trajectory}, {controller}, "
                           f"{scenario}" + (f", {duration:g} s" if duration else ""))
+    return entry
+
+
+def thresholds_for(system: str, trajectory: int, controller: str = "flatness",
+                   scenarios=("nominal",), duration: float | None = None) -> dict[str, tuple[float, float]]:
+    """Limits for one case: ``{metric: (lower, upper)}`` (lower is 0 where none is set).
+
+    The nominal flatness case of every trajectory at the system's default duration has an
+    entry; any controller and scenario has one on the CI matrix's trajectory and duration. A
+    case measured to diverge (an entry with ``"status": "diverged"``) has no metric limits: it
+    must go on diverging (see :func:`expected_status`).
+    """
+    entry = _entry(system, trajectory, controller, scenarios, duration)
     return {name: (entry[name].get("lower", 0.0), entry[name]["limit"]) for name in CHECKED if name in entry}
+
+
+def expected_status(system: str, trajectory: int, controller: str = "flatness", scenarios=("nominal",),
+                    duration: float | None = None) -> str:
+    """The status the case was measured with: ``ok``, or ``diverged`` for a case where that is
+    the finding (the elastic arm at 100 Hz, say)."""
+    return _entry(system, trajectory, controller, scenarios, duration).get("status", "ok")
 
 
 def _default(system: str) -> float:
@@ -68,10 +84,13 @@ def _default(system: str) -> float:
 
 
 def violations(metrics: Metrics, system: str, trajectory: int, controller: str = "flatness",
-               scenarios=("nominal",)) -> list[str]:
-    """One line per metric outside its limits (empty when the case passes)."""
+               scenarios=("nominal",), duration: float | None = None) -> list[str]:
+    """One line per metric outside its limits, or a status other than the measured one (empty
+    when the case passes). ``duration``: the run's requested length [s] (default: the time it
+    reached, which is shorter for a run that failed)."""
     out = []
-    limits = thresholds_for(system, trajectory, controller, scenarios, metrics.duration)
+    duration = metrics.duration if duration is None else duration
+    limits = thresholds_for(system, trajectory, controller, scenarios, duration)
     for name, (lower, upper) in limits.items():
         value = getattr(metrics, name)
         if value is None:
@@ -83,6 +102,7 @@ def violations(metrics: Metrics, system: str, trajectory: int, controller: str =
         elif value < lower:
             out.append(f"{system} trajectory {trajectory}: {name} = {value:.6g} is below {lower:.6g} "
                        "(faster than the gains allow: the control law changed)")
-    if metrics.status != "ok":
-        out.append(f"{system} trajectory {trajectory}: run {metrics.status}")
+    expected = expected_status(system, trajectory, controller, scenarios, duration)
+    if metrics.status != expected:
+        out.append(f"{system} trajectory {trajectory}: run {metrics.status}, measured {expected}")
     return out

@@ -19,9 +19,11 @@ saturation     actuator limits in MuJoCo's ctrlrange, unknown to the controller:
 slow           control at 100 Hz with one sample of delay (the first period holds u = 0)
 =============  ===================================================================================
 
-Elastic-joint arm (flexarm, flexarm-stiff): nominal; noise of 1 mrad on link and rotor angles,
-10 mrad/s on their rates; slow (its inner loops at 60-600 /s do not survive 100 Hz: the run
-diverges, as it should be reported). Its mismatch, disturbance and saturation are to come.
+Elastic-joint arm (flexarm, flexarm-stiff): mismatch = the arm's 0.1 kg payload and link inertias
+x1.2, x0.8, x1.2, plus spring stiffness x0.8, x1.2, x0.8; noise of 1 mrad on link and rotor
+angles, 10 mrad/s on their rates; disturbance = the arm's link torques; saturation = rotor
+torque limits (10, 2.5, 0.5) N m (about 70 % of the fast references' peaks); slow as the others
+(its inner loops at 60-600 /s do not survive 100 Hz: every controller diverges, as reported).
 
 UR5 and Panda: mismatch = a 1 kg payload at the tool and link inertias x1.2, x0.8, ... alternating;
 noise as the arm; disturbance = a torque pulse of 5 % of each effort limit for 0.2 s at t = 2 s
@@ -148,7 +150,9 @@ SCENARIOS.register("nominal", Scenario("nominal", "the plant as the controller's
 SCENARIOS.register("mismatch", Scenario(
     "mismatch", "the plant differs from the controller's model (payload, inertias | added mass, damping)",
     {"arm": Conditions({"payload_mass": 0.1, "inertia_scale": (1.2, 0.8, 1.2)}),
-     "auv": Conditions({"params": _auv_mismatch()}), **_robot("mismatch")}))
+     "auv": Conditions({"params": _auv_mismatch()}), **_robot("mismatch"),
+     **{name: Conditions({"payload_mass": 0.1, "inertia_scale": (1.2, 0.8, 1.2),
+                          "stiffness_scale": (0.8, 1.2, 0.8)}) for name in FLEX_NAMES}}))
 SCENARIOS.register("noise", Scenario(
     "noise", "Gaussian measurement noise on positions and velocities, seeded",
     {"arm": Conditions(noise_std=((1e-3,) * 3, (1e-2,) * 3), random=True),
@@ -159,11 +163,13 @@ SCENARIOS.register("disturbance", Scenario(
     "disturbance", "external torque pulse and sinusoid | ocean current and a slowly varying force",
     {"arm": Conditions({"disturbance": _arm_disturbance}),
      "auv": Conditions({"current": (0.2, 0.1), "external_force": _auv_slow_force}),
-     **_robot("disturbance")}))
+     **_robot("disturbance"),
+     **{name: Conditions({"disturbance": _arm_disturbance}) for name in FLEX_NAMES}}))
 SCENARIOS.register("saturation", Scenario(
     "saturation", "actuator limits in the plant (ctrlrange), unknown to the controller",
     {"arm": Conditions({"ctrl_limits": (10.0, 5.0, 1.5)}),
-     "auv": Conditions({"ctrl_limits": (40.0, 40.0, 1.0)}), **_robot("saturation")}))
+     "auv": Conditions({"ctrl_limits": (40.0, 40.0, 1.0)}), **_robot("saturation"),
+     **{name: Conditions({"ctrl_limits": (10.0, 2.5, 0.5)}) for name in FLEX_NAMES}}))
 SCENARIOS.register("slow", Scenario("slow", "control at 100 Hz with one sample of delay",
                                     _both(Conditions(rate=100.0, delay=1))))
 

@@ -4,6 +4,8 @@ linear error system of the gains predicts."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -190,3 +192,37 @@ def test_the_command_line_runs_the_flex_arm_and_lists_it(tmp_path):
     assert refused.returncode == 2
     assert refused.stderr.strip() == ("bench: error: controller 'pd' supports arm, auv, ur5, panda, not "
                                       "'flexarm'")
+
+
+class DroppedDynamicsRate(FlexArmModel):
+    """A wrong derivative of the virtual control alpha_2: its time derivatives without those of
+    the link dynamics (alpha_2' = q', alpha_2'' = q'', the RNEA jets' rate terms dropped)."""
+
+    def stage_inverse(self, stage, x13, x46, rate, states):
+        out = super().stage_inverse(stage, x13, x46, rate, states)
+        return [out[0], states[1][0], states[1][1]] if stage == 2 else out
+
+
+class SignError(SuccessiveLoops):
+    """The reference velocity fed forward with the wrong sign."""
+
+    def step(self, t, x13, x46, ref):
+        return super().step(t, x13, x46, ref._replace(v=-ref.v))
+
+
+@pytest.mark.parametrize("mutant", ["dropped derivative term", "stiffness +10 %", "sign error"])
+def test_ci_thresholds_catch_a_broken_four_stage_law(mutant):
+    from bench.thresholds import violations
+    from flatloops.metrics import compute_metrics
+
+    system = SYSTEMS.get("flexarm")
+    case = prepare_case(system, 3, 10.0)
+    setup = case.setup(system.default_gains())
+    if mutant == "dropped derivative term":  # measured: rms 1.73e-3 against the limit 1.29e-3
+        setup = replace(setup, model=DroppedDynamicsRate(asset_path("flex_arm.xml"), SOFT, J))
+    elif mutant == "stiffness +10 %":
+        setup = replace(setup, model=FlexArmModel(asset_path("flex_arm.xml"), 1.1 * SOFT, J))
+    law = (SignError if mutant == "sign error" else SuccessiveLoops)(setup)
+    with case.plant as plant:
+        run = simulate(plant, law, case.trajectory, 10.0, 1000.0, reference=case.reference)
+    assert violations(compute_metrics(run, system.steady_after), "flexarm", 3, duration=10.0) != []

@@ -5,7 +5,8 @@ the inputs are the rotor torques [N m].
 
 Perturbations, as for the planar arm (:mod:`flatloops.plants.serial`): a payload at the end
 effector, link inertia factors, rotor torque limits, an external link torque; and
-``stiffness`` [N m/rad], the springs' K (the soft or stiff setting, or a stiffness error).
+``stiffness`` [N m/rad], the springs' K (the soft or stiff setting), and ``stiffness_scale``,
+factors on it (a stiffness the controller's model does not know).
 """
 
 from __future__ import annotations
@@ -35,9 +36,10 @@ class FlexArmPlant(MujocoPlant):
     value) and the perturbations of the module docstring."""
 
     def __init__(self, stiffness=SOFT, payload_mass: float = 0.0, inertia_scale=None, ctrl_limits=None,
-                 disturbance: Callable[[float], np.ndarray] | None = None):
+                 disturbance: Callable[[float], np.ndarray] | None = None, stiffness_scale=1.0):
         model = build_model(FLEX_ARM, payload_mass, inertia_scale)
-        k = np.broadcast_to(np.asarray(stiffness, float), (len(LINKS),))
+        k = np.broadcast_to(np.asarray(stiffness, float) * np.asarray(stiffness_scale, float),
+                            (len(LINKS),))
         if not np.all(np.isfinite(k) & (k > 0)):
             raise InvalidParameter(f"spring stiffness must be finite and > 0 N m/rad, got {k.tolist()}")
         for i in range(len(LINKS)):
