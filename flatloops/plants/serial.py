@@ -78,18 +78,24 @@ class SerialArmPlant(MujocoPlant):
     """MuJoCo plant of a serial manipulator (see the module docstring for the options)."""
 
     def __init__(self, spec: SerialArmSpec, payload_mass: float = 0.0, inertia_scale=None,
-                 ctrl_limits=None, disturbance: Callable[[float], np.ndarray] | None = None):
+                 ctrl_limits=None, disturbance: Callable[[float], np.ndarray] | None = None, *,
+                 model: mujoco.MjModel | None = None, extra_joints: tuple[str, ...] = (),
+                 actuators: tuple[str, ...] | None = None):
+        """``model``: an already built (and edited) model of ``spec``; ``extra_joints``: joints
+        measured after the links (the elastic arm's rotors); ``actuators``: the actuators, when
+        they are not the link joints' motors."""
         self.spec = spec
-        model = build_model(spec, payload_mass, inertia_scale)
-        super().__init__(model, list(spec.joints), list(spec.joints), ctrl_limits)
+        model = build_model(spec, payload_mass, inertia_scale) if model is None else model
+        super().__init__(model, [*spec.joints, *extra_joints], list(actuators or spec.joints), ctrl_limits)
         self.disturbance = disturbance
+        self._links = self.dof_index[: len(spec.joints)]
         self._bodies = [int(model.jnt_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)])
                         for j in spec.joints]
         self._base = int(model.body_parentid[self._bodies[0]])
 
     def step(self, substeps: int = 1) -> bool:
         if self.disturbance is not None:
-            self.data.qfrc_applied[self.dof_index] = self.disturbance(self.data.time)
+            self.data.qfrc_applied[self._links] = self.disturbance(self.data.time)
         return super().step(substeps)
 
     def draw(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -105,7 +111,7 @@ class SerialArmPlant(MujocoPlant):
         tool = np.asarray(self.spec.tool)
         out = np.empty((len(q), len(self._bodies) + 2, 3))
         for k, qk in enumerate(q):
-            scratch.qpos[self.qpos_index] = qk
+            scratch.qpos[self.qpos_index[: len(qk)]] = qk  # the links (and any extra joints)
             mujoco.mj_kinematics(self.model, scratch)
             out[k, 0] = scratch.xpos[self._base]
             out[k, 1:-1] = scratch.xpos[self._bodies]
