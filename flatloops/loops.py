@@ -97,7 +97,8 @@ class LoopsResult(NamedTuple):
     lyapunov: float
 
 
-def successive_loops(model, gains, x13: np.ndarray, x46: np.ndarray, reference) -> LoopsResult:
+def successive_loops(model, gains, x13: np.ndarray, x46: np.ndarray, reference,
+                     backstepping: bool = False) -> LoopsResult:
     r"""The successive loops for a chain of ``model.stages`` stages (paper Section 2).
 
     With :math:`\alpha_0 = x_1^d` (the reference, ``reference[k]`` its k-th time derivative) and
@@ -112,6 +113,11 @@ def successive_loops(model, gains, x13: np.ndarray, x46: np.ndarray, reference) 
     of :math:`\alpha_i` from the jet of the rate :math:`\dot\alpha_{i-1} - K_i z_i`. For two
     stages this is Eq. 40-41 / 56-57 operation for operation.
 
+    With ``backstepping`` the rate of stage i > 1 also has the cross term
+    :math:`-g_{i-1}^T z_{i-1}` (the paper's Appendix, Eq. 66, for n stages; its jet from the
+    model's :meth:`coupling_transpose`), which makes :math:`\dot V = -\sum z_i^T K_i z_i` for
+    any gains.
+
     Args:
         model: a :class:`~flatloops.models.base.TriangularModel` (or any model with
             ``stages``, ``stage_states`` and ``stage_inverse``).
@@ -124,15 +130,19 @@ def successive_loops(model, gains, x13: np.ndarray, x46: np.ndarray, reference) 
     alpha = reference
     errors, virtual = [], []
     v = 0.0
+    zs = None
     for s in range(n):  # plain loops: this runs at every control step
         x, k = states[s], gains[s]
         rate = []
+        cross = model.coupling_transpose(s, x13, x46, zs[: n - s], states) if backstepping and s else None
+        zs = []
         for j in range(n - s):
             z = x[j] - alpha[j]
+            zs.append(z)
             if j == 0:
                 errors.append(z)
                 v += float(z @ z)
-            rate.append(alpha[j + 1] - k * z)
+            rate.append(alpha[j + 1] - k * z if cross is None else alpha[j + 1] - k * z - cross[j])
         alpha = model.stage_inverse(s + 1, x13, x46, rate, states)
         virtual.append(alpha)
     return LoopsResult(alpha[0], virtual[:-1], errors, 0.5 * v)

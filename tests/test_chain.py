@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 from flatloops.gains import Gains
-from flatloops.loops import chain_gain_condition, lyapunov_gain_condition
+from flatloops.loops import chain_gain_condition, lyapunov_gain_condition, successive_loops
 from flatloops.models.rnea_jets import RneaJets
 from flatloops.paths import asset_path
 
@@ -99,3 +99,44 @@ def test_rnea_jets_see_gravity_on_a_tilted_arm():
     tau = jets.torque(q, v, w)
     np.testing.assert_allclose(tau[0], pin.rnea(model, data, q[0], v[0], w[0]), atol=1e-12)
     assert np.abs(pin.computeGeneralizedGravity(model, data, q[0])).max() > 1.0  # gravity acts
+
+
+def _v_rate(model, gains, x13, x46, ref, backstepping):
+    """dV/dt along the exact model's motion under the law (central difference of V), the law's
+    errors z_i, and its input."""
+    res = successive_loops(model, gains, x13, x46, ref, backstepping=backstepping)
+    q, theta, dq, dtheta = model.split(x13, x46)
+    ddq = model.link_acceleration(q, dq, theta)
+    ddtheta = (res.u - model.stiffness * (theta - q)) / model.rotor_inertia
+    x13_dot, x46_dot = np.concatenate([dq, dtheta]), np.concatenate([ddq, ddtheta])
+    h = 1e-7
+    ahead, behind = (successive_loops(model, gains, x13 + s * h * x13_dot, x46 + s * h * x46_dot, ref,
+                                      backstepping=backstepping).lyapunov for s in (1.0, -1.0))
+    return (ahead - behind) / (2 * h), res.errors
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_four_stage_v_rates_are_the_closed_form_ones(seed):
+    """On the elastic arm holding a pose: backstepping's V' = -sum z_i K_i z_i exactly (any
+    gains); the successive loops' V' = -sum z_i K_i z_i + sum z_i g_i z_(i+1), with the
+    couplings g_1 = g_3 = I and g_2 = M^-1 K the paper's Eq. 44 drops."""
+    from flatloops.controllers.base import Setup
+    from flatloops.systems import SYSTEMS
+
+    system = SYSTEMS.get("flexarm")
+    model, gains = Setup.of("flexarm").model, system.default_gains().stages
+    rng = np.random.default_rng(seed)
+    p, zero = np.array([0.3, 0.6, 0.4]), np.zeros(3)
+    ref = (p, zero, zero, zero, zero)
+    x13 = np.concatenate([p + rng.normal(scale=0.01, size=3), p + rng.normal(scale=0.01, size=3)])
+    x46 = rng.normal(scale=0.1, size=6)
+    v_rate, z = _v_rate(model, gains, x13, x46, ref, backstepping=True)
+    damping = -sum(float(zi @ (k * zi)) for zi, k in zip(z, gains, strict=True))
+    assert v_rate == pytest.approx(damping, rel=1e-6)
+    v_rate, z = _v_rate(model, gains, x13, x46, ref, backstepping=False)
+    m = pin.crba(model.pin_model, model.pin_data, x13[:3])
+    g2 = np.linalg.solve(np.triu(m) + np.triu(m, 1).T, np.diag(model.stiffness))
+    damping = -sum(float(zi @ (k * zi)) for zi, k in zip(z, gains, strict=True))
+    coupling = float(z[0] @ z[1] + z[1] @ (g2 @ z[2]) + z[2] @ z[3])
+    assert v_rate == pytest.approx(damping + coupling, rel=1e-6)
+    assert abs(coupling) > 1e-3 * abs(damping)  # the coupling is there to be dropped

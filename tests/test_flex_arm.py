@@ -188,7 +188,7 @@ def test_the_command_line_runs_the_flex_arm_and_lists_it(tmp_path):
     assert (tmp_path / "runs" / "flexarm-traj1-d1s-k4_150.rrd").is_file()
     listed = run_bench("--list", cwd=tmp_path).stdout
     assert "flexarm-stiff" in listed
-    refused = run_bench("flexarm", "--traj", "3", "--controller", "pd", cwd=tmp_path)
+    refused = run_bench("flexarm", "--traj", "3", "--controller", "pd", cwd=tmp_path)  # two stages only
     assert refused.returncode == 2
     assert refused.stderr.strip() == ("bench: error: controller 'pd' supports arm, auv, ur5, panda, not "
                                       "'flexarm'")

@@ -82,7 +82,7 @@ SUITE_FLEX = REPO / "docs" / "suite-flex" / "results.jsonl"
 
 @pytest.mark.parametrize("marker, results, size", [("leaderboard", SUITE, 512),
                                                    ("leaderboard:robots", SUITE_ROBOTS, 512),
-                                                   ("leaderboard:flex", SUITE_FLEX, 512)])
+                                                   ("leaderboard:flex", SUITE_FLEX, 640)])
 def test_readme_leaderboard_is_the_suites_leaderboard_of_the_committed_rows(marker, results, size):
     from bench.leaderboard import leaderboard
     from bench.suite import read_rows

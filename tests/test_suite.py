@@ -143,7 +143,7 @@ def ci_matrix_rows():
 
 def test_ci_matrix_covers_every_controller_and_scenario(ci_matrix_rows):
     seen = {(c["system"], c["controller"], c["scenario"]) for c, _ in ci_matrix_rows}
-    assert len(seen) == 4 * 4 * 6 + 2 * 4 * 6  # rigid systems x their controllers x scenarios, elastic ones
+    assert len(seen) == 4 * 4 * 6 + 2 * 5 * 6  # rigid systems x their controllers x scenarios, elastic ones
 
 
 def test_ci_matrix_meets_its_thresholds(ci_matrix_rows):

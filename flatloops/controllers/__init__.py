@@ -4,7 +4,8 @@ Built in, with ``setup.match`` (the default) every one gets the nominal closed-l
 -k1, -k2 of ``flatness``:
 
 - ``flatness``: the paper's successive loops with K1, K2;
-- ``backstepping``: Eq. 66 with the matched gains of :func:`backstepping.matched_gains`
+- ``backstepping``: Eq. 66 (n stages: -g^T z cross terms), two stages with the matched gains of
+  :func:`backstepping.matched_gains`
   (``match=False``: K1, K2 as given);
 - ``ctc``: computed torque, Kp = K1 K2, Kd = K1 + K2;
 - ``pd``: PD with Kp = M0 K1 K2, Kd = M0 (K1 + K2), M0 the model's inertia at the start;

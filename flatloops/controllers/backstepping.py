@@ -25,7 +25,7 @@ from flatloops.controllers.base import ControlOutput
 from flatloops.controllers.flatness import SuccessiveLoops
 from flatloops.errors import InvalidParameter
 from flatloops.gains import Gains
-from flatloops.loops import lyapunov
+from flatloops.loops import successive_loops
 
 
 def matched_gains(gains: Gains) -> Gains:
@@ -43,21 +43,19 @@ def matched_gains(gains: Gains) -> Gains:
 
 
 class Backstepping(SuccessiveLoops):
-    """Eq. 66: :class:`SuccessiveLoops` with the cross term :math:`-R^T e_{13}` in stage 2."""
+    """Eq. 66 for n stages: :class:`SuccessiveLoops` with the cross term
+    :math:`-g_{i-1}^T z_{i-1}` in every stage after the first (two stages: :math:`-R^T e_{13}`)."""
 
     name = "backstepping"
-    systems = ("arm", "auv", "ur5", "panda")  # a two-stage law
-    description = "backstepping (paper Appendix, Eq. 66): successive loops plus the cross term -R^T e13"
+    description = "backstepping (paper Appendix, Eq. 66, n stages): successive loops plus -g^T z cross terms"
 
     def gains_for(self, setup):
-        return matched_gains(setup.gains) if setup.match else setup.gains
-
-    def stage2_rate(self, x13, x46, e13, x46_star_dot, e46):
-        cross, _ = self.model.stage1.pull_back(x13, x46, e13, e13)  # R^T e13
-        return x46_star_dot - self.gains.k2 * e46 - cross
+        """Two stages: the matched gains (unless ``match`` is off); more stages: as given (no
+        closed form matches n poles)."""
+        if setup.match and len(setup.gains.stages) == 2:
+            return matched_gains(setup.gains)
+        return setup.gains
 
     def step(self, t, x13, x46, ref):
-        p, v, a = ref
-        e13, x46_star, x46_star_dot, e46 = self.outer_loop(x13, x46, p, v, a)
-        u = self.model.input_for(x13, x46, self.stage2_rate(x13, x46, e13, x46_star_dot, e46))
-        return ControlOutput(u, x46_star, x46_star_dot, lyapunov(e13, e46))
+        u, virtual, _, v = successive_loops(self.model, self._stages, x13, x46, ref, backstepping=True)
+        return ControlOutput(u, virtual[0][0], virtual[0][1], v)

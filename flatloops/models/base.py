@@ -46,6 +46,11 @@ class TriangularModel(ABC):
         if stage == 1:
             return list(self.stage1.pull_back(x13, x46, rate[0], rate[1]))
         return [self.input_for(x13, x46, rate[0])]
+
+    def coupling_transpose(self, stage: int, x13, x46, z: list[np.ndarray], states) -> list[np.ndarray]:
+        """The jet of :math:`g_{stage}^T z` (backstepping's cross term) from the jet of z; for two
+        stages only stage 1 with the value alone: :math:`R^T z_1`."""
+        return [self.stage1.pull_back(x13, x46, z[0], z[0])[0]]
     input_method: str = "g^-1 (a - f) with a linear solve"  #: how input_for computes u, for reports
 
     @abstractmethod

@@ -98,3 +98,18 @@ class FlexArmModel:
             return [states[0][k] + tau[k] / self.stiffness for k in range(3)]
         q, theta, _, _ = self.split(x13, x46)
         return [self.rotor_inertia * rate[0] + self.stiffness * (theta - q)]
+
+    def coupling_transpose(self, stage, x13, x46, z, states):
+        r"""The jet of :math:`g_{stage}^T z`: z itself for stages 1 and 3 (g = I); for stage 2,
+        :math:`g_2^T z = K M^{-1} z` and its derivative
+        :math:`K(M^{-1}\dot z - M^{-1}\dot M M^{-1} z)`, :math:`\dot M = C + C^T`."""
+        if stage != 2:
+            return z
+        q, _, dq, _ = self.split(x13, x46)
+        model, data = self.pin_model, self.pin_data
+        minv = pin.computeMinverse(model, data, q).copy()
+        out = [self.stiffness * (minv @ z[0])]
+        if len(z) > 1:
+            c = pin.computeCoriolisMatrix(model, data, q, dq)
+            out.append(self.stiffness * (minv @ z[1] - minv @ ((c + c.T) @ (minv @ z[0]))))
+        return out
