@@ -17,6 +17,9 @@ fastest of ``--repeat`` timings:
   interface's cost (target at most 1.10);
 - ``two_stage``: the specialised two-stage law that the generic n-stage one replaced (stage 1,
   stage 2, the model call and a tuple of the results), for what the generality costs;
+- ``numpy_jets`` (chains, the elastic arm): the same law with the NumPy RNEA jets, the reference
+  implementation of the compiled ones (``flatloops/native/rnea_jets.c``); target for the law
+  through the interface on the 3-link elastic arm: at most 40 us;
 - ``recording``: writing the .rrd of the run, per step;
 - ``loop``: :func:`flatloops.sim.simulate`, everything but recording;
 - ratios: loop / (mj_step + model) (target below 4 for the arm) and loop / (mj_step + callback +
@@ -38,6 +41,7 @@ from flatloops.case import record_case, run_case
 from flatloops.controllers import ControlOutput, Setup, SuccessiveLoops, as_output
 from flatloops.loops import lyapunov, successive_loops
 from flatloops.models.base import TriangularModel
+from flatloops.models.rnea_jets import RneaJets
 from flatloops.plants import callbacks
 from flatloops.sim import check_timing, simulate
 from flatloops.systems import SYSTEMS
@@ -121,12 +125,24 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
                 if out.u.shape != (n,):
                     raise AssertionError
 
-        gains = controller.gains.stages
+        gains = controller.stage_gains
 
         def direct():  # the same law without the interface: successive_loops(x13, x46, (p, v, a))
             for k in range(steps):
                 x13, x46 = states[k]
                 successive_loops(model, gains, x13, x46, tuple(f[k] for f in ref))
+
+        numpy_model = None
+        if chain:  # the same model with the NumPy reference jets
+            numpy_model = system.make_model()
+            numpy_model.jets = RneaJets(numpy_model.pin_model)
+
+        numpy_steps = min(steps, 1000)  # the slow reference: a second of control steps is enough
+
+        def numpy_jets():
+            for k in range(numpy_steps):
+                x13, x46 = states[k]
+                successive_loops(numpy_model, gains, x13, x46, tuple(f[k] for f in ref))
 
         def two_stage():  # the specialised two-stage law the generic n-stage one replaced
             law = controller
@@ -143,9 +159,10 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
         f["model"] = _best(repeat, model_call) / steps
         f["model_literal"] = float("nan") if chain else _best(repeat, literal_model_call) / steps
         # alternated, so that both see the same machine: the ratio is what counts
-        timed = _best_alternating(max(repeat, 5), control, direct, *([] if chain else [two_stage]))
+        timed = _best_alternating(max(repeat, 5), control, direct, numpy_jets if chain else two_stage)
         f["controller"], f["direct"] = timed[0] / steps, timed[1] / steps
         f["two_stage"] = float("nan") if chain else timed[2] / steps
+        f["numpy_jets"] = timed[2] / numpy_steps if chain else float("nan")
         f["interface"] = f["controller"] / f["direct"]
         f["controller_logic"] = f["controller"] - f["model"]
         f["loop"] = _best(repeat, lambda: simulate(plant, controller, traj, duration, RATE)) / steps
@@ -174,14 +191,22 @@ def main(args: argparse.Namespace) -> int:
             (f"model call ({model})", f["model"]),
             ("model, paper's literal g^-1 (a - f) with solve", f["model_literal"]),
             ("controller through the interface (law incl. model)", f["controller"]),
+            ("the same law with the NumPy RNEA jets", f["numpy_jets"]),
             ("the same law called directly (no interface)", f["direct"]),
             ("two-stage law before the n-stage engine", f["two_stage"]),
             ("controller logic (law minus model call)", f["controller_logic"]),
             ("recording (.rrd, per step)", f["recording"]),
             ("whole loop (simulate)", f["loop"]),
         ]
+        chain = f["numpy_jets"] == f["numpy_jets"]
         for label, seconds in rows:
-            print(f"  {label:<50} {seconds * 1e6:8.2f}")
+            if seconds != seconds:  # nan: does not apply to this system
+                continue
+            note = "   (target <= 40)" if chain and label.startswith("controller through") else ""
+            print(f"  {label:<50} {seconds * 1e6:8.2f}{note}")
+        if chain:
+            print(f"  {'compiled jets: NumPy law / compiled law':<50} "
+                  f"{f['numpy_jets'] / f['direct']:8.2f}")
         print(f"  {'interface cost: controller / direct call':<50} {f['interface']:8.2f}   (target <= 1.10)")
         print(f"  {'loop / (mj_step + model call)':<50} {f['ratio']:8.2f}"
               + ("   (target < 4)" if name == "arm" else ""))

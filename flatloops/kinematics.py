@@ -36,6 +36,10 @@ class Stage1Map(ABC):
         """:math:`(R^T w,\\; \\dot{(R^T)} w + R^T \\dot w)`, the time derivative taken along
         :math:`\\dot x_{13} = R x_{46}`."""
 
+    def pull_back_jet(self, x13: np.ndarray, x46: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """:meth:`pull_back` of the jet ``w`` (rows :math:`w, \\dot w`), as a jet."""
+        return np.array(self.pull_back(x13, x46, w[0], w[1]))
+
     @abstractmethod
     def matrix(self, x13: np.ndarray) -> np.ndarray:
         """:math:`R(x_{13})` as a matrix."""
@@ -52,6 +56,9 @@ class Identity(Stage1Map):
 
     def pull_back(self, x13, x46, w, w_dot):
         return w, w_dot
+
+    def pull_back_jet(self, x13, x46, w):
+        return w
 
     def matrix(self, x13):
         return np.eye(self.n)

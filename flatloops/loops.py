@@ -85,14 +85,14 @@ class LoopsResult(NamedTuple):
 
     Attributes:
         u: the input (the last stage's virtual control).
-        virtual: the jets of the virtual controls :math:`\\alpha_1, \\dots, \\alpha_{n-1}` (value
-            first, then as many time derivatives as the next stages need).
+        virtual: the jets of the virtual controls :math:`\\alpha_1, \\dots, \\alpha_{n-1}` (row k
+            the k-th time derivative, as many as the next stages need).
         errors: :math:`z_1, \\dots, z_n`, :math:`z_i = x_i - \\alpha_{i-1}`.
         lyapunov: :math:`V = \\tfrac12 \\sum_i |z_i|^2`.
     """
 
     u: np.ndarray
-    virtual: list[list[np.ndarray]]
+    virtual: list[np.ndarray]
     errors: list[np.ndarray]
     lyapunov: float
 
@@ -113,6 +113,10 @@ def successive_loops(model, gains, x13: np.ndarray, x46: np.ndarray, reference,
     of :math:`\alpha_i` from the jet of the rate :math:`\dot\alpha_{i-1} - K_i z_i`. For two
     stages this is Eq. 40-41 / 56-57 operation for operation.
 
+    A *jet* is an array whose row k is the k-th time derivative; stage i (counted from 0) needs
+    ``stages - i`` rows of its state and of :math:`\alpha_{i-1}`. Each stage is three array
+    operations on whole jets, the same elementwise arithmetic as row by row.
+
     With ``backstepping`` the rate of stage i > 1 also has the cross term
     :math:`-g_{i-1}^T z_{i-1}` (the paper's Appendix, Eq. 66, for n stages; its jet from the
     model's :meth:`coupling_transpose`), which makes :math:`\dot V = -\sum z_i^T K_i z_i` for
@@ -121,31 +125,30 @@ def successive_loops(model, gains, x13: np.ndarray, x46: np.ndarray, reference,
     Args:
         model: a :class:`~flatloops.models.base.TriangularModel` (or any model with
             ``stages``, ``stage_states`` and ``stage_inverse``).
-        gains: :math:`K_1, \dots, K_n` [1/s], one array per stage.
+        gains: :math:`K_1, \dots, K_n` [1/s], one array per stage: shaped (n,), or already
+            repeated over the rows of the stage's jet (``stages - i`` rows; cheaper per call).
         x13, x46: the measured configuration and velocity.
-        reference: :math:`x_1^d` and its first ``stages`` time derivatives.
+        reference: :math:`x_1^d` and its first ``stages`` time derivatives (rows).
     """
     n = model.stages
     states = model.stage_states(x13, x46)
-    alpha = reference
+    alpha = np.asarray(reference[:])  # [:] : a plain tuple, which NumPy converts faster
     errors, virtual = [], []
     v = 0.0
-    zs = None
+    z = None
     for s in range(n):  # plain loops: this runs at every control step
-        x, k = states[s], gains[s]
-        rate = []
-        cross = model.coupling_transpose(s, x13, x46, zs[: n - s], states) if backstepping and s else None
-        zs = []
-        for j in range(n - s):
-            z = x[j] - alpha[j]
-            zs.append(z)
-            if j == 0:
-                errors.append(z)
-                v += float(z @ z)
-            rate.append(alpha[j + 1] - k * z if cross is None else alpha[j + 1] - k * z - cross[j])
+        rows = n - s
+        cross = model.coupling_transpose(s, x13, x46, z[:rows], states) if backstepping and s else None
+        z = states[s] - alpha[:rows]
+        rate = alpha[1:rows + 1] - gains[s] * z
+        if cross is not None:
+            rate = rate - cross
+        error = z[0]
+        errors.append(error)
+        v += error.dot(error)  # ndarray.dot: the same product as @, without float()'s cost
         alpha = model.stage_inverse(s + 1, x13, x46, rate, states)
         virtual.append(alpha)
-    return LoopsResult(alpha[0], virtual[:-1], errors, 0.5 * v)
+    return LoopsResult(alpha[0], virtual[:-1], errors, float(0.5 * v))
 
 
 def chain_gain_condition(gains, couplings) -> bool:

@@ -27,7 +27,8 @@ def wheel(tmp_path_factory) -> Path:
 
 def test_wheel_holds_assets_thresholds_and_all_modules(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
-    assert {"flatloops/assets/planar_arm.xml", "bench/thresholds.json", "flatloops/py.typed"} <= names
+    assert {"flatloops/assets/planar_arm.xml", "bench/thresholds.json", "flatloops/py.typed",
+            "flatloops/native/rnea_jets.c"} <= names
     for package in ("flatloops", "bench"):
         for source in (REPO / package).rglob("*.py"):
             assert source.relative_to(REPO).as_posix() in names

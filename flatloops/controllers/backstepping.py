@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from flatloops.controllers.base import ControlOutput
-from flatloops.controllers.flatness import SuccessiveLoops
+from flatloops.controllers.flatness import SuccessiveLoops, _output
 from flatloops.errors import InvalidParameter
 from flatloops.gains import Gains
 from flatloops.loops import successive_loops
@@ -57,5 +57,6 @@ class Backstepping(SuccessiveLoops):
         return setup.gains
 
     def step(self, t, x13, x46, ref):
-        u, virtual, _, v = successive_loops(self.model, self._stages, x13, x46, ref, backstepping=True)
-        return ControlOutput(u, virtual[0][0], virtual[0][1], v)
+        u, virtual, _, v = successive_loops(self.model, self.stage_gains, x13, x46, ref, backstepping=True)
+        star = virtual[0]  # the jet of x46*
+        return _output(ControlOutput, (u, star[0], star[1], v))

@@ -11,9 +11,13 @@ with the analytic :math:`\dot x_{46}^*` of :func:`flatloops.loops.outer_loop` (s
 
 from __future__ import annotations
 
+import numpy as np
+
 from flatloops.controllers.base import Controller, ControlOutput, Setup
 from flatloops.gains import Gains
 from flatloops.loops import outer_loop, successive_loops
+
+_output = tuple.__new__  # builds the NamedTuple without its Python-level __new__ (every step)
 
 
 class SuccessiveLoops(Controller):
@@ -33,7 +37,8 @@ class SuccessiveLoops(Controller):
         self.gains = self.gains_for(setup)
         self._stage1 = self.model.stage1
         self._k1 = self.gains.k1
-        self._stages = self.gains.stages
+        stages = self.gains.stages  # each stage's gain as a whole jet: no broadcasting per step
+        self.stage_gains = [np.tile(k, (len(stages) - s, 1)) for s, k in enumerate(stages)]
 
     def gains_for(self, setup: Setup) -> Gains:
         """The gains this law runs with (the setup's; backstepping matches them)."""
@@ -48,5 +53,6 @@ class SuccessiveLoops(Controller):
         return x46_star_dot - self.gains.k2 * e46
 
     def step(self, t, x13, x46, ref):
-        u, virtual, _, v = successive_loops(self.model, self._stages, x13, x46, ref)
-        return ControlOutput(u, virtual[0][0], virtual[0][1], v)
+        u, virtual, _, v = successive_loops(self.model, self.stage_gains, x13, x46, ref)
+        star = virtual[0]  # the jet of x46*
+        return _output(ControlOutput, (u, star[0], star[1], v))

@@ -33,24 +33,24 @@ class TriangularModel(ABC):
     stage1: Stage1Map
     stages: int = 2
 
-    def stage_states(self, x13: np.ndarray, x46: np.ndarray) -> list[list[np.ndarray]]:
-        """The jet of each stage's state, as far as the loops need it: ``[[x13, x13'], [x46]]``
-        with :math:`\\dot x_{13} = R x_{46}`."""
-        return [[x13, self.stage1.rate(x13, x46)], [x46]]
+    def stage_states(self, x13: np.ndarray, x46: np.ndarray) -> list[np.ndarray]:
+        """The jet of each stage's state (rows: value, derivatives), as far as the loops need
+        it: ``[[x13, x13'], [x46]]`` with :math:`\\dot x_{13} = R x_{46}`."""
+        return [np.array((x13, self.stage1.rate(x13, x46))), x46[None]]
 
-    def stage_inverse(self, stage: int, x13: np.ndarray, x46: np.ndarray, rate: list[np.ndarray],
-                      states: list[list[np.ndarray]]) -> list[np.ndarray]:
+    def stage_inverse(self, stage: int, x13: np.ndarray, x46: np.ndarray, rate: np.ndarray,
+                      states: list[np.ndarray]) -> np.ndarray:
         """The jet of stage ``stage``'s virtual control (the input for the last stage), given
         the jet ``rate`` that the stage's state must follow: stage 1, :math:`(R^T w, (R^T w)')`;
         stage 2, :math:`u = g^{-1}(\\dot x_{46}^* - f)`."""
         if stage == 1:
-            return list(self.stage1.pull_back(x13, x46, rate[0], rate[1]))
-        return [self.input_for(x13, x46, rate[0])]
+            return self.stage1.pull_back_jet(x13, x46, rate)
+        return self.input_for(x13, x46, rate[0])[None]
 
-    def coupling_transpose(self, stage: int, x13, x46, z: list[np.ndarray], states) -> list[np.ndarray]:
+    def coupling_transpose(self, stage: int, x13, x46, z: np.ndarray, states) -> np.ndarray:
         """The jet of :math:`g_{stage}^T z` (backstepping's cross term) from the jet of z; for two
         stages only stage 1 with the value alone: :math:`R^T z_1`."""
-        return [self.stage1.pull_back(x13, x46, z[0], z[0])[0]]
+        return self.stage1.pull_back(x13, x46, z[0], z[0])[0][None]
     input_method: str = "g^-1 (a - f) with a linear solve"  #: how input_for computes u, for reports
 
     @abstractmethod

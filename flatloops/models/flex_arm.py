@@ -38,7 +38,7 @@ import pinocchio as pin
 
 from flatloops.errors import InvalidParameter
 from flatloops.kinematics import Identity
-from flatloops.models.rnea_jets import RneaJets
+from flatloops.models.rnea_jets import rnea_jets
 
 LINK_JOINTS = ("shoulder", "elbow", "wrist")
 
@@ -68,7 +68,7 @@ class FlexArmModel:
         for name, value in (("stiffness", self.stiffness), ("rotor_inertia", self.rotor_inertia)):
             if not np.all(np.isfinite(value) & (value > 0)):
                 raise InvalidParameter(f"{name} must be finite and > 0, got {value.tolist()}")
-        self.jets = RneaJets(self.pin_model)
+        self.jets = rnea_jets(self.pin_model)
         self.stage1 = Identity(self.n)
 
     def split(self, x13: np.ndarray, x46: np.ndarray):
@@ -81,23 +81,24 @@ class FlexArmModel:
         return pin.aba(self.pin_model, self.pin_data, q, dq, self.stiffness * (theta - q)).copy()
 
     def stage_states(self, x13, x46):
-        """Jets ``[[q, q', q'', q'''], [q', q'', q'''], [theta, theta'], [theta']]``; q'' and
-        q''' from the model."""
+        """Jets, rows value first: ``(q, q', q'', q''')``, ``(q', q'', q''')``, ``(theta,
+        theta')``, ``(theta',)``; q'' and q''' from the model. The second and fourth are views
+        of the first and third."""
         q, theta, dq, dtheta = self.split(x13, x46)
         spring = self.stiffness * (theta - q)
         ddq_dq, ddq_dv, minv = pin.computeABADerivatives(self.pin_model, self.pin_data, q, dq, spring)
-        ddq = self.pin_data.ddq.copy()
+        ddq = self.pin_data.ddq
         dddq = ddq_dq @ dq + ddq_dv @ ddq + minv @ (self.stiffness * (dtheta - dq))
-        return [[q, dq, ddq, dddq], [dq, ddq, dddq], [theta, dtheta], [dtheta]]
+        links, rotors = np.array((q, dq, ddq, dddq)), np.array((theta, dtheta))
+        return [links, links[1:], rotors, rotors[1:]]
 
     def stage_inverse(self, stage, x13, x46, rate, states):
         if stage in (1, 3):  # g = I, f = 0
             return rate
         if stage == 2:  # alpha_2 = q + K^-1 RNEA(q, q', r2), with its first two derivatives
-            tau = self.jets.torque(np.array(states[0][:3]), np.array(states[1]), np.array(rate))
-            return [states[0][k] + tau[k] / self.stiffness for k in range(3)]
+            return states[0][:3] + self.jets.torque(states[0][:3], states[1], rate) / self.stiffness
         q, theta, _, _ = self.split(x13, x46)
-        return [self.rotor_inertia * rate[0] + self.stiffness * (theta - q)]
+        return (self.rotor_inertia * rate[0] + self.stiffness * (theta - q))[None]
 
     def coupling_transpose(self, stage, x13, x46, z, states):
         r"""The jet of :math:`g_{stage}^T z`: z itself for stages 1 and 3 (g = I); for stage 2,
@@ -112,4 +113,4 @@ class FlexArmModel:
         if len(z) > 1:
             c = pin.computeCoriolisMatrix(model, data, q, dq)
             out.append(self.stiffness * (minv @ z[1] - minv @ ((c + c.T) @ (minv @ z[0]))))
-        return out
+        return np.array(out)

@@ -16,13 +16,21 @@ derivative to ``computeRNEADerivatives`` by the tests, the second to a finite di
 
 Supported: serial chains of revolute joints (Pinocchio's RX, RY, RZ and unaligned revolute
 joints), each joint's parent the previous one.
+
+:class:`RneaJets` is the NumPy implementation and the reference; :class:`CompiledRneaJets` runs
+the same recursion in C (``flatloops/native/rnea_jets.c``, about 70x faster) and is held to it to
+round-off by the tests. :func:`rnea_jets` gives the compiled one where it can be built, else
+(announced once) the NumPy one.
 """
 
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 import pinocchio as pin
 
+from flatloops import native
 from flatloops.errors import InvalidParameter
 
 _AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
@@ -42,6 +50,7 @@ class RneaJets:
     def __init__(self, model: pin.Model):
         self.n = model.nv
         self.axes, self.rotations, self.translations, self.inertias = [], [], [], []
+        self.bodies = []  # (mass [kg], centre of mass [m], inertia about it [kg m^2]) per body
         for i in range(1, model.njoints):
             joint = model.joints[i]
             name = joint.shortname()
@@ -66,6 +75,7 @@ class RneaJets:
             self.rotations.append(np.array(placement.rotation))
             self.translations.append(np.array(placement.translation))
             self.inertias.append(spatial)
+            self.bodies.append((m, c, ic))
         self.gravity = np.array(model.gravity.linear)
         eye = np.eye(3)  # the same constant matrix on each order of a jet
         self._k = [_skew(a) for a in self.axes]
@@ -81,6 +91,7 @@ class RneaJets:
         A vector's jet is flattened to 9 numbers (value, first, second derivative), and a
         product with a matrix's jet is one product with its 9 x 9 block Toeplitz form
         ``[[A, 0, 0], [A', A, 0], [A'', 2A', A]]`` (the Leibniz rule)."""
+        q, v, w = np.asarray(q, float), np.asarray(v, float), np.asarray(w, float)
         lin = np.zeros(9)  # jets of the parent's spatial velocity [v; omega], in its frame
         ang = np.zeros(9)
         alin = np.zeros(9)
@@ -121,6 +132,46 @@ class RneaJets:
                 forces[i - 1][0] = forces[i - 1][0] + rf
                 forces[i - 1][1] = forces[i - 1][1] + t_r @ torque + cross_p @ rf
         return tau
+
+
+class CompiledRneaJets:
+    """:class:`RneaJets` in C: the same arguments and results, to round-off.
+
+    Args:
+        model: as for :class:`RneaJets`.
+        library: the loaded kernel (``flatloops.native.load("rnea_jets")``).
+    """
+
+    def __init__(self, model: pin.Model, library: ctypes.CDLL):
+        reference = RneaJets(model)  # checks the joints and reads the parameters
+        self.n = reference.n
+        rows = [np.concatenate([axis, rotation.ravel(), translation, [m], c, ic.ravel()])
+                for axis, rotation, translation, (m, c, ic) in zip(
+                    reference.axes, reference.rotations, reference.translations, reference.bodies,
+                    strict=True)]
+        self._model = np.ascontiguousarray(np.concatenate([*rows, reference.gravity]))
+        self._jets = np.zeros((3, 3, self.n))  # the jets of q, q', w: one buffer, fixed addresses
+        self._out = np.zeros((3, self.n))
+        self._call = library.rnea_jets
+        self._call.restype = ctypes.c_int
+        self._call.argtypes = [ctypes.c_int] + [ctypes.c_void_p] * 5
+        base, size = self._jets.ctypes.data, self._jets[0].nbytes
+        self._args = (self.n, self._model.ctypes.data, base, base + size, base + 2 * size,
+                      self._out.ctypes.data)
+
+    def torque(self, q, v, w) -> np.ndarray:
+        """As :meth:`RneaJets.torque` (each argument shaped (3, n), or a list of 3 arrays)."""
+        jets = self._jets
+        jets[0], jets[1], jets[2] = q, v, w
+        self._call(*self._args)
+        return self._out.copy()
+
+
+def rnea_jets(model: pin.Model) -> RneaJets | CompiledRneaJets:
+    """The compiled jets of ``model`` where the C kernel can be had, else (announced once on
+    standard error) the NumPy ones."""
+    library = native.load("rnea_jets")
+    return RneaJets(model) if library is None else CompiledRneaJets(model, library)
 
 
 def _toeplitz(a0: np.ndarray, a1: np.ndarray, a2: np.ndarray) -> np.ndarray:

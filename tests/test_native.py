@@ -1,0 +1,115 @@
+"""The C kernels against their NumPy references, and the fallback when a kernel cannot be had."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from flatloops import native
+from flatloops.models.rnea_jets import CompiledRneaJets, RneaJets, rnea_jets
+from flatloops.paths import asset_path
+from flatloops.robots import urdf_path
+
+
+def _models():
+    planar = pin.buildModelFromMJCF(str(asset_path("planar_arm.xml")))
+    tilted = pin.buildModelFromMJCF(str(asset_path("planar_arm.xml")))
+    tilted.gravity.linear[:] = [0.0, -9.81, 0.0]  # gravity in the plane of motion
+    ur5 = pin.buildModelFromUrdf(urdf_path("ur5"))  # 3-D: tilted axes, offsets, full inertias
+    return {"planar": planar, "tilted": tilted, "ur5": ur5}
+
+
+@pytest.fixture(scope="module")
+def library():
+    lib = native.load("rnea_jets")
+    if lib is None:
+        pytest.skip("the C kernel cannot be built here (see the notice on stderr)")
+    return lib
+
+
+@pytest.mark.parametrize("name", ["planar", "tilted", "ur5"])
+def test_compiled_rnea_jets_equal_the_numpy_reference(library, name):
+    model = _models()[name]
+    compiled, reference = CompiledRneaJets(model, library), RneaJets(model)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q, v, w = (rng.normal(scale=2.0, size=(3, model.nv)) for _ in range(3))
+        expected = reference.torque(q, v, w)
+        got = compiled.torque(q, v, w)
+        scale = np.abs(expected).max(axis=1, keepdims=True)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-13 * scale.max())
+        assert not np.array_equal(got, 0 * got)
+
+
+def test_compiled_jets_do_not_keep_their_inputs_or_share_their_output(library):
+    model = _models()["planar"]
+    jets = CompiledRneaJets(model, library)
+    rng = np.random.default_rng(0)
+    q, v, w = (rng.normal(size=(3, 3)) for _ in range(3))
+    first = jets.torque(q, v, w)
+    kept = first.copy()
+    jets.torque(*(rng.normal(size=(3, 3)) for _ in range(3)))
+    np.testing.assert_array_equal(first, kept)  # a later call does not write into an earlier result
+    np.testing.assert_array_equal(jets.torque(list(q), list(v), list(w)), kept)  # lists of rows too
+
+
+def test_the_kernel_is_built_once_into_the_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("FLATLOOPS_CACHE", str(tmp_path))
+    try:
+        first = native.build("rnea_jets")
+    except OSError as exc:
+        pytest.skip(f"no C compiler here: {exc}")
+    assert first.parent == tmp_path and first.name.startswith("rnea_jets-") and first.suffix == ".so"
+    stamp = first.stat().st_mtime_ns
+    assert native.build("rnea_jets") == first and first.stat().st_mtime_ns == stamp
+    assert [p.name for p in tmp_path.iterdir()] == [first.name]  # no temporary left behind
+
+
+def _fallback(env: dict) -> subprocess.CompletedProcess:
+    code = ("import pinocchio as pin\n"
+            "from flatloops.models.rnea_jets import RneaJets, rnea_jets\n"
+            "from flatloops.paths import asset_path\n"
+            "m = pin.buildModelFromMJCF(str(asset_path('planar_arm.xml')))\n"
+            "assert all(type(rnea_jets(m)) is RneaJets for _ in range(3))\n")
+    return subprocess.run([sys.executable, "-c", code], env={**os.environ, **env}, capture_output=True,
+                          text=True, timeout=60)
+
+
+@pytest.mark.parametrize("env, reason", [
+    ({"FLATLOOPS_NATIVE": "0"}, "FLATLOOPS_NATIVE=0"),
+    ({"CC": "/nonexistent/cc"}, "no C compiler '/nonexistent/cc'"),
+    ({"CC": "false"}, "false failed on rnea_jets.c"),
+])
+def test_without_the_kernel_numpy_runs_and_says_so_once(tmp_path, env, reason):
+    done = _fallback({"FLATLOOPS_CACHE": str(tmp_path / "cache"), **env})
+    assert done.returncode == 0, done.stderr
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1 and "C kernel 'rnea_jets' unavailable" in lines[0] and reason in lines[0], lines
+    assert "NumPy" in lines[0]
+
+
+def test_the_flex_arm_runs_the_same_with_either_implementation(library):
+    """Metrics of a short closed-loop run, compiled vs NumPy jets: equal to round-off."""
+    from flatloops.case import run_case
+    from flatloops.systems import SYSTEMS
+
+    def metrics():
+        return run_case(SYSTEMS.get("flexarm"), 3, duration=1.0).metrics
+
+    compiled = metrics()
+    import flatloops.models.flex_arm as flex_arm
+
+    original = flex_arm.rnea_jets
+    flex_arm.rnea_jets = RneaJets
+    try:
+        reference = metrics()
+    finally:
+        flex_arm.rnea_jets = original
+    assert type(rnea_jets(pin.buildModelFromMJCF(str(asset_path("planar_arm.xml"))))) is CompiledRneaJets
+    for key in ("rms_e13", "max_e13", "rms_e46", "effort"):
+        assert getattr(compiled, key) == pytest.approx(getattr(reference, key), rel=1e-9), key
