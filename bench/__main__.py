@@ -2,9 +2,22 @@ import signal
 import sys
 
 signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `python -m bench ... | head` ends quietly
+
+# Ctrl-C while the libraries load: nothing was started. The signal is held until the imports
+# are done, since one that lands inside an extension module's initialisation surfaces as an
+# ImportError ("initialization failed") rather than as KeyboardInterrupt.
+_pressed = []
+signal.signal(signal.SIGINT, lambda *_: _pressed.append(True))
 try:
     from bench.cli import main
-except KeyboardInterrupt:  # Ctrl-C while the libraries load: nothing was started
+except KeyboardInterrupt:
+    _pressed.append(True)
+signal.signal(signal.SIGINT, signal.default_int_handler)
+if _pressed:
     print("bench: interrupted", file=sys.stderr)
     sys.exit(130)
-sys.exit(main())
+code = main()
+# The command is over and its files are written: a Ctrl-C now (during the interpreter's own
+# shutdown, joining pool threads) must not turn its exit code into a death by signal.
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+sys.exit(code)

@@ -89,6 +89,10 @@ def _add_run_options(p: argparse.ArgumentParser, system: System) -> None:
                    help="seed of the random scenarios (noise), a whole number >= 0 (default: 0)")
     p.add_argument("--no-match", action="store_true",
                    help="give backstepping K1, K2 as they are instead of matching its poles")
+    p.add_argument("--param", type=options.parameter_list, default={}, metavar="NAME=V,...",
+                   help="the controller's own parameters, e.g. boundary_layer=0.1 for smc, k0 for "
+                        "flatness-i, bandwidth for flatness-dob, adaptation_gain for adaptive "
+                        "(python -m bench --list shows each controller's)")
 
 
 def _trajectory_number(system: System, text: str | None) -> int:
@@ -133,6 +137,8 @@ def case_name(system: str, number: int, controller: str, scenarios: tuple[str, .
             name += f"-{gain}_" + "_".join(f"{k:g}" for k in settings[gain])
     if settings.get("match") is False:
         name += "-nomatch"
+    for key, value in sorted((settings.get("params") or {}).items()):
+        name += f"-{file_stem(key)}{value:g}"
     return name
 
 
@@ -204,7 +210,7 @@ def _run(args: argparse.Namespace, system: System) -> int:
     duration = system.duration if args.duration is None else args.duration
     rate = args.rate or DEFAULT_RATE
     changed = {"duration": None if duration == system.duration else duration, "rate": args.rate,
-               "k1": k1, "k2": k2, "match": not args.no_match,
+               "k1": k1, "k2": k2, "match": not args.no_match, "params": args.param,
                **{f"k{i + 3}": k for i, k in enumerate(k_more)}}
     stem = case_name(system.name, number, args.controller, args.scenario, args.seed, changed)
     out = args.out or Path("runs") / f"{stem}.rrd"
@@ -216,17 +222,25 @@ def _run(args: argparse.Namespace, system: System) -> int:
         from bench.thresholds import thresholds_for
 
         thresholds_for(system.name, number, args.controller, args.scenario, duration)
+    rate_used = scenario_rate or rate
+    spec = resolve(args.controller)
+    spec.check_system(system.name)
+    if args.param:  # refuse a parameter the controller does not take, or a bad value, now
+        from flatloops.controllers import Setup
+        from flatloops.gains import Gains
+
+        gains = Gains.of(k1 or system.k1, k2 or system.k2, system.n,
+                         *[k or d for k, d in zip(k_more, system.more_gains, strict=True)])
+        spec.build(Setup.of(system, gains=gains, rate=rate_used, params=args.param))
     if not args.no_record:
         ensure_writable(out, "--out")
     ensure_writable(json_path, "--json")
-    rate_used = scenario_rate or rate
     control_times(duration, rate_used, system.n)  # refuse a run beyond the memory budget now
-    resolve(args.controller).check_system(system.name)
     print(f"{system.name} trajectory {number}: simulating {duration:g} s at {rate_used:g} Hz ...",
           file=sys.stderr, flush=True)
     started = time.perf_counter()
     result = run_case(system, number, duration, rate, k1, k2, args.controller, args.scenario,
-                      args.seed, match=not args.no_match, k_more=k_more)
+                      args.seed, match=not args.no_match, k_more=k_more, params=args.param)
     wall = time.perf_counter() - started
     rows = metrics_rows(result)
     s = result.settings()
@@ -425,6 +439,8 @@ def main(argv: list[str] | None = None) -> int:
             print("controllers:")
             for name, entry in CONTROLLERS.items():
                 print(f"  {name:<13} {entry.description}")
+                for key, param in getattr(entry, "parameters", {}).items():
+                    print(f"  {'':<13}   --param {key}=... [{param.unit}]: {param.description}")
             for name, target in entry_point_controllers().items():
                 if name not in CONTROLLERS:
                     print(f"  {name:<13} installed: {target.value}")

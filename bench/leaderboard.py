@@ -5,6 +5,10 @@ seeds), its spread (interquartile range, p75 - p25), the worst ``max_e13``, the 
 effort and the failure rate (runs that diverged). For a random scenario (noise) three more
 columns summarise the runs over trajectories and seeds as safe-control-gym does: the mean and
 standard deviation of ``rms_e13`` and its CVaR at 0.5 (the mean of the worse half).
+
+Rows that carry them (suites run since the robust controllers came) add the medians of
+``bias_e13`` (the steady-state error a constant disturbance leaves), ``tv_u`` (the input's
+total variation per second: chattering) and ``saturated`` (the fraction of inputs at a limit).
 """
 
 from __future__ import annotations
@@ -28,18 +32,30 @@ def cvar(values: np.ndarray, alpha: float = 0.5) -> float:
     return float(ordered[:k].mean())
 
 
+_EXTRA = ("bias_e13", "tv_u", "saturated")
+
+
+def _median(rows: list[dict], key: str) -> float:
+    values = [r["metrics"][key] for r in rows if r["metrics"].get(key) is not None]
+    return float(np.median(values)) if values else float("nan")
+
+
 def leaderboard(rows: list[dict]) -> str:
     """Markdown tables, one per (system, scenario), rows ordered by the median error."""
     groups: dict[tuple[str, str], dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
     for row in rows:
         groups[(row["system"], row["scenario"])][row["controller"]].append(row)
     out = []
+    extra = any(_EXTRA[0] in (row["metrics"] or {}) for row in rows)  # rows of a recent suite
     for system in sorted({s for s, _ in groups}):
         scenarios = [sc for (sy, sc) in groups if sy == system]
         for scenario in sorted(set(scenarios), key=lambda s: list(SCENARIOS.keys()).index(s.split("+")[0])):
             random = is_random(scenario, system)
             head = "| controller | median rms e13 | spread (IQR) | worst max e13 | median effort | failures |"
             rule = "|---|---|---|---|---|---|"
+            if extra:
+                head += " median bias e13 | median TV(u)/s | saturated |"
+                rule += "---|---|---|"
             if random:
                 head += " mean rms e13 | std | CVaR 0.5 |"
                 rule += "---|---|---|"
@@ -54,6 +70,9 @@ def leaderboard(rows: list[dict]) -> str:
                 spread = float(np.subtract(*np.percentile(rms, [75, 25]))) if len(rms) else float("nan")
                 line = (f"| {controller} | {_fmt(median)} | {_fmt(spread)} | {_fmt(worst)} | {_fmt(effort)} "
                         f"| {len(runs) - len(ok)}/{len(runs)} |")
+                if extra:
+                    line += "".join(f" {_fmt(_median(steady if key != 'saturated' else ok, key))} |"
+                                    for key in _EXTRA)
                 if random:
                     line += (f" {_fmt(float(rms.mean()) if len(rms) else float('nan'))} "
                              f"| {_fmt(float(rms.std()) if len(rms) else float('nan'))} "
@@ -66,3 +85,40 @@ def leaderboard(rows: list[dict]) -> str:
             out.append(f"#### {system}, {scenario} ({trajs}" + (f"{seeds})" if random else ")") + "\n")
             out.append("\n".join([head, rule] + [line for _, line in sorted(table)]) + "\n")
     return "\n".join(out)
+
+
+#: The scenarios of the ratio table, in its column order.
+RATIO_SCENARIOS = ("nominal", "mismatch", "disturbance", "bias", "noise", "saturation", "slow")
+
+
+def ratio_table(rows: list[dict], baseline: str = "flatness") -> str:
+    """Markdown: per system and controller, the median ``rms_e13`` over the scenario's runs
+    divided by ``baseline``'s (below 1: better than it), per scenario; ``div`` where the
+    controller diverged in more than half of the runs, blank where the scenario was not run."""
+    medians: dict[tuple[str, str, str], float] = {}
+    groups: dict[tuple[str, str, str], list[dict]] = defaultdict(list)
+    for row in rows:
+        groups[(row["system"], row["controller"], row["scenario"])].append(row)
+    for key, runs in groups.items():
+        ok = [r["metrics"]["rms_e13"] for r in runs
+              if r["status"] == "ok" and r["metrics"]["rms_e13"] is not None]
+        medians[key] = float(np.median(ok)) if 2 * len(ok) >= len(runs) else float("inf")
+    scenarios = [s for s in RATIO_SCENARIOS if any(k[2] == s for k in groups)]
+    lines = ["| system | controller | " + " | ".join(scenarios) + " |", "|---|---|" + "---|" * len(scenarios)]
+    for system in sorted({k[0] for k in groups}):
+        controllers = [c for c in dict.fromkeys(k[1] for k in groups if k[0] == system) if c != baseline]
+        for controller in controllers:
+            cells = []
+            for scenario in scenarios:
+                mine = medians.get((system, controller, scenario))
+                base = medians.get((system, baseline, scenario))
+                if mine is None or base is None:
+                    cells.append("")
+                elif not math.isfinite(mine):
+                    cells.append("div")
+                elif not math.isfinite(base):
+                    cells.append("ok / div")
+                else:
+                    cells.append(f"{mine / base:.3g}")
+            lines.append(f"| {system} | {controller} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

@@ -72,6 +72,24 @@ def _entries(text: str, what: str, known: str, sep: str = ",") -> list[str]:
     return parts
 
 
+def parameter_list(text: str) -> dict[str, float]:
+    """``NAME=VALUE,NAME=VALUE`` -> ``{NAME: VALUE}`` (controller parameters; each name once,
+    each value a number). Whether the controller takes them is checked when it is built."""
+    out = {}
+    for entry in _entries(text, "parameter", "give NAME=VALUE, e.g. boundary_layer=0.1"):
+        name, sep, value = entry.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise argparse.ArgumentTypeError(f"{entry!r} is not NAME=VALUE (e.g. boundary_layer=0.1)")
+        if name in out:
+            raise argparse.ArgumentTypeError(f"{text!r} sets parameter {name!r} twice; give each once")
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{entry!r}: {value.strip()!r} is not a number") from None
+    return out
+
+
 def controller_name(text: str) -> str:
     """A built-in or entry-point name, or ``module:attribute``: resolved (imported) now, so that
     a bad one fails before any run."""

@@ -24,7 +24,7 @@ import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
-from bench.leaderboard import leaderboard
+from bench.leaderboard import leaderboard, ratio_table
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.errors import InvalidParameter
 from flatloops.evaluation import case_key, matrix, run_row
@@ -168,6 +168,7 @@ def run_suite(args: argparse.Namespace) -> int:
         return 130
     rows = read_rows(results)
     board = out / LEADERBOARD
-    write_text(board, "# flatloops leaderboard\n\n" + leaderboard(rows))
+    write_text(board, "# flatloops leaderboard\n\n#### median rms e13 relative to flatness (below 1: "
+               "better)\n\n" + ratio_table(rows) + "\n" + leaderboard(rows))
     print(f"results: {results}\nleaderboard: {board}")
     return 0

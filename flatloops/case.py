@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 
@@ -35,6 +36,7 @@ class CaseResult:
     scenarios: tuple[str, ...] = ("nominal",)
     seed: int = 0
     law: object = None  #: the controller object (its model is the nominal one)
+    params: dict | None = None  #: the controller parameters the user gave
 
     def settings(self) -> dict:
         """The run's settings, for reports."""
@@ -51,6 +53,7 @@ class CaseResult:
             "substeps": self.run.substeps,
             "integrator": self.run.integrator,
             "steady_after": self.metrics.steady_after,
+            **({"params": self.params} if self.params else {}),
         }
 
 
@@ -66,6 +69,7 @@ def run_case(
     seed: int = 0,
     match: bool = True,
     k_more=None,
+    params=None,
 ) -> CaseResult:
     """Simulate trajectory ``trajectory`` of ``system`` and compute its metrics.
 
@@ -81,6 +85,8 @@ def run_case(
         scenarios: names of :data:`flatloops.scenarios.SCENARIOS`, composed.
         seed: seed of the random scenarios (noise).
         k_more: gains of stages 3, 4, ... for chains of more stages (default: the system's).
+        params: the controller's own parameters by name (``{"boundary_layer": 0.1}``), checked
+            against what it declares (:attr:`~flatloops.controllers.Controller.parameters`).
 
     The plant is closed (its callbacks removed) when the run is over; it can still draw.
     """
@@ -92,12 +98,13 @@ def run_case(
     gains = Gains.of(sys_.k1 if k1 is None else k1, sys_.k2 if k2 is None else k2, sys_.n, *more)
     case = prepare_case(sys_, trajectory, duration, rate, scenarios, seed)
     with case.plant as plant:
-        law = spec.build(case.setup(gains, match))
+        law = spec.build(case.setup(gains, match, params))
         run = simulate(plant, law, case.trajectory, case.duration, case.rate, noise=case.noise,
-                       delay=case.delay, reference=case.reference, label=spec.label)
+                       delay=case.delay, reference=case.reference, label=spec.label,
+                       input_bias=case.input_bias)
     metrics = compute_metrics(run, sys_.steady_after)
     return CaseResult(sys_, case.trajectory, getattr(law, "gains", gains), plant, run, metrics,
-                      float(case.duration), spec.label, tuple(scenarios), seed, law)
+                      float(case.duration), spec.label, tuple(scenarios), seed, law, dict(params or {}))
 
 
 @dataclass
@@ -116,12 +123,15 @@ class PreparedCase:
     noise: Noise | None
     noise_std: tuple | None  #: the scenario's noise (std on x13, x46), for other seeds
     delay: int  #: samples between computing and applying an input
+    input_bias: np.ndarray | None = None  #: the scenario's constant input disturbance
 
-    def setup(self, gains: Gains, match: bool = True) -> Setup:
-        """What a controller is given at the start (the nominal model, built fresh)."""
+    def setup(self, gains: Gains, match: bool = True, params=None) -> Setup:
+        """What a controller is given at the start (the nominal model, built fresh; the
+        actuators' limits as this run's plant has them)."""
         ref = self.reference
-        return Setup(system_info(self.system, self.rate), self.system.make_model(), gains,
-                     type(ref)(*(f[0] for f in ref)), match)
+        info = system_info(self.system, self.rate, self.plant.input_limits())
+        return Setup(info, self.system.make_model(), gains, type(ref)(*(f[0] for f in ref)), match,
+                     MappingProxyType(dict(params or {})))
 
 
 def prepare_case(system: System, trajectory: int, duration: float | None = None,
@@ -143,8 +153,9 @@ def prepare_case(system: System, trajectory: int, duration: float | None = None,
     except BaseException:
         plant.close()
         raise
+    bias = None if conditions.input_bias is None else np.array(conditions.input_bias, float)
     return PreparedCase(system, traj, plant, t, reference, duration, rate, noise, conditions.noise_std,
-                        conditions.delay)
+                        conditions.delay, bias)
 
 
 def check_joint_limits(number: int, t: np.ndarray, p: np.ndarray, lower, upper, names) -> None:

@@ -98,7 +98,7 @@ class LoopsResult(NamedTuple):
 
 
 def successive_loops(model, gains, x13: np.ndarray, x46: np.ndarray, reference,
-                     backstepping: bool = False) -> LoopsResult:
+                     backstepping: bool = False, states=None, disturbance=None) -> LoopsResult:
     r"""The successive loops for a chain of ``model.stages`` stages (paper Section 2).
 
     With :math:`\alpha_0 = x_1^d` (the reference, ``reference[k]`` its k-th time derivative) and
@@ -129,9 +129,15 @@ def successive_loops(model, gains, x13: np.ndarray, x46: np.ndarray, reference,
             repeated over the rows of the stage's jet (``stages - i`` rows; cheaper per call).
         x13, x46: the measured configuration and velocity.
         reference: :math:`x_1^d` and its first ``stages`` time derivatives (rows).
+        states: the model's :meth:`stage_states` at ``(x13, x46)``, if the caller has them.
+        disturbance: an estimate :math:`\hat\sigma` of the lumped disturbance in the last
+            stage's rate (:math:`\dot x_n = f_n + g_n u + \sigma`), subtracted from the rate
+            that stage must follow, so that :math:`u = g_n^{-1}(\dot\alpha_{n-1} - f_n - K_n z_n
+            - \hat\sigma)`; None for none.
     """
     n = model.stages
-    states = model.stage_states(x13, x46)
+    if states is None:
+        states = model.stage_states(x13, x46)
     alpha = np.asarray(reference[:])  # [:] : a plain tuple, which NumPy converts faster
     errors, virtual = [], []
     v = 0.0
@@ -143,6 +149,8 @@ def successive_loops(model, gains, x13: np.ndarray, x46: np.ndarray, reference,
         rate = alpha[1:rows + 1] - gains[s] * z
         if cross is not None:
             rate = rate - cross
+        if disturbance is not None and rows == 1:
+            rate = rate - disturbance
         error = z[0]
         errors.append(error)
         v += error.dot(error)  # ndarray.dot: the same product as @, without float()'s cost

@@ -11,6 +11,14 @@ Definitions (``Run`` samples at the control instants :math:`t_k`, period :math:`
 - ``peak_u`` [N m per axis]: :math:`\\max_k |u_i(t_k)|` over the whole run;
 - ``effort`` [N^2 m^2 s]: :math:`\\int |u|^2 dt`, exact under the zero-order hold,
   :math:`\\sum_k |u_k|^2 T` over the applied inputs;
+- ``tv_u`` [N m/s or N/s]: the total variation of the input per second over the steady part,
+  :math:`\\sum_k \\|u_{k+1} - u_k\\|_1 / (t_{last} - t_{first})` (chattering: a smooth law
+  at the reference's own bandwidth gives a small value, switching gives ~ 2 |u| per period);
+- ``saturated``: the fraction of applied inputs with some axis at or beyond its actuator limit
+  (``Run.u_limits``; 0 where the actuators are unlimited);
+- ``bias_e13`` [rad or m]: :math:`\\|\\overline{e_{13}}\\|_2`, the norm of the mean error over
+  the steady part: the steady-state error a constant disturbance leaves (``bias`` scenario),
+  which integral action and a disturbance estimate remove, while a periodic error averages out;
 - ``final_V``: V at the last sample;
 - ``V_floor``: the largest V over the steady part. With a moving reference the sampled loop
   cannot hold V at 0: the zero-order hold delays the input by T/2 on average, which leaves a
@@ -55,6 +63,9 @@ class Metrics:
     settling_time: float
     peak_u: tuple[float, ...]
     effort: float
+    tv_u: float | None
+    saturated: float
+    bias_e13: float | None
     final_V: float | None
     V_floor: float | None
     V_monotone: bool | None
@@ -80,6 +91,21 @@ def settling_time(t: np.ndarray, e13: np.ndarray, band: float = SETTLING_BAND) -
     return float(t[last + 1]) if last + 1 < len(t) else float("inf")
 
 
+def total_variation(t: np.ndarray, u: np.ndarray) -> float | None:
+    """:math:`\\sum_k \\|u_{k+1} - u_k\\|_1` per second over the samples ``(t, u)`` (None with
+    fewer than two)."""
+    if len(t) < 2:
+        return None
+    return float(np.abs(np.diff(u, axis=0)).sum() / (t[-1] - t[0]))
+
+
+def saturated_fraction(u: np.ndarray, limits: np.ndarray | None) -> float:
+    """The fraction of the rows of ``u`` with some :math:`|u_i| \\ge` ``limits[i]``."""
+    if limits is None or not np.isfinite(limits).any() or len(u) == 0:
+        return 0.0
+    return float(np.mean(np.any(np.abs(u) >= limits * (1.0 - 1e-12), axis=1)))
+
+
 def compute_metrics(run: Run, steady_after: float = STEADY_AFTER) -> Metrics:
     """The :class:`Metrics` of ``run`` (see the module docstring for each definition)."""
     steady = run.t >= steady_after - 1e-12
@@ -97,6 +123,9 @@ def compute_metrics(run: Run, steady_after: float = STEADY_AFTER) -> Metrics:
         settling_time=settling_time(run.t, run.e13),
         peak_u=tuple(float(x) for x in np.abs(run.u).max(axis=0)),
         effort=float(np.sum(applied**2) * run.period),
+        tv_u=total_variation(run.t[steady], run.u[steady]) if has_steady else None,
+        saturated=saturated_fraction(applied, run.u_limits),
+        bias_e13=float(np.linalg.norm(e13.mean(axis=0))) if has_steady else None,
         final_V=lyapunov.get("final_V"),
         V_floor=lyapunov.get("V_floor"),
         V_monotone=lyapunov.get("V_monotone"),

@@ -9,6 +9,9 @@ milliseconds per run. Entity paths, for system ``S`` with ``n`` axes:
   :math:`x_{46}^*` (paper Figs. 3-18 a);
 - ``S/input/u{i}``: control inputs; ``S/lyapunov/V``: V of Eq. 45 (Figs. 3-10 b);
 - ``S/error/e13``, ``S/error/e46``: the tracking errors, one series per axis;
+- ``S/estimates/NAME/i``: entry i of each estimate the controller reports (``ControlOutput.
+  estimates``: ``input_disturbance``, ``parameters``), beside the injected truth where the
+  scenario has one (the ``bias`` scenario's input disturbance);
 - ``S/scene`` (3D) and ``S/plane`` (seen from above, y up): the plant drawn over time (at most
   :data:`SCENE_HZ` frames per second) with the measured and desired paths of its tool (arm) or
   centre (AUV), as the paper's Figs. 11-18 b;
@@ -120,6 +123,17 @@ def log_run(rec: rr.RecordingStream, system: str, run: Run, labels: dict[str, tu
     _series(rec, f"{system}/lyapunov/V", times, run.lyapunov[:, None], ["V"], [SETPOINT])
     _series(rec, f"{system}/error/e13", times, run.e13, [f"e13[{i + 1}]" for i in range(m)])
     _series(rec, f"{system}/error/e46", times, run.e46, [f"e46[{i + 1}]" for i in range(m)])
+    for name, values in run.estimates.items():  # the controller's estimates, beside the truth
+        values = values.reshape(len(values), -1)
+        truth = run.input_bias if name == "input_disturbance" else None
+        for i in range(values.shape[1]):
+            if truth is not None and i < len(truth):
+                _series(rec, f"{system}/estimates/{name}/{i + 1}", times,
+                        np.column_stack([values[:, i], np.full(len(values), truth[i])]),
+                        [f"{name}[{i + 1}] estimate", f"{name}[{i + 1}] injected"], colors)
+            else:
+                _series(rec, f"{system}/estimates/{name}/{i + 1}", times, values[:, i : i + 1],
+                        [f"{name}[{i + 1}] estimate"], [MEASURED])
     if scene is not None:
         _log_scene(rec, system, scene)
     if summary:

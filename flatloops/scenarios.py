@@ -14,8 +14,11 @@ disturbance    arm: joint torque pulse (2, 1, 0.3) N m for 2.0 <= t < 2.2 s plus
                (0.5, 0.3, 0.1) sin(pi t) N m | AUV: a constant current (0.2, 0.1) m/s in the
                damping through the relative velocity, plus a slowly varying world-frame force
                (4 sin(2 pi t / 20), 4 cos(2 pi t / 25)) N and 0.2 sin(2 pi t / 30) N m
-saturation     actuator limits in MuJoCo's ctrlrange, unknown to the controller:
+saturation     actuator limits in MuJoCo's ctrlrange, told to the controller in
+               ``setup.system.u_limits`` (for anti-windup; most controllers ignore them):
                arm (10, 5, 1.5) N m | AUV (40, 40, 1) N, N, N m
+bias           a constant input disturbance, added to every applied input (a torque or thrust
+               offset): arm (1.0, 0.5, 0.15) N m | AUV (8, -6) N, 0.3 N m
 slow           control at 100 Hz with one sample of delay (the first period holds u = 0)
 =============  ===================================================================================
 
@@ -25,9 +28,12 @@ angles, 10 mrad/s on their rates; disturbance = the arm's link torques; saturati
 torque limits (10, 2.5, 0.5) N m (about 70 % of the fast references' peaks); slow as the others
 (its inner loops at 60-600 /s do not survive 100 Hz: every controller diverges, as reported).
 
-UR5 and Panda: mismatch = a 1 kg payload at the tool and link inertias x1.2, x0.8, ... alternating;
-noise as the arm; disturbance = a torque pulse of 5 % of each effort limit for 0.2 s at t = 2 s
-plus 2 % of it times sin(pi t); saturation = half the effort limits; slow as the others.
+The elastic arm's bias is on the rotors (its inputs): (1.0, 0.5, 0.15) N m.
+
+UR5 and Panda: bias = 3 % of each effort limit; mismatch = a 1 kg payload at the tool and link
+inertias x1.2, x0.8, ... alternating; noise as the arm; disturbance = a torque pulse of 5 % of
+each effort limit for 0.2 s at t = 2 s plus 2 % of it times sin(pi t); saturation = half the
+effort limits; slow as the others.
 """
 
 from __future__ import annotations
@@ -54,6 +60,7 @@ class Conditions:
         rate: control rate [Hz] that replaces the requested one, or None.
         delay: samples of delay between computing and applying the input.
         random: whether the seed matters.
+        input_bias: a constant input disturbance [N m or N] added to every applied input, or None.
     """
 
     plant_options: dict = field(default_factory=dict)
@@ -61,6 +68,7 @@ class Conditions:
     rate: float | None = None
     delay: int = 0
     random: bool = False
+    input_bias: tuple[float, ...] | None = None
 
     def merge(self, other: Conditions) -> Conditions:
         clash = set(self.plant_options) & set(other.plant_options)
@@ -72,6 +80,7 @@ class Conditions:
             other.rate or self.rate,
             max(self.delay, other.delay),
             self.random or other.random,
+            other.input_bias or self.input_bias,
         )
 
 
@@ -141,6 +150,7 @@ def _robot(scenario: str) -> dict[str, Conditions]:
             "noise": Conditions(noise_std=((1e-3,) * n, (1e-2,) * n), random=True),
             "disturbance": Conditions({"disturbance": _TorqueDisturbance(limits.effort)}),
             "saturation": Conditions({"ctrl_limits": tuple(0.5 * limits.effort)}),
+            "bias": Conditions(input_bias=tuple(0.03 * limits.effort)),
         }[scenario]
     return out
 
@@ -166,10 +176,16 @@ SCENARIOS.register("disturbance", Scenario(
      **_robot("disturbance"),
      **{name: Conditions({"disturbance": _arm_disturbance}) for name in FLEX_NAMES}}))
 SCENARIOS.register("saturation", Scenario(
-    "saturation", "actuator limits in the plant (ctrlrange), unknown to the controller",
+    "saturation", "actuator limits in the plant (ctrlrange), told to the controller",
     {"arm": Conditions({"ctrl_limits": (10.0, 5.0, 1.5)}),
      "auv": Conditions({"ctrl_limits": (40.0, 40.0, 1.0)}), **_robot("saturation"),
      **{name: Conditions({"ctrl_limits": (10.0, 2.5, 0.5)}) for name in FLEX_NAMES}}))
+SCENARIOS.register("bias", Scenario(
+    "bias", "a constant input disturbance: every applied input is off by a fixed amount",
+    {"arm": Conditions(input_bias=(1.0, 0.5, 0.15)),
+     "auv": Conditions(input_bias=(8.0, -6.0, 0.3)),
+     **{name: Conditions(input_bias=(1.0, 0.5, 0.15)) for name in FLEX_NAMES},
+     **_robot("bias")}))
 SCENARIOS.register("slow", Scenario("slow", "control at 100 Hz with one sample of delay",
                                     _both(Conditions(rate=100.0, delay=1))))
 

@@ -58,6 +58,12 @@ class Run:
     status: str = "ok"  #: "ok", "diverged", "failed" (the controller) or "interrupted"
     failure: RunFailure | None = None
     info: dict = field(default_factory=dict)
+    #: the controller's estimates by name, (N, ...) each (NaN before a name first appears)
+    estimates: dict = field(default_factory=dict)
+    #: the actuators' limits [N m or N] (inf: unlimited), what ``saturated`` is measured against
+    u_limits: np.ndarray | None = None
+    #: the scenario's constant input disturbance (added to every applied input), or None
+    input_bias: np.ndarray | None = None
 
     @property
     def period(self) -> float:
@@ -143,11 +149,13 @@ class Episode:
         noise: measurement noise, or None.
         delay: control samples between computing an input and applying it.
         label: the controller's name, for failure messages.
+        input_bias: a constant input disturbance [N m or N], added to every input the plant
+            receives (the ``bias`` scenario), or None.
     """
 
     def __init__(self, plant: MujocoPlant, reference: Reference, t: np.ndarray, rate: float, n: int,
                  initial_state: tuple[np.ndarray, np.ndarray], noise: Noise | None = None, delay: int = 0,
-                 label: str = "controller"):
+                 label: str = "controller", input_bias: np.ndarray | None = None):
         if not (isinstance(delay, int) and delay >= 0):
             raise InvalidParameter(f"delay must be a whole number of samples >= 0, got {delay!r}")
         if len(reference.p) != len(t):
@@ -173,6 +181,13 @@ class Episode:
         self.failure: RunFailure | None = None
         self.over = False
         self._measure, self._actuate, self._step = plant.measure, plant.actuate, plant.step
+        self.input_bias = None if input_bias is None else np.array(input_bias, float)
+        if self.input_bias is not None:
+            if self.input_bias.shape != (n,):
+                raise InvalidParameter(f"input bias must have {n} entries, got {self.input_bias.shape}")
+            actuate, bias = plant.actuate, self.input_bias
+            self._actuate = lambda u: actuate(u + bias)
+        self.estimates: dict[str, np.ndarray] = {}
         self._true = self._seen = None
         self._observed = 0
 
@@ -212,6 +227,8 @@ class Episode:
         v = out.lyapunov
         if v is not None:
             self.lyapunov[k] = v
+        if out.estimates is not None:
+            self._store_estimates(k, out.estimates)
         self.k = k + 1
         if not ((0.0 if v is None else v) + float(u @ u) < RUNAWAY):
             return self._fail(Divergence(self.t[k], np.concatenate([xk, dxk]), _why(v, u)))
@@ -228,6 +245,14 @@ class Episode:
             return self._fail(Divergence(self.t[k + 1], np.concatenate([xk, dxk]),
                                          f"{reason} in the control step that began at t = {self.t[k]:.4f} s"))
         return True
+
+    def _store_estimates(self, k: int, estimates: dict) -> None:
+        for name, value in estimates.items():
+            value = np.asarray(value, dtype=float)
+            store = self.estimates.get(name)
+            if store is None:
+                store = self.estimates[name] = np.full((self.steps + 1, *value.shape), np.nan)
+            store[k] = value
 
     def true_state(self) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
         """``(k, x13, x46, e13)``: the true state and tracking error at the instant last
@@ -265,7 +290,8 @@ class Episode:
             x46_star=self.x46_star[s], x46_star_dot=self.x46_star_dot[s], u=self.u[s], e13=self.e13[s],
             e46=self.e46[s], lyapunov=self.lyapunov[s], rate=self.rate, substeps=self.substeps,
             physics_dt=self.plant.timestep, integrator=self.plant.integrator, status=self.status,
-            failure=self.failure,
+            failure=self.failure, estimates={name: v[s] for name, v in self.estimates.items()},
+            u_limits=self.plant.input_limits(), input_bias=self.input_bias,
         )
 
 
@@ -280,6 +306,7 @@ def simulate(
     delay: int = 0,
     reference: Reference | None = None,
     label: str | None = None,
+    input_bias: np.ndarray | None = None,
 ) -> Run:
     """Run ``controller`` (anything with ``step(t, x13, x46, ref)``, see
     :mod:`flatloops.controllers.base`) on ``plant`` along ``trajectory`` for ``duration`` [s]
@@ -293,6 +320,7 @@ def simulate(
         reference: ``trajectory`` already sampled at the control instants ``k / rate``, if the
             caller has it (sampling an inverse-kinematics reference is not free).
         label: the controller's name in failure messages (default: its ``name``).
+        input_bias: a constant input disturbance added to every applied input, or None.
 
     ``Run.x13``, ``Run.x46`` and ``Run.e13`` are the true state and error; ``x46_star``,
     ``e46``, ``u`` and ``lyapunov`` are what the controller computed from its measurement
@@ -303,7 +331,7 @@ def simulate(
     x0 = initial_state if initial_state is not None else trajectory.initial_state()
     n = len(ref.p[0])
     episode = Episode(plant, ref, t, rate, n, x0, noise, delay,
-                      label or getattr(controller, "name", "") or type(controller).__name__)
+                      label or getattr(controller, "name", "") or type(controller).__name__, input_bias)
     step, observe, apply = controller.step, episode.observe, episode.apply
     try:
         while True:

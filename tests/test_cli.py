@@ -181,6 +181,34 @@ def test_help_explains_options_with_units_and_defaults(tmp_path):
 
 
 BAD_INPUT = [
+    (["arm", "--traj", "3", "--controller", "smc", "--param", "boundary_layer=0"],
+     "bench: error: parameter boundary_layer = 0 rad/s or m/s is not allowed: it must be > 0 and finite"),
+    (["arm", "--traj", "3", "--controller", "smc", "--param", "switching_gain=-1"],
+     "bench: error: parameter switching_gain = -1 rad/s^2 or m/s^2 is not allowed: it must be > 0 "
+     "and finite"),
+    (["arm", "--traj", "3", "--controller", "flatness-i", "--param", "k0=0"],
+     "bench: error: parameter k0 = 0 1/s is not allowed: it must be > 0 and finite"),
+    (["arm", "--traj", "3", "--controller", "flatness-dob", "--param", "bandwidth=3200"],
+     "bench: error: parameter bandwidth = 3200 rad/s is not allowed: it must be > 0 and below the Nyquist "
+     "rate pi/T = 3142 rad/s of the control period"),
+    (["arm", "--traj", "3", "--controller", "flatness-dob", "--scenario", "slow", "--param", "bandwidth=400"],
+     "bench: error: parameter bandwidth = 400 rad/s is not allowed: it must be > 0 and below the Nyquist "
+     "rate pi/T = 314.2 rad/s of the control period"),
+    (["arm", "--traj", "3", "--controller", "adaptive", "--param", "adaptation_gain=nan"],
+     "bench: error: parameter adaptation_gain = nan (as theta) / (N m rad) is not allowed: it must be > 0 "
+     "and finite"),
+    (["arm", "--traj", "3", "--controller", "flatness", "--param", "k0=1"],
+     "bench: error: controller 'flatness' has no parameter 'k0'; it takes: none"),
+    (["arm", "--traj", "3", "--controller", "smc", "--param", "k0=1"],
+     "bench: error: controller 'smc' has no parameter 'k0'; it takes: boundary_layer, switching_gain"),
+    (["arm", "--traj", "3", "--param", "k0"],
+     "bench: error: argument --param: 'k0' is not NAME=VALUE (e.g. boundary_layer=0.1)"),
+    (["arm", "--traj", "3", "--param", "k0=x"],
+     "bench: error: argument --param: 'k0=x': 'x' is not a number"),
+    (["arm", "--traj", "3", "--param", "k0=1,k0=2"],
+     "bench: error: argument --param: 'k0=1,k0=2' sets parameter 'k0' twice; give each once"),
+    (["auv", "--traj", "3", "--controller", "adaptive"],
+     "bench: error: controller 'adaptive' supports arm, ur5, panda, not 'auv'"),
     (["arm", "--traj", "0"], "bench: error: --traj 0 does not exist; arm has trajectories 1-8"),
     (["arm", "--traj", "9"], "bench: error: --traj 9 does not exist; arm has trajectories 1-8"),
     (["arm", "--traj", "x"], "bench: error: --traj 'x' is not a whole number; arm has trajectories 1-8"),
@@ -204,10 +232,11 @@ BAD_INPUT = [
     (["auv", "--traj", "9"], "bench: error: --traj 9 does not exist; auv has trajectories 1-8"),
     (["arm", "--traj", "3", "--controller", "lqr"],
      "bench: error: argument --controller: unknown controller 'lqr'; known: flatness, backstepping, ctc, pd, "
-     "rigid-ctc, composite, flat-ff-pd, or module:attribute of your own"),
+     "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, "
+     "or module:attribute of your own"),
     (["arm", "--traj", "3", "--scenario", "nominal,wind"],
      "bench: error: argument --scenario: unknown scenario 'wind'; known: nominal, mismatch, noise, "
-     "disturbance, saturation, slow"),
+     "disturbance, saturation, bias, slow"),
     (["arm", "--traj", "3", "--seed", "-1"],
      "bench: error: argument --seed: -1 is not allowed; --seed takes 0 or more"),
     (["auv", "--traj", "2", "--k2", "1,2"],

@@ -247,7 +247,8 @@ ARG = "bench: error: argument --controller: "
     ("badctrl:NoStep", 2, ARG + "controller 'badctrl:NoStep' is the class NoStep, "
                           "which has no step(t, x13, x46, ref) method"),
     ("nonesuch", 2, ARG + "unknown controller 'nonesuch'; known: flatness, "
-                    "backstepping, ctc, pd, rigid-ctc, composite, flat-ff-pd, or module:attribute of "
+                    "backstepping, ctc, pd, flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, "
+                    "flat-ff-pd, or module:attribute of "
                     "your own"),
     ("badctrl:FailsToStart", 2,
      "bench: error: controller 'badctrl:FailsToStart' failed to start: ValueError: no gains for me"),

@@ -112,14 +112,17 @@ def test_backstepping_v_never_increases_on_the_auv():
     assert metrics.V_monotone
 
 
-@pytest.mark.parametrize("controller", [c for c in CONTROLLERS.keys() if resolve(c).supports("arm")])
-@pytest.mark.parametrize("system", ["arm", "auv"])
+@pytest.mark.parametrize("system, controller", [(s, c) for s in ("arm", "auv") for c in CONTROLLERS.keys()
+                                                if resolve(c).supports(s)])
 def test_every_controller_tracks_and_stays_finite(system, controller):
     result = run_case(system, 3, duration=4.0, controller=controller)
     assert result.run.status == "ok"
     assert np.all(np.isfinite(result.run.u))
     if controller != "pd":  # model-based: the flatness poles, so the error falls
-        assert np.abs(result.run.e13[-1]).max() < 0.05 * np.abs(result.run.e13[0]).max()
+        # by e^-(k1 t) = e^-4 on the AUV (k1 = 1/s, 4 s); flatness-i's integral pole -k0 = -k1
+        # makes it a double pole, (1 + k1 t) e^-(k1 t) = 0.092
+        fall = 0.1 if controller == "flatness-i" else 0.05
+        assert np.abs(result.run.e13[-1]).max() < fall * np.abs(result.run.e13[0]).max()
 
 
 def test_pd_uses_no_model_while_running():

@@ -22,7 +22,8 @@ from flatloops.errors import InvalidParameter
 from flatloops.evaluation import case_key, matrix, run_row
 from flatloops.metrics import Metrics
 
-SMALL = ["--systems", "arm", "--scenarios", "nominal", "--trajs", "1-8", "--duration", "2", "--jobs", "2"]
+SMALL = ["--systems", "arm", "--controllers", "flatness,backstepping,ctc,pd", "--scenarios", "nominal",
+         "--trajs", "1-8", "--duration", "2", "--jobs", "2"]
 
 
 def rows_of(path):
@@ -79,13 +80,15 @@ def test_an_existing_results_file_needs_resume(tmp_path):
 BAD = [
     (["--controllers", "lqr"],
      "argument --controllers: unknown controller 'lqr'; known: flatness, backstepping, ctc, pd, "
-     "rigid-ctc, composite, flat-ff-pd, or module:attribute of your own"),
+     "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, "
+     "or module:attribute of your own"),
     (["--scenarios", "nominal,wind"],
      "argument --scenarios: unknown scenario 'wind'; known: nominal, mismatch, noise, disturbance, "
-     "saturation, slow"),
+     "saturation, bias, slow"),
     (["--controllers", ","],
      "argument --controllers: no controller given; known: flatness, backstepping, ctc, pd, "
-     "rigid-ctc, composite, flat-ff-pd, or module:attribute of your own"),
+     "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, "
+     "or module:attribute of your own"),
     (["--jobs", "0"], "argument --jobs: 0 is not allowed; --jobs takes 1 or more"),
     (["--trajs", "1-x"], "argument --trajs: '1-x' is not a range like 1-8, 3 or 1,3,5-6"),
     (["--trajs", "0-3"], "argument --trajs: '0-3': trajectories are numbered 1-8, low to high"),
@@ -143,7 +146,9 @@ def ci_matrix_rows():
 
 def test_ci_matrix_covers_every_controller_and_scenario(ci_matrix_rows):
     seen = {(c["system"], c["controller"], c["scenario"]) for c, _ in ci_matrix_rows}
-    assert len(seen) == 4 * 4 * 6 + 2 * 5 * 6  # rigid systems x their controllers x scenarios, elastic ones
+    # rigid systems x their controllers (arm, ur5, panda 8; the AUV 7: no adaptive) x 7 scenarios,
+    # then the elastic ones (5 of their own and 2 robust ones)
+    assert len(seen) == (8 + 7 + 8 + 8) * 7 + 2 * 7 * 7
 
 
 def test_ci_matrix_meets_its_thresholds(ci_matrix_rows):
@@ -173,6 +178,7 @@ def test_ci_matrix_metrics_are_bitwise_those_before_the_controller_interface(ci_
     before = json.loads((Path(__file__).parent / "data" / "ci_matrix_before_interface.json").read_text())
     fresh = {case_key(row): row["metrics"] for _, row in ci_matrix_rows
              if not row["system"].startswith("flex")}  # the elastic arm came after
-    assert fresh.keys() == before["rows"].keys()
-    changed = [key for key, metrics in before["rows"].items() if fresh[key] != metrics]
+    assert before["rows"].keys() <= fresh.keys()  # (the robust controllers and bias came after)
+    changed = [key for key, metrics in before["rows"].items()
+               if {k: fresh[key][k] for k in metrics} != metrics]  # (and metrics were added)
     assert changed == []

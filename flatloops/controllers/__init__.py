@@ -9,6 +9,13 @@ Built in, with ``setup.match`` (the default) every one gets the nominal closed-l
   (``match=False``: K1, K2 as given);
 - ``ctc``: computed torque, Kp = K1 K2, Kd = K1 + K2;
 - ``pd``: PD with Kp = M0 K1 K2, Kd = M0 (K1 + K2), M0 the model's inertia at the start;
+- ``flatness-i``: the successive loops with an integral stage ahead (poles -K0, -K1, ...),
+  conditional-integration anti-windup (:mod:`~flatloops.controllers.integral`);
+- ``flatness-dob``: the successive loops with an extended-state observer of the last stage's
+  lumped disturbance (:mod:`~flatloops.controllers.disturbance_observer`);
+- ``smc``: boundary-layer sliding mode, s = e' + K1 e (:mod:`~flatloops.controllers.sliding_mode`);
+- ``adaptive``: Slotine-Li with Pinocchio's regressor, manipulators only
+  (:mod:`~flatloops.controllers.adaptive`);
 - on the elastic-joint arm, ``rigid-ctc``, ``composite`` and ``flat-ff-pd``
   (:mod:`flatloops.controllers.elastic`).
 
@@ -19,23 +26,29 @@ registered by an installed package under the entry-point group ``flatloops.contr
 
 from __future__ import annotations
 
+from flatloops.controllers.adaptive import SlotineLi
 from flatloops.controllers.backstepping import Backstepping, matched_gains
 from flatloops.controllers.base import (
     Controller,
     ControlOutput,
     LoopedBatch,
+    Parameter,
     Setup,
     SystemInfo,
     as_output,
     system_info,
 )
 from flatloops.controllers.ctc import ComputedTorque
+from flatloops.controllers.disturbance_observer import DisturbanceObserverLoops
 from flatloops.controllers.elastic import Composite, FlatFeedforwardPD, RigidComputedTorque
 from flatloops.controllers.flatness import SuccessiveLoops
+from flatloops.controllers.integral import IntegralSuccessiveLoops
 from flatloops.controllers.loading import CONTROLLERS, ENTRY_POINT_GROUP, ControllerSpec, resolve
 from flatloops.controllers.pd import PD
+from flatloops.controllers.sliding_mode import SlidingMode
 
-for _cls in (SuccessiveLoops, Backstepping, ComputedTorque, PD, RigidComputedTorque, Composite,
+for _cls in (SuccessiveLoops, Backstepping, ComputedTorque, PD, IntegralSuccessiveLoops,
+             DisturbanceObserverLoops, SlidingMode, SlotineLi, RigidComputedTorque, Composite,
              FlatFeedforwardPD):
     CONTROLLERS.register(_cls.name, _cls)
 
@@ -55,8 +68,13 @@ __all__ = [
     "ControlOutput",
     "Controller",
     "ControllerSpec",
+    "DisturbanceObserverLoops",
+    "IntegralSuccessiveLoops",
     "LoopedBatch",
+    "Parameter",
     "Setup",
+    "SlidingMode",
+    "SlotineLi",
     "SuccessiveLoops",
     "SystemInfo",
     "as_output",

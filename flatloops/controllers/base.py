@@ -61,12 +61,14 @@ default to the per-run calls).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import NamedTuple
 
 import numpy as np
 
+from flatloops.errors import InvalidParameter
 from flatloops.gains import Gains
 from flatloops.models.base import TriangularModel
 from flatloops.trajectories.base import Reference
@@ -80,9 +82,10 @@ class SystemInfo:
         name: the system's name (``arm``, ``auv``, ``ur5``, ``panda``).
         n: dimension of :math:`x_{13}`, :math:`x_{46}` and :math:`u`.
         x13_labels, x46_labels, u_labels: names with units, per axis.
-        u_limits: nominal input limits, :math:`|u_i| \\le` ``u_limits[i]`` [N m or N]; ``inf``
-            where the nominal plant has none (a scenario such as saturation may impose limits
-            the controller is not told of).
+        u_limits: the actuators' limits of this run, :math:`|u_i| \\le` ``u_limits[i]`` [N m
+            or N] (MuJoCo's ctrlrange: the nominal plant's, or the saturation scenario's);
+            ``inf`` where an actuator is unlimited. A controller may use them (anti-windup) or
+            ignore them; the plant enforces them either way.
         control_period: time between control instants [s] (a zero-order hold in between).
     """
 
@@ -105,6 +108,9 @@ class Setup:
         gains: the run's flatness gains :math:`K_1, K_2` [1/s].
         reference_start: the reference at t = 0, vectors of shape (n,).
         match: whether gains should be matched to the flatness poles (built-ins do so).
+        params: the controller's own parameters as the user gave them (``--param NAME=VALUE``),
+            by name; a controller declares what it takes in :attr:`Controller.parameters` and
+            reads them with :meth:`Controller.param`.
     """
 
     system: SystemInfo
@@ -112,10 +118,12 @@ class Setup:
     gains: Gains
     reference_start: Reference
     match: bool = True
+    params: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
 
     @classmethod
     def of(cls, system, model: TriangularModel | None = None, gains: Gains | None = None,
-           rate: float = 1000.0, reference_start: Reference | None = None, match: bool = True) -> Setup:
+           rate: float = 1000.0, reference_start: Reference | None = None, match: bool = True,
+           params: Mapping[str, float] | None = None) -> Setup:
         """A setup for ``system`` (a name or :class:`~flatloops.systems.System`) with its
         defaults: a fresh nominal model, its default gains, a reference at rest at zero."""
         from flatloops.systems import SYSTEMS
@@ -129,6 +137,7 @@ class Setup:
             gains=sys_.default_gains() if gains is None else gains,
             reference_start=Reference(zeros, zeros, zeros) if reference_start is None else reference_start,
             match=match,
+            params=MappingProxyType(dict(params or {})),
         )
 
 
@@ -148,10 +157,13 @@ class Setup:
                    Reference(zeros, zeros, zeros) if reference_start is None else reference_start, match)
 
 
-def system_info(system, rate: float) -> SystemInfo:
+def system_info(system, rate: float, u_limits=None) -> SystemInfo:
     """The :class:`SystemInfo` of :class:`~flatloops.systems.System` ``system`` at control
-    rate ``rate`` [Hz]."""
-    limits = np.full(system.n, np.inf) if system.u_limits is None else np.array(system.u_limits, float)
+    rate ``rate`` [Hz]; ``u_limits``: the run's actuator limits (default: the nominal plant's)."""
+    if u_limits is not None:
+        limits = np.array(u_limits, float)
+    else:
+        limits = np.full(system.n, np.inf) if system.u_limits is None else np.array(system.u_limits, float)
     limits.setflags(write=False)
     return SystemInfo(system.name, system.n, system.x13_labels, system.x46_labels, system.u_labels,
                       limits, 1.0 / rate)
@@ -165,12 +177,50 @@ class ControlOutput(NamedTuple):
         x46_star: the virtual control :math:`x_{46}^*` (the setpoint of stage 2), or None.
         x46_star_dot: its time derivative :math:`\dot x_{46}^*`, or None.
         lyapunov: a Lyapunov value V >= 0 of the controller's own, or None.
+        estimates: the controller's internal estimates by name (a disturbance, parameters),
+            arrays of a fixed shape per name, or None; they go into the recording beside the
+            truth the scenario injected, where it has one.
     """
 
     u: np.ndarray
     x46_star: np.ndarray | None = None
     x46_star_dot: np.ndarray | None = None
     lyapunov: float | None = None
+    estimates: dict[str, np.ndarray] | None = None
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A parameter a controller declares in :attr:`Controller.parameters`.
+
+    Attributes:
+        unit: its unit, for help and errors.
+        description: one line.
+        default: its value when the user gives none: a number, or a function of the
+            :class:`Setup` (defaults that follow the gains or the control period).
+        check: a function of ``(value, setup)`` that returns None when the value is allowed,
+            else what is allowed (a short phrase, e.g. ``"> 0"``). Default: > 0 and finite.
+    """
+
+    unit: str
+    description: str
+    default: float | Callable[[Setup], float]
+    check: Callable[[float, Setup], str | None] | None = None
+
+    def value(self, name: str, setup: Setup) -> float:
+        """The run's value of this parameter (the user's, else the default), checked."""
+        given = setup.params.get(name)
+        value = float(self.default(setup) if given is None and callable(self.default)
+                      else self.default if given is None else given)
+        problem = (self.check or _positive)(value, setup)
+        if problem is not None:
+            raise InvalidParameter(f"parameter {name} = {value:g} {self.unit} is not allowed: "
+                                   f"it must be {problem}")
+        return value
+
+
+def _positive(value: float, setup: Setup) -> str | None:
+    return None if np.isfinite(value) and value > 0 else "> 0 and finite"
 
 
 class Controller:
@@ -188,9 +238,19 @@ class Controller:
     name: str = ""
     description: str = ""
     systems: tuple[str, ...] | None = None
+    parameters: Mapping[str, Parameter] = MappingProxyType({})  #: what ``--param`` may set
 
     def __init__(self, setup: Setup):
         self.setup = setup
+        unknown = sorted(set(setup.params) - set(self.parameters))
+        if unknown:
+            allowed = ", ".join(self.parameters) or "none"
+            raise InvalidParameter(f"controller {self.name or type(self).__name__!r} has no parameter "
+                                   f"{unknown[0]!r}; it takes: {allowed}")
+
+    def param(self, name: str) -> float:
+        """The value of declared parameter ``name`` for this run (the user's or the default)."""
+        return self.parameters[name].value(name, self.setup)
 
     def step(self, t: float, x13: np.ndarray, x46: np.ndarray, ref: Reference) -> ControlOutput | np.ndarray:
         """The input at time ``t`` [s] for the measured state ``(x13, x46)`` and the
@@ -225,7 +285,11 @@ class LoopedBatch:
             values = [getattr(o, field) for o in outs]
             return None if any(v is None for v in values) else np.array(values, dtype=float)
 
-        return ControlOutput(stack("u"), stack("x46_star"), stack("x46_star_dot"), stack("lyapunov"))
+        estimates = None
+        if all(o.estimates is not None for o in outs):
+            estimates = {k: np.array([o.estimates[k] for o in outs], dtype=float) for k in outs[0].estimates}
+        return ControlOutput(stack("u"), stack("x46_star"), stack("x46_star_dot"), stack("lyapunov"),
+                             estimates)
 
 
 def as_output(out) -> ControlOutput:

@@ -70,6 +70,11 @@ class ControllerSpec:
         if not callable(getattr(controller, "step", None)):
             raise InvalidParameter(f"controller {self.label!r} built a {type(controller).__name__}, "
                                    "which has no step(t, x13, x46, ref) method")
+        declared = getattr(controller, "parameters", {})
+        unknown = sorted(set(setup.params) - set(declared))
+        if unknown:  # a Controller subclass refuses them itself; any other factory here
+            raise InvalidParameter(f"controller {self.label!r} has no parameter {unknown[0]!r}; "
+                                   f"it takes: {', '.join(declared) or 'none'}")
         return controller
 
 

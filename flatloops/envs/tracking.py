@@ -103,7 +103,8 @@ class TrackingEnv(gym.Env):
         case = self.case
         noise = Noise(*case.noise_std, seed=noise_seed) if case.noise_std else None
         self.episode = Episode(case.plant, case.reference, case.t, case.rate, self.system.n,
-                               case.trajectory.initial_state(), noise, case.delay, label="agent")
+                               case.trajectory.initial_state(), noise, case.delay, label="agent",
+                               input_bias=case.input_bias)
         return self._observe(), self._info()
 
     def step(self, action):

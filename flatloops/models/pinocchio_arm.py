@@ -67,5 +67,9 @@ class PinocchioArm(TriangularModel):
     def input_gain(self, x13, x46):
         return self.mass_matrix_inverse(x13)
 
+    def last_rate(self, x13, x46, u):
+        """:math:`\\ddot q = M^{-1}(u - C\\dot q - G)` (``pinocchio.aba``)."""
+        return pin.aba(self.pin_model, self.pin_data, x13, x46, u).copy()
+
     def input_for(self, x13, x46, x46_dot):
         return pin.rnea(self.pin_model, self.pin_data, x13, x46, x46_dot).copy()
