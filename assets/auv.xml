@@ -29,6 +29,10 @@
   Physics: RK4, 1 ms (flatloops.sim may shorten the step to divide the control period).
 -->
 <mujoco model="auv">
+  <!-- filled by flatloops/plants/native_hydrodynamics.py for the C hydrodynamics callback -->
+  <custom>
+    <numeric name="flatloops_hydrodynamics" size="46"/>
+  </custom>
   <compiler angle="radian" inertiafromgeom="false"/>
   <option timestep="0.001" integrator="RK4" gravity="0 0 -9.81" density="0" viscosity="0">
     <flag contact="disable"/>

@@ -45,6 +45,7 @@ import numpy as np
 
 from flatloops.auv_parameters import BLUEROV2_HEAVY, AUVParameters
 from flatloops.errors import InvalidParameter
+from flatloops.plants.hydrodynamics import Sinusoids
 from flatloops.registry import Registry
 
 AUV_RIGID_MASS, AUV_RIGID_IZZ = 13.5, 0.37  # the hull of assets/auv.xml [kg], [kg m^2]
@@ -104,9 +105,8 @@ def _arm_disturbance(t: float) -> np.ndarray:
     return pulse + np.array([0.5, 0.3, 0.1]) * math.sin(math.pi * t)
 
 
-def _auv_slow_force(t: float) -> tuple[float, float, float]:
-    return (4.0 * math.sin(2 * math.pi * t / 20), 4.0 * math.cos(2 * math.pi * t / 25),
-            0.2 * math.sin(2 * math.pi * t / 30))
+#: the AUV's slowly varying world-frame force [N, N, N m] (a Sinusoids: the C callback can carry it)
+_auv_slow_force = Sinusoids((4.0, 4.0, 0.2), (20.0, 25.0, 30.0), (False, True, False))
 
 
 def _auv_mismatch(p: AUVParameters = BLUEROV2_HEAVY) -> AUVParameters:

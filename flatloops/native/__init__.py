@@ -51,22 +51,27 @@ def _announce(name: str, reason: str) -> None:
               f"(slower, same results to round-off)", file=sys.stderr)
 
 
-def build(name: str) -> Path:
+def build(name: str, flags: tuple[str, ...] = (), tag: str = "") -> Path:
     """Compile ``<name>.c`` into the cache (if not there already) and return the library's path.
+
+    Args:
+        flags: more compiler flags (include folders).
+        tag: what else the library depends on (a header version), for its cache name.
 
     Raises:
         OSError: the compiler is missing or failed, or the cache is not writable.
     """
     source = _SOURCES / f"{name}.c"
     compiler = os.environ.get("CC", "cc")
-    digest = hashlib.sha256(source.read_bytes() + " ".join((compiler, *FLAGS)).encode()).hexdigest()[:16]
+    key = " ".join((compiler, *FLAGS, *flags, tag)) if flags or tag else " ".join((compiler, *FLAGS))
+    digest = hashlib.sha256(source.read_bytes() + key.encode()).hexdigest()[:16]
     target = cache_folder() / f"{name}-{digest}.so"
     if target.exists():
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = temporary_path(target)
     try:
-        done = subprocess.run([compiler, *FLAGS, "-o", str(tmp), str(source), "-lm"],
+        done = subprocess.run([compiler, *FLAGS, *flags, "-o", str(tmp), str(source), "-lm"],
                               capture_output=True, text=True, timeout=120)
         if done.returncode != 0:
             first = (done.stderr.strip().splitlines() or ["no message"])[0]
@@ -82,13 +87,14 @@ def build(name: str) -> Path:
 
 
 @functools.cache
-def load(name: str) -> ctypes.CDLL | None:
-    """The kernel ``name`` as a loaded library, or None (announced once) when it cannot be had."""
+def load(name: str, flags: tuple[str, ...] = (), tag: str = "") -> ctypes.CDLL | None:
+    """The kernel ``name`` as a loaded library, or None (announced once) when it cannot be had
+    (``flags``, ``tag``: as for :func:`build`)."""
     if not enabled():
         _announce(name, "FLATLOOPS_NATIVE=0")
         return None
     try:
-        return ctypes.CDLL(str(build(name)))
+        return ctypes.CDLL(str(build(name, flags, tag)))
     except OSError as exc:
         _announce(name, str(exc))
         return None

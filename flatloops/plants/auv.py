@@ -18,7 +18,7 @@ import numpy as np
 
 from flatloops.auv_parameters import BLUEROV2_HEAVY, AUVParameters
 from flatloops.paths import asset_path
-from flatloops.plants import callbacks
+from flatloops.plants import callbacks, native_hydrodynamics
 from flatloops.plants.base import MujocoPlant, load_model
 from flatloops.plants.hydrodynamics import HeaveParameters, Hydrodynamics
 
@@ -52,8 +52,16 @@ class AUVPlant(MujocoPlant):
         self._q = {j: int(model.jnt_qposadr[i]) for j, i in jid.items()}
         self._v = {j: int(model.jnt_dofadr[i]) for j, i in jid.items()}
         self._open = False
+        #: whether the hydrodynamics run in C (else the Python callback: the reference, and the
+        #: fallback where the C one cannot be built or serve this plant)
+        self.native = False
         if hydrodynamics:
-            callbacks.register(model, self.hydrodynamics)
+            function = native_hydrodynamics.install(model, self.hydrodynamics)
+            if function is not None:
+                callbacks.register_native(model, function)
+                self.native = True
+            else:
+                callbacks.register(model, self.hydrodynamics)
             self._open = True
 
     def without_callbacks(self) -> AUVPlant:

@@ -65,6 +65,23 @@ class HeaveParameters:
                 raise InvalidParameter(f"heave parameter {f.name} must be finite and {rule}, got {value!r}")
 
 
+@dataclass(frozen=True)
+class Sinusoids:
+    """A world-frame force (Fx [N], Fy [N], N [N m]) of one sinusoid per axis:
+    ``amplitude[i] * sin(2 pi t / period[i])``, or ``cos`` where ``cosine[i]``."""
+
+    amplitude: tuple[float, float, float]
+    period: tuple[float, float, float]
+    cosine: tuple[bool, bool, bool] = (False, False, False)
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        out = []
+        for a, p, c in zip(self.amplitude, self.period, self.cosine, strict=True):
+            phase = 2 * math.pi * t / p
+            out.append(a * (math.cos(phase) if c else math.sin(phase)))
+        return out[0], out[1], out[2]
+
+
 class Hydrodynamics:
     """The passive-force callback of one AUV model (see the module docstring).
 
