@@ -116,3 +116,33 @@ def check_manifest(folder: str | Path, settings: dict, has_rows: bool) -> None:
 
 def _show(value) -> str:
     return "each system's default" if value is None else json.dumps(value)
+
+
+def load(folder: str | Path):
+    """The rows of the suite or sweep in ``folder`` (or of a ``results.jsonl`` file) as a pandas
+    DataFrame, one row per run: the case columns, ``status``, ``failure``, ``wall_time``, and one
+    column per metric (``peak_u`` split into ``peak_u_1``, ``peak_u_2``, ...; a failed run's
+    metrics are missing values). Needs pandas (``pip install "flatloops[analysis]"``).
+
+    Raises:
+        InvalidParameter: no results there, pandas missing, or a file that is not a results file.
+    """
+    try:
+        import pandas as pd
+    except ImportError:
+        raise InvalidParameter('flatloops.results.load needs pandas: pip install "flatloops[analysis]"'
+                               ) from None
+    path = Path(folder)
+    path = path / RESULTS if path.is_dir() else path
+    if not path.exists():
+        raise InvalidParameter(f"no results at {str(path)!r}")
+    records = []
+    for row in read_results(path).rows:
+        record = {k: row[k] for k in ROW_KEYS if k != "metrics"}
+        for name, value in (row["metrics"] or {}).items():
+            if isinstance(value, list):
+                record.update({f"{name}_{i + 1}": v for i, v in enumerate(value)})
+            else:
+                record[name] = value
+        records.append(record)
+    return pd.DataFrame.from_records(records)
