@@ -5,7 +5,7 @@ fastest of ``--repeat`` timings:
 
 - ``mj_step``: MuJoCo stepping the bare plant (no Python callback);
 - ``callback``: what the AUV's hydrodynamics callback adds to one physics step (RK4 calls it
-  4 times); 0 for the arm;
+  4 times), the C one where it is built, and the Python reference beside it; 0 for the arm;
 - ``model``: the model call the controller makes (arm: Pinocchio RNEA, u = M a + C; AUV: the
   closed form of Eq. 57), and for reference the paper's literal form g^-1 (a - f) with a linear
   solve (arm: computeMinverse + nonLinearEffects + solve);
@@ -23,7 +23,9 @@ fastest of ``--repeat`` timings:
 - ``recording``: writing the .rrd of the run, per step;
 - ``loop``: :func:`flatloops.sim.simulate`, everything but recording;
 - ratios: loop / (mj_step + model) (target below 4 for the arm) and loop / (mj_step + callback +
-  model), the overhead over the plant's own cost; real-time factor of the loop.
+  model), the overhead over the plant's own cost; real-time factor of the loop;
+- each built-in controller on the system (the robust ones included): its step through the
+  interface, and its ratio to ``flatness``.
 """
 
 from __future__ import annotations
@@ -156,6 +158,13 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
             f = {"mj_step": _best(repeat, physics(bare)) / steps}  # no Python in the step at all
         has_callbacks = bare is not plant
         f["callback"] = _best(repeat, physics(plant)) / steps - f["mj_step"] if has_callbacks else 0.0
+        f["callback_python"] = float("nan")
+        if has_callbacks and getattr(plant, "native", False):  # the Python reference, for comparison
+            from flatloops.plants.native_hydrodynamics import python_reference
+
+            with python_reference(), system.make_plant() as reference:
+                reference.set_timestep_for(1.0 / RATE)
+                f["callback_python"] = _best(repeat, physics(reference)) / steps - f["mj_step"]
         f["model"] = _best(repeat, model_call) / steps
         f["model_literal"] = float("nan") if chain else _best(repeat, literal_model_call) / steps
         # alternated, so that both see the same machine: the ratio is what counts
@@ -166,6 +175,7 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
         f["interface"] = f["controller"] / f["direct"]
         f["controller_logic"] = f["controller"] - f["model"]
         f["loop"] = _best(repeat, lambda: simulate(plant, controller, traj, duration, RATE)) / steps
+        f["controllers"] = _registry_costs(system, states, ref, ref_t, repeat)
     result = run_case(system, TRAJECTORY, duration, RATE)
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "perf.rrd"
@@ -175,6 +185,27 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
     f["real_time_factor"] = 1.0 / (RATE * f["loop"])
     f["model_method"] = model.input_method
     return f
+
+
+def _registry_costs(system, states, ref, ref_t, repeat: int) -> dict[str, float]:
+    """Each built-in controller that supports ``system``: its step through the interface [s],
+    timed in alternation over the same states (a second of control steps at most)."""
+    from flatloops.controllers import CONTROLLERS, resolve
+
+    steps = min(len(states), 1000)
+    names = [name for name in CONTROLLERS.keys() if resolve(name).supports(system.name)]
+
+    def timed(name):
+        law = resolve(name).build(Setup.of(system, rate=RATE))
+
+        def run():
+            for k in range(steps):
+                sample = tuple.__new__(type(ref), tuple(f[k] for f in ref))
+                law.step(ref_t[k], states[k][0], states[k][1], sample)
+        return run
+
+    best = _best_alternating(max(repeat, 3), *(timed(name) for name in names))
+    return {name: seconds / steps for name, seconds in zip(names, best, strict=True)}
 
 
 def main(args: argparse.Namespace) -> int:
@@ -188,6 +219,7 @@ def main(args: argparse.Namespace) -> int:
         rows = [
             ("mj_step (bare physics, RK4)", f["mj_step"]),
             ("hydrodynamics callback (per physics step)", f["callback"]),
+            ("  the same in Python (the reference)", f["callback_python"]),
             (f"model call ({model})", f["model"]),
             ("model, paper's literal g^-1 (a - f) with solve", f["model_literal"]),
             ("controller through the interface (law incl. model)", f["controller"]),
@@ -212,4 +244,8 @@ def main(args: argparse.Namespace) -> int:
               + ("   (target < 4)" if name == "arm" else ""))
         print(f"  {'loop / (mj_step + callback + model call)':<50} {f['ratio_plant']:8.2f}")
         print(f"  {'real-time factor of the loop':<50} {f['real_time_factor']:8.1f}x")
+        costs = f["controllers"]
+        print("  each built-in controller's step [us] (and / flatness):")
+        for label, seconds in costs.items():
+            print(f"    {label:<48} {seconds * 1e6:8.2f}   ({seconds / costs['flatness']:.2f}x)")
     return 0

@@ -179,4 +179,10 @@ def record_case(result: CaseResult, path: str | Path, summary: str = "",
     scene = Scene(run.t[::stride], *plant.draw(run.x13[::stride]), plant.draw(run.x13_ref[::stride])[1])
     labels = {"x13": result.system.x13_labels, "x46": result.system.x46_labels,
               "u": result.system.u_labels}
-    return write_recording(path, result.system.name, run, labels, scene, summary, recording_id)
+    truth = {}  # what the scenario made true, beside the controller's estimates of it
+    if run.input_bias is not None:
+        truth["input_disturbance"] = run.input_bias
+    pin_model = getattr(getattr(getattr(result.law, "setup", None), "model", None), "pin_model", None)
+    if "parameters" in run.estimates and pin_model is not None and hasattr(plant, "inertial_parameters"):
+        truth["parameters"] = plant.inertial_parameters(pin_model)
+    return write_recording(path, result.system.name, run, labels, scene, summary, recording_id, truth)

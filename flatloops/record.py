@@ -10,8 +10,8 @@ milliseconds per run. Entity paths, for system ``S`` with ``n`` axes:
 - ``S/input/u{i}``: control inputs; ``S/lyapunov/V``: V of Eq. 45 (Figs. 3-10 b);
 - ``S/error/e13``, ``S/error/e46``: the tracking errors, one series per axis;
 - ``S/estimates/NAME/i``: entry i of each estimate the controller reports (``ControlOutput.
-  estimates``: ``input_disturbance``, ``parameters``), beside the injected truth where the
-  scenario has one (the ``bias`` scenario's input disturbance);
+  estimates``: ``input_disturbance``, ``parameters``), beside the truth where there is one (the
+  ``bias`` scenario's input disturbance, the plant's inertial parameters);
 - ``S/scene`` (3D) and ``S/plane`` (seen from above, y up): the plant drawn over time (at most
   :data:`SCENE_HZ` frames per second) with the measured and desired paths of its tool (arm) or
   centre (AUV), as the paper's Figs. 11-18 b;
@@ -93,13 +93,15 @@ def _series(rec: rr.RecordingStream, path: str, times: rr.TimeColumn, values: np
 
 
 def log_run(rec: rr.RecordingStream, system: str, run: Run, labels: dict[str, tuple[str, ...]],
-            scene: Scene | None = None, summary: str = "") -> None:
+            scene: Scene | None = None, summary: str = "", truth: dict | None = None) -> None:
     """Send every series of ``run`` to ``rec`` (see the module docstring for the paths).
 
     Args:
         labels: ``x13``, ``x46``, ``u`` axis labels with units.
         scene: the plant drawn over time, or None.
         summary: Markdown shown in the summary tab.
+        truth: the true values of the controller's estimates by name (the injected input
+            disturbance, the plant's inertial parameters), logged beside them.
     """
     times = _time_column(run.t)
     n, m = run.x13.shape[1], run.u.shape[1]  # state halves; inputs = the reference's axes
@@ -125,12 +127,14 @@ def log_run(rec: rr.RecordingStream, system: str, run: Run, labels: dict[str, tu
     _series(rec, f"{system}/error/e46", times, run.e46, [f"e46[{i + 1}]" for i in range(m)])
     for name, values in run.estimates.items():  # the controller's estimates, beside the truth
         values = values.reshape(len(values), -1)
-        truth = run.input_bias if name == "input_disturbance" else None
+        true = (truth or {}).get(name)
+        if true is None and name == "input_disturbance":
+            true = run.input_bias
         for i in range(values.shape[1]):
-            if truth is not None and i < len(truth):
+            if true is not None and i < len(true):
                 _series(rec, f"{system}/estimates/{name}/{i + 1}", times,
-                        np.column_stack([values[:, i], np.full(len(values), truth[i])]),
-                        [f"{name}[{i + 1}] estimate", f"{name}[{i + 1}] injected"], colors)
+                        np.column_stack([values[:, i], np.full(len(values), true[i])]),
+                        [f"{name}[{i + 1}] estimate", f"{name}[{i + 1}] true"], colors)
             else:
                 _series(rec, f"{system}/estimates/{name}/{i + 1}", times, values[:, i : i + 1],
                         [f"{name}[{i + 1}] estimate"], [MEASURED])
@@ -163,7 +167,8 @@ def _log_scene(rec: rr.RecordingStream, system: str, scene: Scene) -> None:
 
 
 def write_recording(path: str | Path, system: str, run: Run, labels: dict[str, tuple[str, ...]],
-                    scene: Scene | None = None, summary: str = "", recording_id: str | None = None) -> Path:
+                    scene: Scene | None = None, summary: str = "", recording_id: str | None = None,
+                    truth: dict | None = None) -> Path:
     """Write ``run`` to the Rerun file ``path`` (complete or not at all); return the path.
 
     ``recording_id`` (default: a fresh UUID) is the recording's id in Rerun; the command line
@@ -174,7 +179,7 @@ def write_recording(path: str | Path, system: str, run: Run, labels: dict[str, t
         rec = rr.RecordingStream(APP_ID, recording_id=recording_id or str(uuid.uuid4()))
         try:
             rec.save(tmp, default_blueprint=blueprint(system, run.x13.shape[1], run.u.shape[1]))
-            log_run(rec, system, run, labels, scene, summary)
+            log_run(rec, system, run, labels, scene, summary, truth)
             rec.disconnect()
             os.replace(tmp, path)
         except BaseException:

@@ -166,7 +166,8 @@ def test_perf_prints_its_figures(tmp_path):
     proc = run_bench("perf", "--duration", "0.2", "--repeat", "1", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     for fragment in ["mj_step (bare physics, RK4)", "hydrodynamics callback (per physics step)",
-                     "whole loop (simulate)", "loop / (mj_step + model call)", "real-time factor"]:
+                     "whole loop (simulate)", "loop / (mj_step + model call)", "real-time factor",
+                     "each built-in controller's step"]:
         assert proc.stdout.count(fragment) == 6  # arm, auv, ur5, panda, flexarm, flexarm-stiff
 
 

@@ -80,9 +80,9 @@ SUITE_ROBOTS = REPO / "docs" / "suite-robots" / "results.jsonl"
 SUITE_FLEX = REPO / "docs" / "suite-flex" / "results.jsonl"
 
 
-@pytest.mark.parametrize("marker, results, size", [("leaderboard", SUITE, 512),
-                                                   ("leaderboard:robots", SUITE_ROBOTS, 512),
-                                                   ("leaderboard:flex", SUITE_FLEX, 640)])
+@pytest.mark.parametrize("marker, results, size", [("leaderboard", SUITE, 1080),
+                                                   ("leaderboard:robots", SUITE_ROBOTS, 1152),
+                                                   ("leaderboard:flex", SUITE_FLEX, 1008)])
 def test_readme_leaderboard_is_the_suites_leaderboard_of_the_committed_rows(marker, results, size):
     from bench.leaderboard import leaderboard
     from bench.suite import read_rows
@@ -94,10 +94,22 @@ def test_readme_leaderboard_is_the_suites_leaderboard_of_the_committed_rows(mark
     assert board.strip().endswith(leaderboard(rows).strip())
 
 
+def test_readme_ratio_table_is_that_of_the_committed_rows():
+    from bench.leaderboard import ratio_table
+    from bench.suite import read_rows
+
+    rows = [r for path in (SUITE, SUITE_ROBOTS, SUITE_FLEX) for r in read_rows(path)]
+    assert between("ratios").strip() == ratio_table(rows).strip()
+    for path in (SUITE, SUITE_ROBOTS, SUITE_FLEX):  # and each suite's leaderboard.md holds its own
+        assert ratio_table(read_rows(path)).strip() in (path.parent / "leaderboard.md").read_text()
+
+
 @pytest.mark.parametrize("key", ["arm/flatness/mismatch/3/0", "arm/pd/noise/2/1", "arm/ctc/slow/7/0",
                                  "auv/backstepping/disturbance/5/0", "ur5/pd/saturation/8/0",
                                  "panda/flatness/mismatch/4/0", "flexarm/flatness/nominal/3/0",
-                                 "flexarm-stiff/flat-ff-pd/noise/5/1"])
+                                 "flexarm-stiff/flat-ff-pd/noise/5/1", "arm/adaptive/mismatch/4/0",
+                                 "auv/flatness-dob/bias/3/0", "ur5/smc/noise/6/2",
+                                 "flexarm-stiff/flatness-i/disturbance/2/0"])
 def test_committed_suite_rows_are_current(key):
     """Rerun a few committed rows: the same metrics as the code gives now (to 1e-9 relative, so
     that another CPU's last-bit differences in vectorised math do not count as stale)."""

@@ -164,27 +164,11 @@ def _mujoco_mass(plant, q):
     return full[np.ix_(plant.dof_index, plant.dof_index)]
 
 
-def _plant_parameters(plant, model: pin.Model) -> pin.Model:
-    """The plant's inertial parameters (payload included) in the controller model's frames."""
-
-    def matrix(quat):
-        out = np.zeros(9)
-        mujoco.mju_quat2Mat(out, np.asarray(quat, float))
-        return out.reshape(3, 3)
-
-    m, true = plant.model, model.copy()
-    for i, name in enumerate(model.names[1:], start=1):
-        root = int(m.jnt_bodyid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)])
-        total, stack = pin.Inertia.Zero(), [(root, pin.SE3.Identity())]
-        while stack:  # the joint's body and the bodies welded to it
-            b, pose = stack.pop()
-            rot = matrix(m.body_iquat[b])
-            total += pose.act(pin.Inertia(float(m.body_mass[b]), np.array(m.body_ipos[b]),
-                                          rot @ np.diag(m.body_inertia[b]) @ rot.T))
-            stack += [(c, pose * pin.SE3(matrix(m.body_quat[c]), np.array(m.body_pos[c])))
-                      for c in range(1, m.nbody) if m.body_parentid[c] == b and m.body_jntnum[c] == 0]
-        true.inertias[i] = total
-    return true
+def _with_parameters(model: pin.Model, theta: np.ndarray) -> pin.Model:
+    out = model.copy()
+    for i in range(1, out.njoints):
+        out.inertias[i] = pin.Inertia.FromDynamicParameters(theta[10 * (i - 1): 10 * i])
+    return out
 
 
 def test_slotine_li_parameters_converge_on_the_arm_with_its_payload():
@@ -194,13 +178,13 @@ def test_slotine_li_parameters_converge_on_the_arm_with_its_payload():
     system = SYSTEMS.get("arm")
     case = prepare_case(system, 4, scenarios=("mismatch",))
     nominal = system.make_model().pin_model
-    true = _plant_parameters(case.plant, nominal)
+    theta_true = case.plant.inertial_parameters(nominal)
+    true = _with_parameters(nominal, theta_true)
     data = true.createData()
     for q in np.random.default_rng(0).normal(size=(3, 3)):  # the truth is MuJoCo's: same M
         m = pin.crba(true, data, q)
         np.testing.assert_allclose(np.triu(m) + np.triu(m, 1).T, _mujoco_mass(case.plant, q), atol=1e-12)
     case.plant.close()
-    theta_true = dynamic_parameters(true)
     result = run_case("arm", 4, duration=40.0, controller="adaptive", scenarios=("mismatch",))
     run, estimate = result.run, result.run.estimates["parameters"]
     scratch = nominal.createData()
@@ -264,6 +248,10 @@ def test_the_recording_holds_the_estimate_beside_the_injected_truth(tmp_path):
     path = record_case(result, tmp_path / "dob.rrd")
     paths = {c.entity_path for c in rr.chunk.RrdReader(str(path)).stream()}
     assert {f"/arm/estimates/input_disturbance/{i}" for i in (1, 2, 3)} <= paths
+    adaptive = run_case("arm", 1, duration=0.5, controller="adaptive", scenarios=("mismatch",))
+    path = record_case(adaptive, tmp_path / "adaptive.rrd")
+    paths = {c.entity_path for c in rr.chunk.RrdReader(str(path)).stream()}
+    assert {f"/arm/estimates/parameters/{i}" for i in (1, 11, 30)} <= paths
 
 
 def test_a_controller_of_your_own_declares_and_reads_its_parameters():

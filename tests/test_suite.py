@@ -182,3 +182,28 @@ def test_ci_matrix_metrics_are_bitwise_those_before_the_controller_interface(ci_
     changed = [key for key, metrics in before["rows"].items()
                if {k: fresh[key][k] for k in metrics} != metrics]  # (and metrics were added)
     assert changed == []
+
+
+def test_results_load_as_a_dataframe_gives_the_leaderboard_medians():
+    """One call: the committed default suite as a DataFrame; its median rms e13 per group is the
+    one the leaderboard prints (computed here by pandas, there by NumPy from the JSON rows)."""
+    from flatloops.results import load
+
+    suite = Path(__file__).parent.parent / "docs" / "suite"
+    frame = load(suite)
+    rows = [json.loads(line) for line in (suite / "results.jsonl").read_text().splitlines()]
+    assert len(frame) == len(rows) and {"rms_e13", "peak_u_1", "peak_u_3", "tv_u", "bias_e13"} <= set(frame)
+    ok = frame[(frame.status == "ok") & frame.rms_e13.notna()]
+    medians = ok.groupby(["system", "scenario", "controller"]).rms_e13.median()
+    for (system, scenario, controller), value in medians.items():
+        mine = [r["metrics"]["rms_e13"] for r in rows
+                if (r["system"], r["scenario"], r["controller"]) == (system, scenario, controller)
+                and r["status"] == "ok" and r["metrics"]["rms_e13"] is not None]
+        assert value == pytest.approx(float(np.median(mine)), rel=1e-15)
+
+
+def test_results_load_refuses_what_is_not_there(tmp_path):
+    from flatloops.results import load
+
+    with pytest.raises(InvalidParameter, match="no results at"):
+        load(tmp_path)

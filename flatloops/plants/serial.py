@@ -103,6 +103,34 @@ class SerialArmPlant(MujocoPlant):
         points = self.chain_points(q)
         return points, points[:, -1]
 
+    def inertial_parameters(self, model) -> np.ndarray:
+        """The plant's true inertial parameters (payload and inertia scaling included), 10 per
+        joint of the Pinocchio ``model`` in its order and frames (Pinocchio's
+        ``toDynamicParameters``): each joint's body with the bodies welded to it, from MuJoCo's
+        masses, centres of mass and inertias. Meaningful where ``model`` is built from the same
+        file, so that its joint frames are MuJoCo's body frames (the tests check the mass
+        matrices agree)."""
+        import pinocchio as pin
+
+        def matrix(quat) -> np.ndarray:
+            out = np.zeros(9)
+            mujoco.mju_quat2Mat(out, np.asarray(quat, float))
+            return out.reshape(3, 3)
+
+        m, out = self.model, []
+        for name in model.names[1:]:
+            root = int(m.jnt_bodyid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)])
+            total, stack = pin.Inertia.Zero(), [(root, pin.SE3.Identity())]
+            while stack:  # the joint's body and the bodies welded to it
+                b, pose = stack.pop()
+                rot = matrix(m.body_iquat[b])
+                total += pose.act(pin.Inertia(float(m.body_mass[b]), np.array(m.body_ipos[b]),
+                                              rot @ np.diag(m.body_inertia[b]) @ rot.T))
+                stack += [(c, pose * pin.SE3(matrix(m.body_quat[c]), np.array(m.body_pos[c])))
+                          for c in range(1, m.nbody) if m.body_parentid[c] == b and m.body_jntnum[c] == 0]
+            out.append(total.toDynamicParameters())
+        return np.concatenate(out)
+
     def chain_points(self, q: np.ndarray) -> np.ndarray:
         """World positions [m] of the base, each joint's body and the tool point for each row of
         ``q``: shape (N, n + 2, 3). Uses a scratch ``MjData``; the plant's state is untouched."""
