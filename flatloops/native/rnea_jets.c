@@ -69,6 +69,22 @@ static void matmul(const double a[3][3], const double b[3][3], double out[3][3])
         for (int j = 0; j < 3; ++j) out[i][j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
 }
 
+/* (f_lin, f_ang) = I (lin, ang) for the spatial inertia about the body origin,
+ * I = [m, -m[c]; m[c], Ic - m[c][c]], c the centre of mass, Ic the inertia about it. */
+static void spatial_inertia(double mass, const double com[3], const double inertia[3][3], const jet3 lin,
+                            const jet3 ang, jet3 f_lin, jet3 f_ang) {
+    jet3 cw, cv, iw, ccw;
+    const_cross(com, ang, cw);   /* c x omega */
+    const_cross(com, lin, cv);   /* c x v */
+    const_matvec(inertia, ang, iw);
+    const_cross(com, cw, ccw);   /* c x (c x omega) */
+    for (int k = 0; k < 3; ++k)
+        for (int i = 0; i < 3; ++i) {
+            f_lin[k][i] = mass * lin[k][i] - mass * cw[k][i];
+            f_ang[k][i] = mass * cv[k][i] + iw[k][i] - mass * ccw[k][i];
+        }
+}
+
 /* The joint's parent -> child rotation jet R = R_placement Rot(axis, q), q a scalar jet. */
 static void rotation_jet(const double axis[3], const double placement[3][3], const double q[3], jet33 r) {
     double k[3][3] = {{0, -axis[2], axis[1]}, {axis[2], 0, -axis[0]}, {-axis[1], axis[0], 0}};
@@ -133,26 +149,10 @@ int rnea_jets(int n, const double *model, const double *q, const double *v, cons
                 aang[k][i] = t2[k][i] + accel[k][i] + c_ang[k][i];
                 alin[k][i] = alin[k][i] + c_lin[k][i];
             }
-        /* f = I a + v x* (I v), I about the body origin: [m, -m[c]; m[c], Ic - m[c][c]] */
-        jet3 cw, cv, h_lin, h_ang, ia_lin, ia_ang, x1, x2, x3;
-        const_cross(com, ang, cw);   /* c x omega */
-        const_cross(com, lin, cv);   /* c x v */
-        const_matvec(inertia, ang, t1);
-        const_cross(com, cw, t2);    /* c x (c x omega) */
-        for (int k = 0; k < 3; ++k)
-            for (int i = 0; i < 3; ++i) {
-                h_lin[k][i] = mass * lin[k][i] - mass * cw[k][i];
-                h_ang[k][i] = mass * cv[k][i] + t1[k][i] - mass * t2[k][i];
-            }
-        const_cross(com, aang, cw);
-        const_cross(com, alin, cv);
-        const_matvec(inertia, aang, t1);
-        const_cross(com, cw, t2);
-        for (int k = 0; k < 3; ++k)
-            for (int i = 0; i < 3; ++i) {
-                ia_lin[k][i] = mass * alin[k][i] - mass * cw[k][i];
-                ia_ang[k][i] = mass * cv[k][i] + t1[k][i] - mass * t2[k][i];
-            }
+        /* f = I a + v x* (I v) */
+        jet3 h_lin, h_ang, ia_lin, ia_ang, x1, x2, x3;
+        spatial_inertia(mass, com, inertia, lin, ang, h_lin, h_ang);   /* momentum I v */
+        spatial_inertia(mass, com, inertia, alin, aang, ia_lin, ia_ang);
         jet_cross(ang, h_lin, x1);
         jet_cross(ang, h_ang, x2);
         jet_cross(lin, h_lin, x3);
