@@ -381,6 +381,11 @@ def _build_parser() -> tuple[_Parser, Registry]:
                        help="folder for results.jsonl, leaderboard.md, recordings (default: runs/suite)")
     suite.add_argument("--resume", action="store_true", help="skip the runs already in results.jsonl")
     suite.add_argument("--record", action="store_true", help="also write a Rerun recording per run")
+    suite.add_argument("--executor", default="local", choices=("local", "ray"),
+                       help="where the runs execute: local processes (default) or Ray (a local "
+                            "cluster of --jobs CPUs, or --ray-address)")
+    suite.add_argument("--ray-address", default=None, metavar="ADDRESS",
+                       help="the Ray cluster to connect to (default: $RAY_ADDRESS, else a local one)")
     commands.register("suite", _suite_command)
     plot = sub.add_parser("plot", help="PNG of the four controllers' tracking errors (needs matplotlib)",
                           description="Error curves of the four controllers on one trajectory per "

@@ -1,5 +1,5 @@
 """``python -m bench suite``: the matrix of systems x controllers x scenarios x trajectories
-(x seeds for random scenarios), run in parallel processes.
+(x seeds for random scenarios), run in parallel processes or on Ray (:mod:`bench.executors`).
 
 Each finished run is appended to ``OUT/results.jsonl`` as one complete line (flushed and
 synced), so an interruption leaves only whole rows (and at most a torn last line, which
@@ -14,28 +14,21 @@ with ``--record`` (``OUT/recordings/``).
 from __future__ import annotations
 
 import argparse
-import ctypes
-import multiprocessing
 import os
-import signal
 import sys
-import threading
-import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
+from bench.executors import EXECUTORS
 from bench.leaderboard import leaderboard, ratio_table
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.errors import InvalidParameter
-from flatloops.evaluation import case_key, matrix, run_row
+from flatloops.evaluation import case_key, matrix
 from flatloops.io import ensure_writable, write_text
 from flatloops.results import RESULTS, RowWriter, check_manifest, drop_torn_tail, read_results
 from flatloops.sim import check_timing
 from flatloops.systems import SYSTEMS
 
 LEADERBOARD = "leaderboard.md"
-PR_SET_PDEATHSIG = 1  # linux/prctl.h
-RECORDINGS_PER_WORKER = 20
 
 
 def parse_trajectories(text: str) -> list[int]:
@@ -69,27 +62,6 @@ def progress(finished: int, total: int, case: dict, row: dict) -> None:
     else:
         sys.stderr.write(f"[{text}]\n")
     sys.stderr.flush()
-
-
-def _worker_start(parent: int) -> None:
-    """In each worker: ignore Ctrl-C (the parent handles it) and end when the parent dies, even
-    by ``kill -9`` (Linux: the kernel's parent-death signal; elsewhere a watchdog thread)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if sys.platform.startswith("linux"):
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent:  # the parent died before the signal was armed
-        os._exit(1)
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(1.0)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="flatloops-parent-watch").start()
 
 
 def read_rows(path: Path) -> list[dict]:
@@ -142,26 +114,19 @@ def run_suite(args: argparse.Namespace) -> int:
     print(f"suite: {total} runs, {finished} already in {results}, {len(todo)} to go on {args.jobs} "
           f"processes", file=sys.stderr, flush=True)
     interrupted = False
-    pool_options = {}
-    if args.record:  # each Rerun stream leaks two threads and some memory: recycle the workers
-        pool_options = {"mp_context": multiprocessing.get_context("spawn"),
-                        "max_tasks_per_child": RECORDINGS_PER_WORKER}
-    with RowWriter(results) as sink, ProcessPoolExecutor(args.jobs, initializer=_worker_start,
-                                                         initargs=(os.getpid(),), **pool_options) as pool:
-        pending = {pool.submit(run_row, c, args.duration, record_dir): c for c in todo}
+
+    def on_row(case: dict, row: dict) -> None:
+        nonlocal finished
+        sink.write(row)
+        finished += 1
+        progress(finished, total, case, row)
+
+    with RowWriter(results) as sink:
         try:
-            while pending:
-                ready, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in ready:
-                    case = pending.pop(future)
-                    row = future.result()
-                    sink.write(row)
-                    finished += 1
-                    progress(finished, total, case, row)
+            EXECUTORS.get(args.executor)(todo, args.duration, record_dir, args.jobs, on_row,
+                                         getattr(args, "ray_address", None))
         except KeyboardInterrupt:
             interrupted = True
-            for future in pending:
-                future.cancel()
     if interrupted:
         print(f"suite: interrupted; {finished}/{total} rows are in {results}; "
               "run again with --resume to finish", file=sys.stderr)

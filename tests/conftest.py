@@ -44,8 +44,9 @@ def nominal_robot_runs():
     return {(name, n): run_case(name, n) for name in ("ur5", "panda") for n in range(1, 9)}
 
 
-def run_bench(*args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
-    """``python -m bench ARGS`` in a subprocess, from ``cwd``."""
-    env = dict(os.environ, RERUN_STRICT="0")
+def run_bench(*args: str, cwd: Path, timeout: float = 120,
+              env: dict | None = None) -> subprocess.CompletedProcess:
+    """``python -m bench ARGS`` in a subprocess, from ``cwd`` (with ``env``, default this one)."""
+    env = dict(os.environ if env is None else env, RERUN_STRICT="0")
     return subprocess.run([sys.executable, "-m", "bench", *args], cwd=cwd, capture_output=True,
                           text=True, timeout=timeout, env=env)

@@ -1,0 +1,131 @@
+"""Where the suite's runs execute: the local process pool (the default) or a Ray cluster.
+
+Both take the cases still to run and hand every finished row to ``on_row`` in the parent, which
+appends it to ``results.jsonl``: the file, its manifest and ``--resume`` are the executors'
+common ground, so a suite started on one resumes on the other. A row is a pure function of its
+case (:func:`flatloops.evaluation.run_row`), so both give the same rows.
+
+``ray`` (``pip install "flatloops[ray]"``): ``ray.init(address=...)`` with ``--ray-address``
+(else ``$RAY_ADDRESS``, else a local cluster of ``--jobs`` CPUs started for the suite). Cases go
+out in batches, one task each (a few per worker: the task overhead, ~5 ms, is negligible against
+a batch's seconds); a task whose worker is lost is retried by Ray (``max_retries``), so a lost
+worker costs only its batch, and a row is written only once its batch is back. The nodes of a
+cluster need flatloops installed, as the driver has it.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+from flatloops.errors import InvalidParameter
+from flatloops.evaluation import run_row
+from flatloops.registry import Registry
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+RECORDINGS_PER_WORKER = 20
+RAY_RETRIES = 3  #: attempts Ray makes again for a batch whose worker was lost
+#: for the tests: a file path; the first batch that finds no file there makes it and kills its worker
+FAULT_ONCE = "FLATLOOPS_FAULT_KILL_ONCE"
+
+OnRow = Callable[[dict, dict], None]
+
+
+def _worker_start(parent: int) -> None:
+    """In each worker: ignore Ctrl-C (the parent handles it) and end when the parent dies, even
+    by ``kill -9`` (Linux: the kernel's parent-death signal; elsewhere a watchdog thread)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="flatloops-parent-watch").start()
+
+
+def run_local(todo: list[dict], duration, record_dir, jobs: int, on_row: OnRow, address=None) -> None:
+    """The cases on a pool of ``jobs`` local processes, one case per task. Ctrl-C cancels what
+    has not started and re-raises."""
+    pool_options = {}
+    if record_dir is not None:  # each Rerun stream leaks two threads and some memory: recycle workers
+        pool_options = {"mp_context": multiprocessing.get_context("spawn"),
+                        "max_tasks_per_child": RECORDINGS_PER_WORKER}
+    with ProcessPoolExecutor(jobs, initializer=_worker_start, initargs=(os.getpid(),),
+                             **pool_options) as pool:
+        pending = {pool.submit(run_row, c, duration, record_dir): c for c in todo}
+        try:
+            while pending:
+                ready, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in ready:
+                    on_row(pending.pop(future), future.result())
+        except KeyboardInterrupt:
+            for future in pending:
+                future.cancel()
+            raise
+
+
+def run_batch(cases: list[dict], duration, record_dir) -> list[dict]:
+    """The rows of ``cases``, in order (one Ray task)."""
+    marker = os.environ.get(FAULT_ONCE)
+    if marker and not os.path.exists(marker):  # fault injection for the tests: lose this worker once
+        open(marker, "w").close()
+        os._exit(1)
+    return [run_row(c, duration, record_dir) for c in cases]
+
+
+def run_ray(todo: list[dict], duration, record_dir, jobs: int, on_row: OnRow, address=None) -> None:
+    """The cases on Ray, in batches of a few cases per task (module docstring)."""
+    try:
+        import ray
+    except ImportError:
+        raise InvalidParameter('--executor ray needs Ray: pip install "flatloops[ray]"') from None
+    address = address or os.environ.get("RAY_ADDRESS")
+    started = not ray.is_initialized()
+    if started:
+        options = {"address": address} if address else {"num_cpus": jobs}
+        try:
+            ray.init(**options, include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR,
+                     runtime_env={"env_vars": {k: os.environ[k] for k in (FAULT_ONCE,) if k in os.environ}})
+        except ConnectionError as exc:
+            raise InvalidParameter(f"--ray-address {address!r}: cannot connect to a Ray cluster "
+                                   f"({exc})") from None
+    try:
+        size = max(1, min(16, len(todo) // (4 * jobs)))
+        batches = [todo[i:i + size] for i in range(0, len(todo), size)]
+        task = ray.remote(max_retries=RAY_RETRIES)(run_batch)
+        pending = {task.remote(batch, duration, record_dir): batch for batch in batches}
+        try:
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                batch = pending.pop(ready[0])
+                for case, row in zip(batch, ray.get(ready[0]), strict=True):
+                    on_row(case, row)
+        except KeyboardInterrupt:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            raise
+    finally:
+        if started:
+            ray.shutdown()
+
+
+EXECUTORS: Registry[str, Callable] = Registry("executor")
+EXECUTORS.register("local", run_local)
+EXECUTORS.register("ray", run_ray)
