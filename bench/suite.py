@@ -50,18 +50,37 @@ def parse_trajectories(text: str) -> list[int]:
     return sorted(numbers)
 
 
-def progress(finished: int, total: int, case: dict, row: dict) -> None:
-    """A bar redrawn in place on a terminal; one line per finished run otherwise (logs, CI)."""
-    rms = (row["metrics"] or {}).get("rms_e13")
-    text = (f"{finished:>4}/{total} {case_key(case)}: {row['status']}, rms_e13 "
-            f"{'n/a' if rms is None else f'{rms:.3g}'} ({row['wall_time']:.1f} s)")
-    if sys.stderr.isatty():
-        filled = round(30 * finished / total)
-        end = "\n" if finished == total else ""
-        sys.stderr.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {text:<70}{end}")
-    else:
-        sys.stderr.write(f"[{text}]\n")
-    sys.stderr.flush()
+class Progress:
+    """On a terminal, a tqdm bar with the rate and the time left; elsewhere (logs, CI) one line
+    per finished run. ``done`` runs are already in the results file (``--resume``)."""
+
+    def __init__(self, total: int, done: int):
+        self.total, self.finished = total, done
+        self.bar = None
+        if sys.stderr.isatty():
+            import shutil
+
+            from tqdm import tqdm
+
+            size = shutil.get_terminal_size((100, 24))  # (a terminal that reports 0 x 0 hides the bar)
+            self.bar = tqdm(total=total, initial=done, unit="run", file=sys.stderr, ncols=size.columns or 100,
+                            nrows=size.lines or 24, smoothing=0.05)
+
+    def __call__(self, case: dict, row: dict) -> None:
+        self.finished += 1
+        rms = (row["metrics"] or {}).get("rms_e13")
+        text = (f"{case_key(case)}: {row['status']}, rms_e13 {'n/a' if rms is None else f'{rms:.3g}'} "
+                f"({row['wall_time']:.1f} s)")
+        if self.bar is not None:
+            self.bar.set_postfix_str(text, refresh=False)
+            self.bar.update(1)
+        else:
+            sys.stderr.write(f"[{self.finished:>4}/{self.total} {text}]\n")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def read_rows(path: Path) -> list[dict]:
@@ -114,12 +133,11 @@ def run_suite(args: argparse.Namespace) -> int:
     print(f"suite: {total} runs, {finished} already in {results}, {len(todo)} to go on {args.jobs} "
           f"processes", file=sys.stderr, flush=True)
     interrupted = False
+    progress = Progress(total, finished)
 
     def on_row(case: dict, row: dict) -> None:
-        nonlocal finished
         sink.write(row)
-        finished += 1
-        progress(finished, total, case, row)
+        progress(case, row)
 
     with RowWriter(results) as sink:
         try:
@@ -127,6 +145,9 @@ def run_suite(args: argparse.Namespace) -> int:
                                          getattr(args, "ray_address", None))
         except KeyboardInterrupt:
             interrupted = True
+        finally:
+            progress.close()
+    finished = progress.finished
     if interrupted:
         print(f"suite: interrupted; {finished}/{total} rows are in {results}; "
               "run again with --resume to finish", file=sys.stderr)

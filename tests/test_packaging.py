@@ -42,3 +42,20 @@ def test_installed_package_finds_its_models_outside_the_source_tree(wheel, tmp_p
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
                          env={"PYTHONPATH": str(site), "PATH": ""}, check=True).stdout.strip()
     assert Path(out) == site / "flatloops" / "assets" / "planar_arm.xml"
+
+
+def test_rerun_is_imported_only_to_record(tmp_path):
+    """Importing rerun costs 0.5-1 s per process: a run, a suite row and the command line's
+    imports do without it; recording loads it."""
+    code = ("import sys\n"
+            "import bench.cli, bench.suite\n"
+            "from flatloops.case import run_case, record_case\n"
+            "from flatloops.evaluation import run_row\n"
+            "r = run_case('arm', 3, duration=0.2)\n"
+            "case = {'system': 'auv', 'controller': 'pd', 'scenario': 'nominal', 'trajectory': 1}\n"
+            "run_row(dict(case, seed=0), 0.2, None)\n"
+            "assert 'rerun' not in sys.modules, 'rerun was imported without recording'\n"
+            f"record_case(r, {str(tmp_path / 'r.rrd')!r})\n"
+            "assert 'rerun' in sys.modules\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr

@@ -207,3 +207,36 @@ def test_results_load_refuses_what_is_not_there(tmp_path):
 
     with pytest.raises(InvalidParameter, match="no results at"):
         load(tmp_path)
+
+
+def test_on_a_terminal_the_suite_shows_a_bar_with_rate_and_time_left(tmp_path):
+    """stderr on a pseudo-terminal: tqdm's bar (runs done of total, runs per second, elapsed <
+    left); the plain one-line-per-run log is for files and pipes."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # a 100 x 24 terminal
+    proc = subprocess.Popen([sys.executable, "-m", "bench", "suite", "--systems", "arm", "--controllers",
+                             "flatness", "--scenarios", "nominal", "--trajs", "1-4", "--duration", "0.5",
+                             "--jobs", "2", "--out", str(tmp_path / "s")], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=slave, text=True)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:  # the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    proc.wait(timeout=120)
+    os.close(master)
+    text = b"".join(chunks).decode(errors="replace")
+    assert proc.returncode == 0, text
+    assert "4/4" in text and "run/s" in text and "<" in text  # count, rate, elapsed<left
+    assert "[   1/4" not in text  # not the log lines
