@@ -25,6 +25,7 @@ from flatloops.metrics import SETTLING_BAND
 from flatloops.registry import Registry
 from flatloops.scenarios import SCENARIOS, compose, is_random
 from flatloops.sim import control_times
+from flatloops.sweeps import MAGNITUDES
 from flatloops.systems import SYSTEMS, System
 
 EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 1, 2, 3, 130
@@ -321,6 +322,12 @@ def _suite_command(args: argparse.Namespace) -> int:
     return run_suite(args)
 
 
+def _sweep_command(args: argparse.Namespace) -> int:
+    from bench.sweep import run_sweep
+
+    return run_sweep(args)
+
+
 
 
 
@@ -387,6 +394,42 @@ def _build_parser() -> tuple[_Parser, Registry]:
     suite.add_argument("--ray-address", default=None, metavar="ADDRESS",
                        help="the Ray cluster to connect to (default: $RAY_ADDRESS, else a local one)")
     commands.register("suite", _suite_command)
+    sweep = sub.add_parser("sweep",
+                           help="rows over a grid or random samples of gains and scenario magnitudes",
+                           description="Run controllers over a grid (--grid) or random samples (--random "
+                                       "with --range) of gains (k1, k2, k3, k4) and scenario magnitudes "
+                                       f"({', '.join(MAGNITUDES.keys())}); rows like the suite's, resumable; "
+                                       "then OUT/sweep.md (robustness tables, k1 x k2 heat maps) and, with "
+                                       "matplotlib, OUT/sweep.png.")
+    sweep.add_argument("--systems", type=options.system_list, default=["arm"], metavar="A,B",
+                       help="comma-separated systems (default: arm)")
+    sweep.add_argument("--controllers", type=options.controller_list, default=["flatness"], metavar="A,B",
+                       help="comma-separated controllers (default: flatness)")
+    sweep.add_argument("--grid", action="append", default=[], metavar="NAME=V1,V2,...",
+                       help="a swept name and its values; repeat for a grid (e.g. --grid "
+                            "payload_mass=0,0.1,0.2 --grid k1=2,5,10)")
+    sweep.add_argument("--random", type=options.whole("--random", 1), default=None, metavar="N",
+                       help="N random points instead of a grid, uniform in the --range's")
+    sweep.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH",
+                       help="a swept name's interval for --random; repeat for more")
+    sweep.add_argument("--sample-seed", type=options.whole("--sample-seed", 0), default=0, metavar="S",
+                       help="seed of the random points (default: 0)")
+    sweep.add_argument("--trajs", type=options.trajectory_range, default=[3], metavar="RANGE",
+                       help="trajectories, e.g. 1-8 or 1,3 (default: 3)")
+    sweep.add_argument("--seeds", type=options.whole("--seeds", 1), default=1, metavar="N",
+                       help="seeds at points with noise (default: 1)")
+    sweep.add_argument("--jobs", type=options.whole("--jobs", 1), default=os.cpu_count() or 1, metavar="N",
+                       help="parallel processes (default: the number of CPUs)")
+    sweep.add_argument("--duration", type=options.positive("the duration", "[s]"), default=None, metavar="S",
+                       help="simulated time per run [s] (default: each system's)")
+    sweep.add_argument("--out", type=options.path("--out"), default=Path("runs") / "sweep", metavar="DIR",
+                       help="output folder (default: runs/sweep)")
+    sweep.add_argument("--resume", action="store_true", help="skip the runs already in results.jsonl")
+    sweep.add_argument("--executor", default="local", choices=("local", "ray"),
+                       help="local processes (default) or Ray")
+    sweep.add_argument("--ray-address", default=None, metavar="ADDRESS",
+                       help="the Ray cluster to connect to (default: $RAY_ADDRESS, else a local one)")
+    commands.register("sweep", _sweep_command)
     plot = sub.add_parser("plot", help="PNG of the four controllers' tracking errors (needs matplotlib)",
                           description="Error curves of the four controllers on one trajectory per "
                                       "system, nominal and perturbed (pip install 'flatloops[plot]').")
@@ -436,6 +479,7 @@ def main(argv: list[str] | None = None) -> int:
             for name, system in SYSTEMS.items():
                 print(f"{name:<6} {system.description}")
             print(f"{'suite':<6} run the controllers x scenarios x trajectories matrix, write a leaderboard")
+            print(f"{'sweep':<6} rows over a grid or random samples of gains and scenario magnitudes")
             print(f"{'plot':<6} PNG of the four controllers' tracking errors (needs matplotlib)")
             print(f"{'perf':<6} measure the cost per control step")
             print(f"{'table':<6} Markdown table of the nominal metrics of every trajectory")

@@ -60,16 +60,17 @@ def _worker_start(parent: int) -> None:
     threading.Thread(target=watch, daemon=True, name="flatloops-parent-watch").start()
 
 
-def run_local(todo: list[dict], duration, record_dir, jobs: int, on_row: OnRow, address=None) -> None:
-    """The cases on a pool of ``jobs`` local processes, one case per task. Ctrl-C cancels what
-    has not started and re-raises."""
+def run_local(todo: list[dict], duration, record_dir, jobs: int, on_row: OnRow, address=None,
+              work=run_row) -> None:
+    """The cases on a pool of ``jobs`` local processes, one case per task (``work(case,
+    duration, record_dir)`` gives its row). Ctrl-C cancels what has not started and re-raises."""
     pool_options = {}
     if record_dir is not None:  # each Rerun stream leaks two threads and some memory: recycle workers
         pool_options = {"mp_context": multiprocessing.get_context("spawn"),
                         "max_tasks_per_child": RECORDINGS_PER_WORKER}
     with ProcessPoolExecutor(jobs, initializer=_worker_start, initargs=(os.getpid(),),
                              **pool_options) as pool:
-        pending = {pool.submit(run_row, c, duration, record_dir): c for c in todo}
+        pending = {pool.submit(work, c, duration, record_dir): c for c in todo}
         try:
             while pending:
                 ready, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -81,16 +82,17 @@ def run_local(todo: list[dict], duration, record_dir, jobs: int, on_row: OnRow, 
             raise
 
 
-def run_batch(cases: list[dict], duration, record_dir) -> list[dict]:
+def run_batch(cases: list[dict], duration, record_dir, work=run_row) -> list[dict]:
     """The rows of ``cases``, in order (one Ray task)."""
     marker = os.environ.get(FAULT_ONCE)
     if marker and not os.path.exists(marker):  # fault injection for the tests: lose this worker once
         open(marker, "w").close()
         os._exit(1)
-    return [run_row(c, duration, record_dir) for c in cases]
+    return [work(c, duration, record_dir) for c in cases]
 
 
-def run_ray(todo: list[dict], duration, record_dir, jobs: int, on_row: OnRow, address=None) -> None:
+def run_ray(todo: list[dict], duration, record_dir, jobs: int, on_row: OnRow, address=None,
+            work=run_row) -> None:
     """The cases on Ray, in batches of a few cases per task (module docstring)."""
     try:
         import ray
@@ -110,7 +112,7 @@ def run_ray(todo: list[dict], duration, record_dir, jobs: int, on_row: OnRow, ad
         size = max(1, min(16, len(todo) // (4 * jobs)))
         batches = [todo[i:i + size] for i in range(0, len(todo), size)]
         task = ray.remote(max_retries=RAY_RETRIES)(run_batch)
-        pending = {task.remote(batch, duration, record_dir): batch for batch in batches}
+        pending = {task.remote(batch, duration, record_dir, work): batch for batch in batches}
         try:
             while pending:
                 ready, _ = ray.wait(list(pending), num_returns=1)

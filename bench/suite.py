@@ -22,7 +22,7 @@ from bench.executors import EXECUTORS
 from bench.leaderboard import leaderboard, ratio_table
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.errors import InvalidParameter
-from flatloops.evaluation import case_key, matrix
+from flatloops.evaluation import case_key, matrix, run_row
 from flatloops.io import ensure_writable, write_text
 from flatloops.results import RESULTS, RowWriter, check_manifest, drop_torn_tail, read_results
 from flatloops.sim import check_timing
@@ -98,7 +98,6 @@ def suite_settings(args: argparse.Namespace) -> dict:
 
 def run_suite(args: argparse.Namespace) -> int:
     out = Path(args.out)
-    results = ensure_writable(out / RESULTS, "--out")
     named = args.controllers is not None  # the default: every built-in, where it applies
     specs = [resolve(c) for c in (args.controllers if named else CONTROLLERS.keys())]
     settings = suite_settings(args)
@@ -109,28 +108,43 @@ def run_suite(args: argparse.Namespace) -> int:
     if not cases:
         raise InvalidParameter("the matrix is empty; give at least one system, controller, scenario "
                                "and trajectory")
+    for spec in specs if named else ():  # a controller the user named is never left out silently
+        skipped = [s for s in args.systems if not spec.supports(s)]
+        if skipped:
+            print(f"suite: controller {spec.label!r} supports {', '.join(spec.systems)}; its "
+                  f"{', '.join(skipped)} cases are left out", file=sys.stderr)
+    rows = execute(out, cases, settings, args, run_row, "suite")
+    if rows is None:
+        return 130
+    board = out / LEADERBOARD
+    write_text(board, "# flatloops leaderboard\n\n#### median rms e13 relative to flatness (below 1: "
+               "better)\n\n" + ratio_table(rows) + "\n" + leaderboard(rows))
+    print(f"results: {out / RESULTS}\nleaderboard: {board}")
+    return 0
+
+
+def execute(out: Path, cases: list[dict], settings: dict, args: argparse.Namespace, work,
+            what: str) -> list[dict] | None:
+    """Run the ``cases`` not yet in ``out``'s results (``work(case, duration, record_dir)`` gives
+    a row) on the chosen executor, appending each row as it comes; return every row, or None
+    when interrupted (the rows so far are kept: ``--resume`` finishes)."""
+    results = ensure_writable(out / RESULTS, "--out")
     if results.exists() and results.stat().st_size and not args.resume:
         raise InvalidParameter(f"{results} exists; pass --resume to finish it or choose another --out")
     found = read_results(results)  # refuses a file that is not whole rows, before touching it
     check_manifest(out, settings, bool(found.rows))
     if found.torn:
         drop_torn_tail(results, found)
-        print(f"suite: dropped the torn last line of {results} (an interrupted write); "
+        print(f"{what}: dropped the torn last line of {results} (an interrupted write); "
               f"{len(found.rows)} whole rows kept", file=sys.stderr)
-    existing = found.rows
-    done = {case_key(r) for r in existing}
+    done = {case_key(r) for r in found.rows}
     todo = [c for c in cases if case_key(c) not in done]
     record_dir = None
-    if args.record:
+    if getattr(args, "record", False):
         record_dir = str(out / "recordings")
         os.makedirs(record_dir, exist_ok=True)
-    for spec in specs if named else ():  # a controller the user named is never left out silently
-        skipped = [s for s in args.systems if not spec.supports(s)]
-        if skipped:
-            print(f"suite: controller {spec.label!r} supports {', '.join(spec.systems)}; its "
-                  f"{', '.join(skipped)} cases are left out", file=sys.stderr)
     total, finished = len(cases), len(cases) - len(todo)
-    print(f"suite: {total} runs, {finished} already in {results}, {len(todo)} to go on {args.jobs} "
+    print(f"{what}: {total} runs, {finished} already in {results}, {len(todo)} to go on {args.jobs} "
           f"processes", file=sys.stderr, flush=True)
     interrupted = False
     progress = Progress(total, finished)
@@ -142,19 +156,13 @@ def run_suite(args: argparse.Namespace) -> int:
     with RowWriter(results) as sink:
         try:
             EXECUTORS.get(args.executor)(todo, args.duration, record_dir, args.jobs, on_row,
-                                         getattr(args, "ray_address", None))
+                                         getattr(args, "ray_address", None), work)
         except KeyboardInterrupt:
             interrupted = True
         finally:
             progress.close()
-    finished = progress.finished
     if interrupted:
-        print(f"suite: interrupted; {finished}/{total} rows are in {results}; "
+        print(f"{what}: interrupted; {progress.finished}/{total} rows are in {results}; "
               "run again with --resume to finish", file=sys.stderr)
-        return 130
-    rows = read_rows(results)
-    board = out / LEADERBOARD
-    write_text(board, "# flatloops leaderboard\n\n#### median rms e13 relative to flatness (below 1: "
-               "better)\n\n" + ratio_table(rows) + "\n" + leaderboard(rows))
-    print(f"results: {results}\nleaderboard: {board}")
-    return 0
+        return None
+    return read_rows(results)

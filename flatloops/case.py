@@ -17,7 +17,7 @@ from flatloops.errors import InvalidParameter
 from flatloops.gains import Gains
 from flatloops.metrics import Metrics, compute_metrics
 from flatloops.plants.base import MujocoPlant
-from flatloops.scenarios import compose
+from flatloops.scenarios import Conditions, compose
 from flatloops.sim import DEFAULT_RATE, Noise, Run, control_times, simulate
 from flatloops.systems import SYSTEMS, System
 from flatloops.trajectories.base import Reference, Trajectory
@@ -70,6 +70,7 @@ def run_case(
     match: bool = True,
     k_more=None,
     params=None,
+    conditions: Conditions | None = None,
 ) -> CaseResult:
     """Simulate trajectory ``trajectory`` of ``system`` and compute its metrics.
 
@@ -87,6 +88,8 @@ def run_case(
         k_more: gains of stages 3, 4, ... for chains of more stages (default: the system's).
         params: the controller's own parameters by name (``{"boundary_layer": 0.1}``), checked
             against what it declares (:attr:`~flatloops.controllers.Controller.parameters`).
+        conditions: perturbations beyond the named scenarios (a sweep's magnitudes,
+            :mod:`flatloops.sweeps`), composed with them.
 
     The plant is closed (its callbacks removed) when the run is over; it can still draw.
     """
@@ -96,7 +99,7 @@ def run_case(
     more = sys_.more_gains if k_more is None else [m if m is not None else d
                                                     for m, d in zip(k_more, sys_.more_gains, strict=True)]
     gains = Gains.of(sys_.k1 if k1 is None else k1, sys_.k2 if k2 is None else k2, sys_.n, *more)
-    case = prepare_case(sys_, trajectory, duration, rate, scenarios, seed)
+    case = prepare_case(sys_, trajectory, duration, rate, scenarios, seed, conditions)
     with case.plant as plant:
         law = spec.build(case.setup(gains, match, params))
         run = simulate(plant, law, case.trajectory, case.duration, case.rate, noise=case.noise,
@@ -135,11 +138,13 @@ class PreparedCase:
 
 
 def prepare_case(system: System, trajectory: int, duration: float | None = None,
-                 rate: float = DEFAULT_RATE, scenarios=("nominal",), seed: int = 0) -> PreparedCase:
+                 rate: float = DEFAULT_RATE, scenarios=("nominal",), seed: int = 0,
+                 conditions: Conditions | None = None) -> PreparedCase:
     """Validate a case and build its plant and reference (see :func:`run_case` for the
     arguments); a reference that leaves the joint limits is refused here."""
     traj_cls = system.trajectories.get(trajectory)
-    conditions = compose(tuple(scenarios), system.name)
+    named = compose(tuple(scenarios), system.name)
+    conditions = named if conditions is None else named.merge(conditions)
     duration = system.duration if duration is None else duration
     rate = conditions.rate or rate
     noise = Noise(*conditions.noise_std, seed=seed) if conditions.noise_std else None

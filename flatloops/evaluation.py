@@ -23,8 +23,14 @@ from flatloops.systems import SYSTEMS
 
 
 def case_key(case: dict) -> str:
-    """``system/controller/scenario/trajectory/seed``: a case's identity in a results file."""
-    return f"{case['system']}/{case['controller']}/{case['scenario']}/{case['trajectory']}/{case['seed']}"
+    """``system/controller/scenario/trajectory/seed``: a case's identity in a results file (a
+    sweep case adds its point, ``.../k1=5,payload_mass=0.1``)."""
+    key = f"{case['system']}/{case['controller']}/{case['scenario']}/{case['trajectory']}/{case['seed']}"
+    if "point" in case:
+        from flatloops.sweeps import point_key
+
+        key += "/" + point_key(case["point"])
+    return key
 
 
 def matrix(systems, controllers, scenarios, trajectories, seeds: int) -> list[dict]:

@@ -1,0 +1,223 @@
+"""``python -m bench sweep``: the suite's rows over a grid or random samples of gains and
+scenario magnitudes (:mod:`flatloops.sweeps`), on the local pool or Ray, resumable like the
+suite; then ``OUT/sweep.md`` (robustness tables: median rms e13 against each swept value per
+controller, and the value at which each first fails; k1 x k2 heat maps) and, with matplotlib,
+``OUT/sweep.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from bench.suite import execute
+from flatloops.errors import InvalidParameter
+from flatloops.io import write_text
+from flatloops.sim import DEFAULT_RATE, check_timing
+from flatloops.sweeps import (
+    GAINS,
+    MAGNITUDES,
+    conditions_of,
+    grid_points,
+    random_points,
+    run_point,
+    sweep_cases,
+)
+from flatloops.systems import SYSTEMS
+
+REPORT, FIGURE = "sweep.md", "sweep.png"
+
+
+def _name(text: str) -> str:
+    if text not in GAINS and text not in MAGNITUDES:
+        raise InvalidParameter(f"{text!r} cannot be swept; known: {', '.join(GAINS)}, "
+                               f"{', '.join(MAGNITUDES.keys())}")
+    return text
+
+
+def parse_grid(entries: list[str]) -> dict[str, list[float]]:
+    """``["k1=1,2,5", "payload_mass=0,0.1"]`` -> ``{"k1": [1, 2, 5], ...}``."""
+    grid: dict[str, list[float]] = {}
+    for entry in entries:
+        name, sep, values = entry.partition("=")
+        name = _name(name.strip())
+        if not sep or not values.strip():
+            raise InvalidParameter(f"--grid {entry!r} is not NAME=V1,V2,... (e.g. payload_mass=0,0.1,0.2)")
+        if name in grid:
+            raise InvalidParameter(f"--grid names {name!r} twice; give each once")
+        try:
+            grid[name] = [float(v) for v in values.split(",")]
+        except ValueError:
+            raise InvalidParameter(f"--grid {entry!r}: every value must be a number") from None
+        if len(set(grid[name])) != len(grid[name]):
+            raise InvalidParameter(f"--grid {entry!r} gives a value twice")
+    return grid
+
+
+def parse_ranges(entries: list[str]) -> dict[str, tuple[float, float]]:
+    """``["k1=1:10"]`` -> ``{"k1": (1.0, 10.0)}``."""
+    ranges = {}
+    for entry in entries:
+        name, sep, span = entry.partition("=")
+        name = _name(name.strip())
+        lo, colon, hi = span.partition(":")
+        try:
+            low, high = float(lo), float(hi)
+        except ValueError:
+            raise InvalidParameter(f"--range {entry!r} is not NAME=LOW:HIGH (e.g. k1=1:10)") from None
+        if not sep or not colon or not low < high:
+            raise InvalidParameter(f"--range {entry!r} is not NAME=LOW:HIGH with LOW < HIGH")
+        if name in ranges:
+            raise InvalidParameter(f"--range names {name!r} twice; give each once")
+        ranges[name] = (low, high)
+    return ranges
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    if bool(args.grid) == bool(args.random):
+        raise InvalidParameter("give either --grid NAME=V1,V2,... (a grid) or --random N with --range "
+                               "NAME=LOW:HIGH (random samples)")
+    if args.random:
+        if not args.range:
+            raise InvalidParameter("--random needs at least one --range NAME=LOW:HIGH")
+        ranges = parse_ranges(args.range)
+        points = random_points(ranges, args.random, args.sample_seed)
+        spec = {"ranges": {k: list(v) for k, v in ranges.items()}, "samples": args.random,
+                "sample_seed": args.sample_seed}
+    else:
+        if args.range:
+            raise InvalidParameter("--range goes with --random; a grid takes --grid only")
+        grid = parse_grid(args.grid)
+        points = grid_points(grid)
+        spec = {"grid": grid}
+    for name in args.systems:
+        system = SYSTEMS.get(name)
+        conditions_of(name, points[0])  # a magnitude that does not apply to a system: refused now
+        rates = [p.get("rate", DEFAULT_RATE) for p in points]
+        check_timing(system.duration if args.duration is None else args.duration, min(rates), system.n)
+    cases = sweep_cases(args.systems, args.controllers, points, args.trajs, args.seeds)
+    if not cases:
+        raise InvalidParameter("the sweep is empty: no controller supports the systems given")
+    settings = {"duration": args.duration, "rate": DEFAULT_RATE, "k1": None, "k2": None, "match": True,
+                "sweep": spec}
+    out = Path(args.out)
+    rows = execute(out, cases, settings, args, run_point, "sweep")
+    if rows is None:
+        return 130
+    swept = list(spec.get("grid") or spec["ranges"])
+    write_text(out / REPORT, "# flatloops sweep\n\n" + report(rows, swept))
+    print(f"results: {out / 'results.jsonl'}\nreport: {out / REPORT}")
+    try:
+        figure(rows, swept, out / FIGURE)
+        print(f"figure: {out / FIGURE}")
+    except ImportError:
+        print('sweep: no figure (matplotlib is not installed: pip install "flatloops[plot]")',
+              file=sys.stderr)
+    return 0
+
+
+def _fmt(x: float) -> str:
+    return "n/a" if x is None or not math.isfinite(x) else f"{x:.3g}"
+
+
+def curves(rows: list[dict], name: str) -> dict[tuple[str, str], dict[float, tuple[float, float]]]:
+    """Per (system, controller), per value of ``name``: (median rms e13 of the runs that ended
+    well, the fraction of runs that did not)."""
+    groups: dict[tuple[str, str], dict[float, list[dict]]] = defaultdict(lambda: defaultdict(list))
+    for row in rows:
+        groups[(row["system"], row["controller"])][row["point"][name]].append(row)
+    out = {}
+    for key, by_value in groups.items():
+        out[key] = {}
+        for value in sorted(by_value):
+            runs = by_value[value]
+            good = [r["metrics"]["rms_e13"] for r in runs
+                    if r["status"] == "ok" and r["metrics"] and r["metrics"]["rms_e13"] is not None]
+            median = float(np.median(good)) if good else float("inf")
+            out[key][value] = (median, 1.0 - len(good) / len(runs))
+    return out
+
+
+def report(rows: list[dict], swept: list[str]) -> str:
+    """Markdown: for each swept name, median rms e13 per value and controller and the first value
+    at which more than half of a controller's runs fail; k1 x k2 heat maps when both are swept."""
+    parts = []
+    for name in swept:
+        unit = "1/s" if name in GAINS else MAGNITUDES.get(name).unit
+        table = curves(rows, name)
+        values = sorted({v for c in table.values() for v in c})
+        if len(values) > 12:  # random samples: bins of equal width
+            parts.append(f"#### {name} [{unit}]: {len(values)} sampled values (see the figure)\n")
+            continue
+        head = "| system | controller | " + " | ".join(f"{v:g}" for v in values) + " | first fails at |"
+        rule = "|---|---|" + "---|" * (len(values) + 1)
+        lines = [f"#### median rms e13 against {name} [{unit}]\n", head, rule]
+        for (system, controller), curve in sorted(table.items()):
+            cells = [_fmt(curve[v][0]) if v in curve else "" for v in values]
+            failing = [v for v in values if v in curve and curve[v][1] > 0.5]
+            lines.append(f"| {system} | {controller} | " + " | ".join(cells)
+                         + f" | {f'{failing[0]:g}' if failing else 'never'} |")
+        parts.append("\n".join(lines) + "\n")
+    if {"k1", "k2"} <= set(swept):
+        for (system, controller), heat in sorted(heat_maps(rows).items()):
+            k1s, k2s = sorted({a for a, _ in heat}), sorted({b for _, b in heat})
+            lines = [f"#### {system}, {controller}: median rms e13, k1 (rows) x k2 (columns) [1/s]\n",
+                     "| k1 \\ k2 | " + " | ".join(f"{b:g}" for b in k2s) + " |", "|---|" + "---|" * len(k2s)]
+            for a in k1s:
+                cells = " | ".join(_fmt(heat.get((a, b), float("nan"))) for b in k2s)
+                lines.append(f"| {a:g} | {cells} |")
+            parts.append("\n".join(lines) + "\n")
+    return "\n".join(parts)
+
+
+def heat_maps(rows: list[dict]) -> dict[tuple[str, str], dict[tuple[float, float], float]]:
+    """Per (system, controller): the median rms e13 at each (k1, k2) (inf where most runs fail)."""
+    groups: dict[tuple[str, str], dict[tuple[float, float], list[dict]]] = defaultdict(
+        lambda: defaultdict(list))
+    for row in rows:
+        groups[(row["system"], row["controller"])][(row["point"]["k1"], row["point"]["k2"])].append(row)
+    out = {}
+    for key, cells in groups.items():
+        out[key] = {}
+        for cell, runs in cells.items():
+            good = [r["metrics"]["rms_e13"] for r in runs
+                    if r["status"] == "ok" and r["metrics"] and r["metrics"]["rms_e13"] is not None]
+            out[key][cell] = float(np.median(good)) if 2 * len(good) > len(runs) else float("inf")
+    return out
+
+
+def figure(rows: list[dict], swept: list[str], path: Path) -> None:
+    """Robustness curves (median rms e13 against each swept value, per controller; a cross where
+    most runs fail), written atomically to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from flatloops.io import temporary_path
+
+    fig, axes = plt.subplots(1, len(swept), figsize=(5 * len(swept), 3.8), squeeze=False)
+    for ax, name in zip(axes[0], swept, strict=True):
+        for (system, controller), curve in sorted(curves(rows, name).items()):
+            values = sorted(curve)
+            medians = [curve[v][0] for v in values]
+            ax.plot(values, medians, marker="o", label=f"{system} {controller}")
+            failed = [v for v in values if curve[v][1] > 0.5]
+            if failed:
+                finite = [m for m in medians if math.isfinite(m)]
+                ax.plot(failed, [max(finite, default=1.0)] * len(failed), "x", color="red")
+        ax.set_xlabel(f"{name} [{'1/s' if name in GAINS else MAGNITUDES.get(name).unit}]")
+        ax.set_ylabel("median rms e13")
+        ax.set_yscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    tmp = temporary_path(path)
+    fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    tmp.replace(path)

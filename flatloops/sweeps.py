@@ -1,0 +1,184 @@
+"""Sweeps: the suite's rows over a grid (or random samples) of gains and scenario magnitudes.
+
+A *point* is a dict of values by name: the gains ``k1``, ``k2`` (and ``k3``, ``k4`` of longer
+chains), one value for every axis, and the magnitudes of :data:`MAGNITUDES`, each a physical
+quantity with its unit (a payload mass, a current speed, a noise level as a multiple of the
+``noise`` scenario's, a control rate, a delay). A sweep case is a suite case with scenario
+``sweep`` and its ``point``; :func:`run_point` runs it through :func:`flatloops.case.run_case`
+(the point's magnitudes as :class:`~flatloops.scenarios.Conditions`, its gains as the run's
+gains), and its row is the suite's row plus ``point``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from flatloops.errors import FlatloopsError, InvalidParameter
+from flatloops.io import finite_or_none
+from flatloops.registry import Registry
+from flatloops.scenarios import SCENARIOS, Conditions
+from flatloops.systems import SYSTEMS
+
+GAINS = ("k1", "k2", "k3", "k4")
+
+
+@dataclass(frozen=True)
+class Magnitude:
+    """A scenario magnitude a sweep can vary.
+
+    Attributes:
+        unit: its unit.
+        description: one line.
+        conditions: ``(system name, value) -> Conditions``; raises InvalidParameter where the
+            magnitude does not apply to the system.
+        whole: whether values must be whole numbers (a delay in samples).
+    """
+
+    unit: str
+    description: str
+    conditions: Callable[[str, float], Conditions]
+    whole: bool = False
+
+
+def _manipulator(name: str, system: str) -> int:
+    if system == "auv":
+        raise InvalidParameter(f"magnitude {name!r} does not apply to the AUV (a manipulator's)")
+    return SYSTEMS.get(system).n if not system.startswith("flexarm") else 3
+
+
+def _scaled(scenario: str, system: str, value: float) -> Conditions:
+    base = SCENARIOS.get(scenario).conditions(system)
+    if scenario == "noise":
+        if value == 0:
+            return Conditions()
+        scaled = tuple(tuple(value * s for s in half) for half in base.noise_std)
+        return Conditions(noise_std=scaled, random=True)
+    return Conditions(input_bias=tuple(value * b for b in base.input_bias))
+
+
+def _current(system: str, value: float) -> Conditions:
+    if system != "auv":
+        raise InvalidParameter("magnitude 'current' applies to the AUV only")
+    return Conditions({"current": (value, 0.0)})
+
+
+MAGNITUDES: Registry[str, Magnitude] = Registry("sweep magnitude")
+def _payload(system: str, value: float) -> Conditions:
+    _manipulator("payload_mass", system)
+    return Conditions({"payload_mass": value})
+
+
+MAGNITUDES.register("payload_mass", Magnitude("kg", "a payload (30 mm sphere) at the tool", _payload))
+MAGNITUDES.register("inertia_scale", Magnitude(
+    "x", "every link's inertia (mass and rotational) scaled",
+    lambda s, v: Conditions({"inertia_scale": (v,) * _manipulator("inertia_scale", s)})))
+MAGNITUDES.register("current", Magnitude("m/s", "an ocean current along world x (AUV)", _current))
+MAGNITUDES.register("noise", Magnitude("x", "measurement noise, times the noise scenario's",
+                                       lambda s, v: _scaled("noise", s, v)))
+MAGNITUDES.register("bias", Magnitude("x", "a constant input disturbance, times the bias scenario's",
+                                      lambda s, v: _scaled("bias", s, v)))
+MAGNITUDES.register("rate", Magnitude("Hz", "the control rate", lambda s, v: Conditions(rate=v)))
+MAGNITUDES.register("delay", Magnitude("samples", "samples between computing and applying an input",
+                                       lambda s, v: Conditions(delay=int(v)), whole=True))
+
+
+def check_value(name: str, value: float) -> None:
+    """Refuse a value no run could take (one line naming it and what is allowed)."""
+    if name in GAINS:
+        if not (math.isfinite(value) and value > 0):
+            raise InvalidParameter(f"gain {name} = {value:g} is not allowed: gains must be > 0 [1/s]")
+        return
+    magnitude = MAGNITUDES.get(name)
+    if not math.isfinite(value) or value < 0 or (name in ("rate", "inertia_scale") and value == 0):
+        raise InvalidParameter(f"{name} = {value:g} {magnitude.unit} is not allowed: it must be finite and "
+                               + ("> 0" if name in ("rate", "inertia_scale") else ">= 0"))
+    if magnitude.whole and value != int(value):
+        raise InvalidParameter(f"{name} = {value:g} is not allowed: a whole number of {magnitude.unit}")
+
+
+def grid_points(grid: dict[str, list[float]]) -> list[dict]:
+    """Every combination of the grid's values, in order (the first name varies slowest)."""
+    for name, values in grid.items():
+        for value in values:
+            check_value(name, value)
+    names = list(grid)
+    return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*grid.values())]
+
+
+def random_points(ranges: dict[str, tuple[float, float]], samples: int, seed: int) -> list[dict]:
+    """``samples`` points drawn uniformly in the ranges (seeded; a whole magnitude rounded)."""
+    rng = np.random.default_rng(seed)
+    points = []
+    for _ in range(samples):
+        point = {}
+        for name, (lo, hi) in ranges.items():
+            value = float(rng.uniform(lo, hi))
+            if name not in GAINS and MAGNITUDES.get(name).whole:
+                value = float(round(value))
+            check_value(name, value)
+            point[name] = value
+        points.append(point)
+    return points
+
+
+def point_key(point: dict) -> str:
+    """``k1=5,payload_mass=0.1``: a point's part of its case key."""
+    return ",".join(f"{name}={point[name]:.12g}" for name in sorted(point))
+
+
+def sweep_cases(systems, controllers, points, trajectories, seeds: int) -> list[dict]:
+    """Every (system, controller, point, trajectory, seed); seeds where the point has noise."""
+    from flatloops.controllers import resolve
+
+    cases = []
+    for system in systems:
+        for controller in controllers:
+            spec = resolve(controller)
+            if not spec.supports(system):
+                continue
+            for point in points:
+                noisy = point.get("noise", 0) > 0
+                for trajectory in trajectories:
+                    for seed in range(seeds if noisy else 1):
+                        cases.append({"system": system, "controller": spec.label, "scenario": "sweep",
+                                      "trajectory": trajectory, "seed": seed, "point": dict(point)})
+    return cases
+
+
+def conditions_of(system: str, point: dict) -> Conditions:
+    """The perturbations of ``point``'s magnitudes on ``system``, composed."""
+    out = Conditions()
+    for name, value in point.items():
+        if name not in GAINS:
+            out = out.merge(MAGNITUDES.get(name).conditions(system, value))
+    return out
+
+
+def run_point(case: dict, duration: float | None = None, record_dir: str | Path | None = None) -> dict:
+    """The row of one sweep case (the suite's row and ``point``); a case that cannot start (a
+    magnitude that does not apply, a gain the controller refuses) is a row with status ``error``."""
+    from flatloops.case import run_case
+
+    started = time.perf_counter()
+    point = case["point"]
+    system = SYSTEMS.get(case["system"])
+    try:
+        more = [point.get(f"k{i}") for i in range(3, system.stages + 1)]
+        result = run_case(system, case["trajectory"], duration, k1=point.get("k1"), k2=point.get("k2"),
+                          controller=case["controller"], seed=case["seed"],
+                          k_more=more if any(m is not None for m in more) else None,
+                          conditions=conditions_of(system.name, point))
+    except FlatloopsError as exc:
+        return dict(case, status="error", metrics=None, failure=str(exc),
+                    wall_time=time.perf_counter() - started)
+    row = dict(case, status=result.run.status, metrics=result.metrics.as_dict(),
+               failure=str(result.run.failure) if result.run.failure else None,
+               wall_time=time.perf_counter() - started)
+    return finite_or_none(row)

@@ -1,0 +1,118 @@
+"""Sweeps: a point's row is the run it names (the named scenario where the magnitudes are one),
+resumable, refused when malformed, on Ray as locally; the report's tables come from the rows."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import run_bench
+from flatloops.case import run_case
+from flatloops.io import finite_or_none
+from flatloops.sweeps import grid_points, random_points, run_point
+
+
+def _case(point, controller="flatness", system="arm", trajectory=3, seed=0):
+    return {"system": system, "controller": controller, "scenario": "sweep", "trajectory": trajectory,
+            "seed": seed, "point": point}
+
+
+@pytest.mark.parametrize("point, scenario", [
+    ({"bias": 1.0}, "bias"),
+    ({"noise": 1.0}, "noise"),
+    ({"rate": 100.0, "delay": 1.0}, "slow"),
+    ({"noise": 0.0, "bias": 0.0}, "nominal"),
+])
+def test_a_point_at_a_scenarios_magnitude_is_that_scenario_bitwise(point, scenario):
+    row = run_point(_case(point, seed=1), duration=3.0)
+    named = run_case("arm", 3, 3.0, scenarios=(scenario,), seed=1)
+    assert row["status"] == "ok" and row["metrics"] == finite_or_none(named.metrics.as_dict())
+
+
+def test_a_points_gains_are_the_runs_gains():
+    row = run_point(_case({"k1": 2.0, "k2": 10.0}, controller="flatness-i"), duration=3.0)
+    direct = run_case("arm", 3, 3.0, k1=2.0, k2=10.0, controller="flatness-i")
+    assert row["metrics"] == finite_or_none(direct.metrics.as_dict())
+
+
+def test_payload_and_current_reach_the_plant():
+    light, heavy = (run_point(_case({"payload_mass": m}), duration=3.0) for m in (0.0, 0.3))
+    assert heavy["metrics"]["rms_e13"] > 100 * light["metrics"]["rms_e13"]
+    calm, current = (run_point(_case({"current": c}, system="auv"), duration=20.0) for c in (0.0, 0.2))
+    assert current["metrics"]["rms_e13"] > 100 * calm["metrics"]["rms_e13"]
+
+
+def test_grid_and_random_points():
+    assert grid_points({"k1": [1.0, 2.0], "noise": [0.0, 1.0, 2.0]}) == [
+        {"k1": a, "noise": b} for a in (1.0, 2.0) for b in (0.0, 1.0, 2.0)]
+    points = random_points({"k1": (1.0, 10.0), "delay": (0.0, 3.0)}, 50, seed=3)
+    assert points == random_points({"k1": (1.0, 10.0), "delay": (0.0, 3.0)}, 50, seed=3)  # seeded
+    assert all(1 <= p["k1"] <= 10 and p["delay"] in (0, 1, 2, 3) for p in points)
+    assert len({p["k1"] for p in points}) == 50
+
+
+BAD = [
+    (["--grid", "wind=1"], "'wind' cannot be swept; known: k1, k2, k3, k4, payload_mass"),
+    (["--grid", "k1=1", "--grid", "k1=2"], "--grid names 'k1' twice; give each once"),
+    (["--grid", "k1=1,1"], "gives a value twice"),
+    (["--grid", "k1=0"], "gain k1 = 0 is not allowed: gains must be > 0 [1/s]"),
+    (["--grid", "rate=0"], "rate = 0 Hz is not allowed: it must be finite and > 0"),
+    (["--grid", "delay=0.5"], "delay = 0.5 is not allowed: a whole number of samples"),
+    (["--grid", "current=0.1"], "magnitude 'current' applies to the AUV only"),
+    (["--grid", "k1"], "--grid 'k1' is not NAME=V1,V2,..."),
+    (["--random", "5"], "--random needs at least one --range NAME=LOW:HIGH"),
+    (["--random", "5", "--range", "k1=3:1"], "--range 'k1=3:1' is not NAME=LOW:HIGH with LOW < HIGH"),
+    ([], "give either --grid NAME=V1,V2,... (a grid) or --random N"),
+]
+
+
+@pytest.mark.parametrize("argv, fragment", BAD)
+def test_bad_sweeps_are_one_line_and_exit_2(tmp_path, argv, fragment):
+    proc = run_bench("sweep", *argv, "--out", str(tmp_path / "s"), cwd=tmp_path)
+    assert proc.returncode == 2 and fragment in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "s").exists()
+
+
+def _rows(folder):
+    lines = (folder / "results.jsonl").read_text().splitlines()
+    return {(r["controller"], json.dumps(r["point"], sort_keys=True)): {k: v for k, v in r.items()
+                                                                       if k != "wall_time"}
+            for r in map(json.loads, lines)}
+
+
+def test_a_sweep_writes_rows_a_report_resumes_and_runs_on_ray(tmp_path):
+    grid = ["--controllers", "flatness,flatness-dob", "--grid", "k1=2,5", "--grid", "k2=10,20",
+            "--duration", "3", "--jobs", "2"]
+    out = tmp_path / "s"
+    first = run_bench("sweep", *grid, "--out", str(out), cwd=tmp_path, timeout=300)
+    assert first.returncode == 0, first.stderr
+    rows = _rows(out)
+    assert len(rows) == 8 and all(r["status"] == "ok" for r in rows.values())
+    report = (out / "sweep.md").read_text()
+    assert "#### arm, flatness: median rms e13, k1 (rows) x k2 (columns)" in report
+    cell = rows[("flatness", json.dumps({"k1": 5.0, "k2": 20.0}, sort_keys=True))]["metrics"]["rms_e13"]
+    assert "| 5 | " in report and f"{cell:.3g}" in report  # the table shows the row's value
+    again = run_bench("sweep", *grid, "--out", str(out), "--resume", cwd=tmp_path, timeout=300)
+    assert again.returncode == 0 and "8 already in" in again.stderr, again.stderr
+    other_grid = ["--controllers", "flatness,flatness-dob", "--grid", "k1=2,5", "--grid", "k2=10",
+                  "--duration", "3"]
+    other = run_bench("sweep", *other_grid, "--out", str(out), "--resume", cwd=tmp_path)
+    assert other.returncode == 2 and "was run with sweep = " in other.stderr, other.stderr  # refused
+    pytest.importorskip("ray")
+    on_ray = run_bench("sweep", *grid, "--out", str(tmp_path / "r"), "--executor", "ray", cwd=tmp_path,
+                       timeout=300)
+    assert on_ray.returncode == 0, on_ray.stderr
+    assert _rows(tmp_path / "r") == rows
+
+
+def test_the_sweep_figure_is_a_png_of_the_robustness_curves(tmp_path):
+    pytest.importorskip("matplotlib")
+    from PIL import Image
+
+    proc = run_bench("sweep", "--grid", "payload_mass=0,0.2", "--grid", "bias=0,1", "--duration", "3",
+                     "--out", str(tmp_path / "s"), cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    with Image.open(tmp_path / "s" / "sweep.png") as image:
+        assert image.format == "PNG" and image.size[0] > 2 * image.size[1] > 300  # two panels side by side
+    assert [p.name for p in (tmp_path / "s").glob(".*")] == []  # written atomically
