@@ -22,7 +22,7 @@ A controller is a class (or any callable) that flatloops calls once per run with
 At the start of a run (``__init__``), a controller is given (:class:`Setup`):
 
 - ``setup.system`` (:class:`SystemInfo`): name, dimension ``n``, the labels of states and
-  inputs with units, the nominal input limits [N m or N] and the control period [s];
+  inputs with units, the run's actuator limits [N m or N] and the control period [s];
 - ``setup.model``: the **nominal** model, built fresh for this run and never the plant:
   for the manipulators a :class:`~flatloops.models.PinocchioArm` (``.pin_model`` and
   ``.pin_data``, built from the same file as the plant), for the AUV an
@@ -32,7 +32,10 @@ At the start of a run (``__init__``), a controller is given (:class:`Setup`):
 - ``setup.gains``: the flatness gains :math:`K_1, K_2` of the run (the system's defaults
   unless the user gave others), and ``setup.match``: whether the user asked for gains matched
   to the flatness poles (``--no-match`` turns it off);
-- ``setup.reference_start``: the reference at t = 0 (a :class:`Reference` of vectors).
+- ``setup.reference_start``: the reference at t = 0 (a :class:`Reference` of vectors);
+- ``setup.params``: the controller's own parameters as the user gave them (``--param``); a
+  controller declares what it takes in ``parameters`` (:class:`Parameter`) and reads each with
+  :meth:`Controller.param`, which applies the default and the check.
 
 At each control instant :math:`t_k` (``step(t, x13, x46, ref)``):
 
@@ -44,7 +47,8 @@ At each control instant :math:`t_k` (``step(t, x13, x46, ref)``):
 
 It returns the input ``u`` (shape (n,), finite), either as an array or as a
 :class:`ControlOutput`, which may also carry diagnostics: the virtual control
-:math:`x_{46}^*`, its time derivative, and a Lyapunov value V. The runner records them and the
+:math:`x_{46}^*`, its time derivative, a Lyapunov value V, and named estimates (a disturbance,
+parameters) that go into the recording. The runner records them and the
 metrics that need them (``rms_e46``, ``V_floor``, ...) are computed from them; without them
 those metrics are reported as absent (``null``), never invented.
 
