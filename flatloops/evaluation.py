@@ -63,13 +63,23 @@ def run_row(case: dict, duration: float | None = None, record_dir: str | Path | 
     A run that cannot start (a controller that fails to build or returns the wrong shape at
     t = 0) gives a row with status ``error`` and the reason, not an exception.
     """
-    from flatloops.case import record_case, run_case
+    from flatloops.case import run_case
+
+    spec = resolve(case["controller"] if controller is None else controller)
+    return row_from(case, lambda: run_case(case["system"], case["trajectory"], duration, controller=spec,
+                                           scenarios=tuple(case["scenario"].split("+")), seed=case["seed"]),
+                    record_dir)
+
+
+def row_from(case: dict, run, record_dir: str | Path | None = None) -> dict:
+    """The row of ``case`` from ``run()`` (which returns a :class:`~flatloops.case.CaseResult`),
+    timed, written as a recording into ``record_dir`` if given; a run that cannot start
+    (:class:`~flatloops.errors.FlatloopsError`) is a row with status ``error`` and the reason."""
+    from flatloops.case import record_case
 
     started = time.perf_counter()
-    spec = resolve(case["controller"] if controller is None else controller)
     try:
-        result = run_case(case["system"], case["trajectory"], duration, controller=spec,
-                          scenarios=tuple(case["scenario"].split("+")), seed=case["seed"])
+        result = run()
     except FlatloopsError as exc:
         return dict(case, status="error", metrics=None, failure=str(exc),
                     wall_time=time.perf_counter() - started)

@@ -13,15 +13,13 @@ from __future__ import annotations
 
 import itertools
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from flatloops.errors import FlatloopsError, InvalidParameter
-from flatloops.io import finite_or_none
+from flatloops.errors import InvalidParameter
 from flatloops.registry import Registry
 from flatloops.scenarios import SCENARIOS, Conditions
 from flatloops.systems import SYSTEMS
@@ -165,20 +163,13 @@ def run_point(case: dict, duration: float | None = None, record_dir: str | Path 
     """The row of one sweep case (the suite's row and ``point``); a case that cannot start (a
     magnitude that does not apply, a gain the controller refuses) is a row with status ``error``."""
     from flatloops.case import run_case
+    from flatloops.evaluation import row_from
 
-    started = time.perf_counter()
     point = case["point"]
     system = SYSTEMS.get(case["system"])
-    try:
-        more = [point.get(f"k{i}") for i in range(3, system.stages + 1)]
-        result = run_case(system, case["trajectory"], duration, k1=point.get("k1"), k2=point.get("k2"),
-                          controller=case["controller"], seed=case["seed"],
-                          k_more=more if any(m is not None for m in more) else None,
-                          conditions=conditions_of(system.name, point))
-    except FlatloopsError as exc:
-        return dict(case, status="error", metrics=None, failure=str(exc),
-                    wall_time=time.perf_counter() - started)
-    row = dict(case, status=result.run.status, metrics=result.metrics.as_dict(),
-               failure=str(result.run.failure) if result.run.failure else None,
-               wall_time=time.perf_counter() - started)
-    return finite_or_none(row)
+    more = [point.get(f"k{i}") for i in range(3, system.stages + 1)]
+    return row_from(case, lambda: run_case(
+        system, case["trajectory"], duration, k1=point.get("k1"), k2=point.get("k2"),
+        controller=case["controller"], seed=case["seed"],
+        k_more=more if any(m is not None for m in more) else None,
+        conditions=conditions_of(system.name, point)), record_dir)
