@@ -25,7 +25,9 @@ fastest of ``--repeat`` timings:
 - ratios: loop / (mj_step + model) (target below 4 for the arm) and loop / (mj_step + callback +
   model), the overhead over the plant's own cost; real-time factor of the loop;
 - each built-in controller on the system (the robust ones included): its step through the
-  interface, and its ratio to ``flatness``.
+  interface, and its ratio to ``flatness``;
+- ``rollout``: ``mujoco.rollout`` stepping 64 copies open loop on 2 threads, per copy and control
+  step: the floor a batched runner could approach (the single-run loop's multiple of it shown).
 """
 
 from __future__ import annotations
@@ -176,6 +178,7 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
         f["controller_logic"] = f["controller"] - f["model"]
         f["loop"] = _best(repeat, lambda: simulate(plant, controller, traj, duration, RATE)) / steps
         f["controllers"] = _registry_costs(system, states, ref, ref_t, repeat)
+        f["rollout"] = _rollout_floor(plant, x13, x46, substeps, min(steps, 2000), repeat)
     result = run_case(system, TRAJECTORY, duration, RATE)
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "perf.rrd"
@@ -185,6 +188,27 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
     f["real_time_factor"] = 1.0 / (RATE * f["loop"])
     f["model_method"] = model.input_method
     return f
+
+
+ROLLOUT_COPIES, ROLLOUT_THREADS = 64, 2
+
+
+def _rollout_floor(plant, x13, x46, substeps: int, steps: int, repeat: int) -> float:
+    """Per copy and control step [s]: ``mujoco.rollout`` stepping ROLLOUT_COPIES copies of the
+    plant open loop (zero input) on ROLLOUT_THREADS threads, with its callbacks (the C
+    hydrodynamics needs no GIL): the floor a batched runner could reach with no controller."""
+    import mujoco
+    from mujoco import rollout
+
+    plant.reset(x13, x46)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.zeros(mujoco.mj_stateSize(plant.model, spec))
+    mujoco.mj_getState(plant.model, plant.data, state, spec)
+    initial = np.tile(state, (ROLLOUT_COPIES, 1))
+    control = np.zeros((ROLLOUT_COPIES, steps * substeps, plant.model.nu))
+    datas = [mujoco.MjData(plant.model) for _ in range(ROLLOUT_THREADS)]
+    seconds = _best(repeat, lambda: rollout.rollout(plant.model, datas, initial, control))
+    return seconds / (ROLLOUT_COPIES * steps)
 
 
 def _registry_costs(system, states, ref, ref_t, repeat: int) -> dict[str, float]:
@@ -244,6 +268,9 @@ def main(args: argparse.Namespace) -> int:
               + ("   (target < 4)" if name == "arm" else ""))
         print(f"  {'loop / (mj_step + callback + model call)':<50} {f['ratio_plant']:8.2f}")
         print(f"  {'real-time factor of the loop':<50} {f['real_time_factor']:8.1f}x")
+        label = f"mujoco.rollout floor ({ROLLOUT_COPIES} copies, {ROLLOUT_THREADS} threads)"
+        print(f"  {label:<50} {f['rollout'] * 1e6:8.2f}   (per copy-step; loop / floor "
+              f"{f['loop'] / f['rollout']:.1f}x)")
         costs = f["controllers"]
         print("  each built-in controller's step [us] (and / flatness):")
         for label, seconds in costs.items():
