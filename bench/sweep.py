@@ -121,6 +121,16 @@ def run_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _unit(name: str) -> str:
+    return "1/s" if name in GAINS else MAGNITUDES.get(name).unit
+
+
+def _good(runs: list[dict]) -> list[float]:
+    """rms e13 of the runs that ended well (ok, with a steady part)."""
+    return [r["metrics"]["rms_e13"] for r in runs
+            if r["status"] == "ok" and r["metrics"] and r["metrics"]["rms_e13"] is not None]
+
+
 def _fmt(x: float) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{x:.3g}"
 
@@ -136,8 +146,7 @@ def curves(rows: list[dict], name: str) -> dict[tuple[str, str], dict[float, tup
         out[key] = {}
         for value in sorted(by_value):
             runs = by_value[value]
-            good = [r["metrics"]["rms_e13"] for r in runs
-                    if r["status"] == "ok" and r["metrics"] and r["metrics"]["rms_e13"] is not None]
+            good = _good(runs)
             median = float(np.median(good)) if good else float("inf")
             out[key][value] = (median, 1.0 - len(good) / len(runs))
     return out
@@ -148,7 +157,7 @@ def report(rows: list[dict], swept: list[str]) -> str:
     at which more than half of a controller's runs fail; k1 x k2 heat maps when both are swept."""
     parts = []
     for name in swept:
-        unit = "1/s" if name in GAINS else MAGNITUDES.get(name).unit
+        unit = _unit(name)
         table = curves(rows, name)
         values = sorted({v for c in table.values() for v in c})
         if len(values) > 12:  # random samples: bins of equal width
@@ -185,8 +194,7 @@ def heat_maps(rows: list[dict]) -> dict[tuple[str, str], dict[tuple[float, float
     for key, cells in groups.items():
         out[key] = {}
         for cell, runs in cells.items():
-            good = [r["metrics"]["rms_e13"] for r in runs
-                    if r["status"] == "ok" and r["metrics"] and r["metrics"]["rms_e13"] is not None]
+            good = _good(runs)
             out[key][cell] = float(np.median(good)) if 2 * len(good) > len(runs) else float("inf")
     return out
 
@@ -211,7 +219,7 @@ def figure(rows: list[dict], swept: list[str], path: Path) -> None:
             if failed:
                 finite = [m for m in medians if math.isfinite(m)]
                 ax.plot(failed, [max(finite, default=1.0)] * len(failed), "x", color="red")
-        ax.set_xlabel(f"{name} [{'1/s' if name in GAINS else MAGNITUDES.get(name).unit}]")
+        ax.set_xlabel(f"{name} [{_unit(name)}]")
         ax.set_ylabel("median rms e13")
         ax.set_yscale("log")
         ax.grid(True, which="both", alpha=0.3)

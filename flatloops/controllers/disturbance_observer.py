@@ -56,8 +56,7 @@ class DisturbanceObserverLoops(SuccessiveLoops):
         model, observer = self.model, self.observer
         sigma = observer.sigma_hat
         u, virtual, _, v = successive_loops(model, self.stage_gains, x13, x46, ref, disturbance=sigma)
-        _, g = model.last_stage(x13, x46)
-        estimate = np.linalg.solve(g, sigma)  # in input units [N m or N]
+        estimate = np.linalg.solve(model.last_gain(x13, x46), sigma)  # in input units [N m or N]
         observer.update(model.last_state(x13, x46), model.last_rate(x13, x46, u))
         star = virtual[0]
         return ControlOutput(u, star[0], star[1], v, {"input_disturbance": estimate})

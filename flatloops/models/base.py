@@ -53,10 +53,10 @@ class TriangularModel(ABC):
         return self.stage1.pull_back(x13, x46, z[0], z[0])[0][None]
     input_method: str = "g^-1 (a - f) with a linear solve"  #: how input_for computes u, for reports
 
-    def last_stage(self, x13: np.ndarray, x46: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:math:`(f_n, g_n)` of the last stage, :math:`\\dot x_n = f_n + g_n u` (here stage 2:
-        the drift and the input gain)."""
-        return self.drift(x13, x46), self.input_gain(x13, x46)
+    def last_gain(self, x13: np.ndarray, x46: np.ndarray) -> np.ndarray:
+        """:math:`g_n` of the last stage, :math:`\\dot x_n = f_n + g_n u` (here stage 2's input
+        gain)."""
+        return self.input_gain(x13, x46)
 
     def last_state(self, x13: np.ndarray, x46: np.ndarray) -> np.ndarray:
         """:math:`x_n`, the last stage's state (here x46)."""
@@ -64,8 +64,7 @@ class TriangularModel(ABC):
 
     def last_rate(self, x13: np.ndarray, x46: np.ndarray, u: np.ndarray) -> np.ndarray:
         """:math:`\\dot x_n = f_n + g_n u` for the input ``u``."""
-        f, g = self.last_stage(x13, x46)
-        return f + g @ u
+        return self.drift(x13, x46) + self.input_gain(x13, x46) @ u
 
     @abstractmethod
     def drift(self, x13: np.ndarray, x46: np.ndarray) -> np.ndarray:

@@ -80,11 +80,9 @@ class FlexArmModel:
         """:math:`\\ddot q = M^{-1}(K(\\theta - q) - C\\dot q - G)` [rad/s^2]."""
         return pin.aba(self.pin_model, self.pin_data, q, dq, self.stiffness * (theta - q)).copy()
 
-    def last_stage(self, x13, x46):
-        """:math:`(f_4, g_4) = (-J^{-1} K(\\theta - q), J^{-1})` of
-        :math:`\\ddot\\theta = f_4 + g_4 u`."""
-        q, theta, _, _ = self.split(x13, x46)
-        return -self.stiffness * (theta - q) / self.rotor_inertia, np.diag(1.0 / self.rotor_inertia)
+    def last_gain(self, x13, x46):
+        """:math:`g_4 = J^{-1}` of :math:`\\ddot\\theta = J^{-1}(u - K(\\theta - q))`."""
+        return np.diag(1.0 / self.rotor_inertia)
 
     def last_state(self, x13, x46):
         """:math:`x_4 = \\dot\\theta`."""
