@@ -16,10 +16,11 @@ which each map below supplies without finite differences.
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 
 import numpy as np
+
+from flatloops.columns import cos_sin
 
 
 class Stage1Map(ABC):
@@ -69,12 +70,12 @@ class PlanarYaw(Stage1Map):
     :math:`x_{46} = (u, v, r)` (body-frame surge, sway, yaw rate)."""
 
     def rate(self, x13, x46):
-        c, s = math.cos(x13[2]), math.sin(x13[2])
+        c, s = cos_sin(x13[2])
         u, v, r = x46
         return np.array([c * u - s * v, s * u + c * v, r])
 
     def pull_back(self, x13, x46, w, w_dot):
-        c, s = math.cos(x13[2]), math.sin(x13[2])
+        c, s = cos_sin(x13[2])
         r = x46[2]
         # R^T w and d/dt(R^T) w = r * dR^T/dpsi w, with dR^T/dpsi = [[-s, c], [-c, -s]] on (x, y).
         x46_star = np.array([c * w[0] + s * w[1], -s * w[0] + c * w[1], w[2]])
@@ -88,5 +89,5 @@ class PlanarYaw(Stage1Map):
         return x46_star, x46_star_dot
 
     def matrix(self, x13):
-        c, s = math.cos(x13[2]), math.sin(x13[2])
+        c, s = cos_sin(x13[2])
         return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

@@ -42,6 +42,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from flatloops.columns import squared_norm
 from flatloops.gains import Gains
 from flatloops.kinematics import Stage1Map
 
@@ -60,7 +61,9 @@ def lyapunov_gain_condition(gains: Gains) -> bool:
 
 def lyapunov(e13: np.ndarray, e46: np.ndarray) -> float:
     """:math:`V = \\tfrac12 (e_{13}^T e_{13} + e_{46}^T e_{46})` (paper Eq. 45, 60)."""
-    return 0.5 * (float(e13 @ e13) + float(e46 @ e46))
+    if e13.ndim == 1:
+        return 0.5 * (float(e13 @ e13) + float(e46 @ e46))
+    return 0.5 * (squared_norm(e13) + squared_norm(e46))  # per column (flatloops.columns)
 
 
 def outer_loop(stage1: Stage1Map, k1: np.ndarray, x13, x46, p, v, a):
@@ -153,10 +156,10 @@ def successive_loops(model, gains, x13: np.ndarray, x46: np.ndarray, reference,
             rate = rate - disturbance
         error = z[0]
         errors.append(error)
-        v += error.dot(error)  # ndarray.dot: the same product as @, without float()'s cost
+        v += error.dot(error) if error.ndim == 1 else squared_norm(error)  # per column in a batch
         alpha = model.stage_inverse(s + 1, x13, x46, rate, states)
         virtual.append(alpha)
-    return LoopsResult(alpha[0], virtual[:-1], errors, float(0.5 * v))
+    return LoopsResult(alpha[0], virtual[:-1], errors, float(0.5 * v) if np.ndim(v) == 0 else 0.5 * v)
 
 
 def chain_gain_condition(gains, couplings) -> bool:

@@ -47,6 +47,7 @@ class Backstepping(SuccessiveLoops):
     :math:`-g_{i-1}^T z_{i-1}` in every stage after the first (two stages: :math:`-R^T e_{13}`)."""
 
     name = "backstepping"
+    columns = True  #: step takes columns (flatloops.controllers.vectorised)
     description = "backstepping (paper Appendix, Eq. 66, n stages): successive loops plus -g^T z cross terms"
 
     def gains_for(self, setup):

@@ -55,12 +55,14 @@ those metrics are reported as absent (``null``), never invented.
 A controller may keep internal state (an integrator, an observer, an adaptive estimate): it is
 created fresh for every run, so ``__init__`` is its reset.
 
-Batches. A later runner may step many copies of a system at once. It asks the controller class
-for :meth:`Controller.batch` over the copies' controllers; the default,
-:class:`LoopedBatch`, calls each copy's ``step`` in turn, so the per-run ``step`` is all a
-user writes. A controller that can do better overrides ``batch`` with a vectorised form over a
-leading copies axis, which must return what the loop would (a test of the base holds the
-default to the per-run calls).
+Batches. The suite and sweeps step many copies of a system at once (:mod:`flatloops.batch`).
+They ask the controller class for :meth:`Controller.batch` over the copies' controllers; the
+default, :class:`LoopedBatch`, calls each copy's ``step`` in turn, so the per-run ``step`` is
+all a user writes. A class whose ``step`` is written elementwise can say so with ``columns =
+True`` (and name its per-copy values in ``column_constants`` and ``column_state``): it is then
+called once for all copies with states of shape (n, copies) (see
+:mod:`flatloops.controllers.vectorised`; the built-in laws do so). Either way a batch must
+return, bitwise, what the loop over the copies would (tested for every built-in).
 """
 
 from __future__ import annotations
@@ -243,6 +245,12 @@ class Controller:
     description: str = ""
     systems: tuple[str, ...] | None = None
     parameters: Mapping[str, Parameter] = MappingProxyType({})  #: what ``--param`` may set
+    #: whether this class's ``step`` also takes columns (states of shape (n, copies)), which
+    #: batches it in one call (:mod:`flatloops.controllers.vectorised`); read from the class's
+    #: own body only, never inherited
+    columns: bool = False
+    column_constants: tuple[str, ...] = ()  #: per-copy constants a vectorised batch stacks
+    column_state: tuple[str, ...] = ()  #: what ``step`` updates, stacked in a vectorised batch
 
     def __init__(self, setup: Setup):
         self.setup = setup
@@ -262,10 +270,13 @@ class Controller:
         raise NotImplementedError(f"{type(self).__name__} must define step(t, x13, x46, ref)")
 
     @classmethod
-    def batch(cls, controllers: Sequence[Controller]) -> LoopedBatch:
-        """A batched form of ``controllers`` (one per copy, all of this class). Override to
-        vectorise; the default loops over the copies."""
-        return LoopedBatch(controllers)
+    def batch(cls, controllers: Sequence[Controller]):
+        """A batched form of ``controllers`` (one per copy, all of this class): vectorised
+        where the class declares ``columns`` (:mod:`flatloops.controllers.vectorised`), else
+        the :class:`LoopedBatch` over the copies. Override for a batch of your own."""
+        from flatloops.controllers.vectorised import batch_of
+
+        return batch_of(controllers)
 
 
 class LoopedBatch:

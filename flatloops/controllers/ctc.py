@@ -26,6 +26,7 @@ class ComputedTorque(SuccessiveLoops):
     are reported with the flatness definitions (same K1) so that runs compare."""
 
     name = "ctc"
+    columns = True  #: step takes columns (flatloops.controllers.vectorised)
     systems = ("arm", "auv", "ur5", "panda")  # a two-stage law
     description = "computed-torque / inverse-dynamics control, PD on the configuration error"
 

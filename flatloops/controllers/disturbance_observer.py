@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from flatloops.columns import solve
 from flatloops.controllers.base import ControlOutput, Parameter
 from flatloops.controllers.flatness import SuccessiveLoops
 from flatloops.loops import successive_loops
@@ -43,6 +44,9 @@ class DisturbanceObserverLoops(SuccessiveLoops):
     observer (module docstring)."""
 
     name = "flatness-dob"
+    columns = True  #: step takes columns (flatloops.controllers.vectorised)
+    column_constants = ("observer.gain_state", "observer.gain_disturbance")
+    column_state = ("observer.x_hat", "observer.sigma_hat")
     description = "successive loops with an extended-state disturbance observer in the last stage"
     parameters = {"bandwidth": Parameter("rad/s", "observer bandwidth (double pole of its error)",
                                          _default_bandwidth, _below_nyquist)}
@@ -56,7 +60,7 @@ class DisturbanceObserverLoops(SuccessiveLoops):
         model, observer = self.model, self.observer
         sigma = observer.sigma_hat
         u, virtual, _, v = successive_loops(model, self.stage_gains, x13, x46, ref, disturbance=sigma)
-        estimate = np.linalg.solve(model.last_gain(x13, x46), sigma)  # in input units [N m or N]
+        estimate = solve(model.last_gain(x13, x46), sigma)  # in input units [N m or N]
         observer.update(model.last_state(x13, x46), model.last_rate(x13, x46, u))
         star = virtual[0]
         return ControlOutput(u, star[0], star[1], v, {"input_disturbance": estimate})

@@ -30,6 +30,7 @@ class SuccessiveLoops(Controller):
 
     name = "flatness"
     description = "flatness-based control in successive loops (the paper, Eq. 40-41 / 56-57)"
+    columns = True  #: step takes columns (flatloops.controllers.vectorised)
 
     def __init__(self, setup: Setup):
         super().__init__(setup)

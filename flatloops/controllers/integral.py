@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from flatloops.columns import squared_norm
 from flatloops.controllers.base import ControlOutput, Parameter
 from flatloops.controllers.flatness import SuccessiveLoops
 from flatloops.loops import successive_loops
@@ -39,6 +40,9 @@ class IntegralSuccessiveLoops(SuccessiveLoops):
     (module docstring). Reports the integral in ``estimates["integral"]``."""
 
     name = "flatness-i"
+    columns = True  #: step takes columns (flatloops.controllers.vectorised)
+    column_constants = ("k0", "limits")
+    column_state = ("xi",)
     description = "successive loops with an integral stage (poles -K0, -K1, ...; anti-windup)"
     parameters = {"k0": Parameter("1/s", "gain of the integral stage (its pole is -k0)",
                                   lambda setup: float(np.min(setup.gains.k1)))}
@@ -60,8 +64,12 @@ class IntegralSuccessiveLoops(SuccessiveLoops):
         alpha0[1:] -= self.k0 * error
         u, virtual, _, v = successive_loops(model, self.stage_gains, x13, x46, alpha0, states=states)
         xi = self.xi
-        lyapunov = v + 0.5 * float(xi @ xi)
-        if not np.any(np.abs(u) >= self.limits):  # conditional integration (anti-windup)
-            self.xi = xi + self.period * error[0]
+        lyapunov = v + 0.5 * squared_norm(xi)
+        held = np.any(np.abs(u) >= self.limits, axis=0)  # conditional integration (anti-windup)
+        if xi.ndim == 1:
+            if not held:
+                self.xi = xi + self.period * error[0]
+        else:  # columns: per copy
+            self.xi = np.where(held, xi, xi + self.period * error[0])
         star = virtual[0]
         return ControlOutput(u, star[0], star[1], lyapunov, {"integral": xi.copy()})

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from flatloops.columns import matvec
 from flatloops.controllers.base import ControlOutput
 from flatloops.controllers.flatness import SuccessiveLoops
 from flatloops.loops import lyapunov, outer_loop
@@ -26,6 +27,8 @@ class PD(SuccessiveLoops):
     ``setup.reference_start``."""
 
     name = "pd"
+    columns = True  #: step takes columns (flatloops.controllers.vectorised)
+    column_constants = ("m0",)
     systems = ("arm", "auv", "ur5", "panda")  # a two-stage law
     description = "model-free PD on the configuration error (constant inertia scaling)"
 
@@ -40,6 +43,6 @@ class PD(SuccessiveLoops):
         p, v, a = ref
         stage1 = self._stage1
         e13, x46_star, x46_star_dot, e46 = outer_loop(stage1, k1, x13, x46, p, v, a)
-        force = -self.m0 @ ((k1 * k2) * e13 + (k1 + k2) * (stage1.rate(x13, x46) - v))
+        force = matvec(-self.m0, (k1 * k2) * e13 + (k1 + k2) * (stage1.rate(x13, x46) - v))
         u, _ = stage1.pull_back(x13, x46, force, force)  # R^T F
         return ControlOutput(u, x46_star, x46_star_dot, lyapunov(e13, e46))

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from flatloops.columns import squared_norm
 from flatloops.controllers.base import Controller, ControlOutput, Parameter
 
 
@@ -49,6 +50,8 @@ class SlidingMode(Controller):
     name = "smc"
     description = "sliding-mode control, s = e' + K1 e, with a boundary layer (no chattering)"
     systems = ("arm", "auv", "ur5", "panda")
+    columns = True  #: step takes columns (flatloops.controllers.vectorised)
+    column_constants = ("lam", "k2", "phi", "eta")
     parameters = {
         "boundary_layer": Parameter("rad/s or m/s", "half-width phi of the boundary layer around s = 0",
                                     _default_layer),
@@ -72,4 +75,4 @@ class SlidingMode(Controller):
         x46_star, _ = stage1.pull_back(x13, x46, v - self.lam * e, v)
         _, nu_dot = stage1.pull_back(x13, x46, eta_dot, eta_ddot)
         u = self.model.input_for(x13, x46, nu_dot)
-        return ControlOutput(u, x46_star, None, 0.5 * float(s @ s))
+        return ControlOutput(u, x46_star, None, 0.5 * squared_norm(s))

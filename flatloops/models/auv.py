@@ -28,6 +28,10 @@ class AUVModel(TriangularModel):
 
     n = 3
     input_method = "closed form of Eq. 57"
+    columns = True  # closed forms, elementwise
+
+    def same_as(self, other) -> bool:
+        return type(other) is type(self) and other.params == self.params
 
     def __init__(self, params: AUVParameters = BLUEROV2_HEAVY):
         self.params = params

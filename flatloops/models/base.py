@@ -14,6 +14,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from flatloops.columns import matvec
 from flatloops.kinematics import Stage1Map
 
 
@@ -32,6 +33,14 @@ class TriangularModel(ABC):
     n: int
     stage1: Stage1Map
     stages: int = 2
+    #: whether the stage hooks also take columns, states of shape (n, copies), giving per column
+    #: the values of one vector bitwise (:mod:`flatloops.columns`; batched runs rely on it)
+    columns: bool = False
+
+    def same_as(self, other: TriangularModel) -> bool:
+        """Whether ``other`` is the same model (type and parameters): copies of one batch share
+        one model object when it is."""
+        return other is self
 
     def stage_states(self, x13: np.ndarray, x46: np.ndarray) -> list[np.ndarray]:
         """The jet of each stage's state (rows: value, derivatives), as far as the loops need
@@ -64,7 +73,7 @@ class TriangularModel(ABC):
 
     def last_rate(self, x13: np.ndarray, x46: np.ndarray, u: np.ndarray) -> np.ndarray:
         """:math:`\\dot x_n = f_n + g_n u` for the input ``u``."""
-        return self.drift(x13, x46) + self.input_gain(x13, x46) @ u
+        return self.drift(x13, x46) + matvec(self.input_gain(x13, x46), u)
 
     @abstractmethod
     def drift(self, x13: np.ndarray, x46: np.ndarray) -> np.ndarray:

@@ -34,10 +34,12 @@ class PinocchioArm(TriangularModel):
     """
 
     input_method = "Pinocchio RNEA, M a + C + G"
+    columns = True  # input_for per column, the rest elementwise
 
     def __init__(self, mjcf: str | Path | None = None, urdf: str | None = None, gravity: bool = True):
         if (mjcf is None) == (urdf is None):
             raise ValueError("give exactly one of mjcf and urdf")
+        self.source = (None if mjcf is None else str(mjcf), urdf, gravity)
         if mjcf is not None:
             self.pin_model = pin.buildModelFromMJCF(str(mjcf))
         else:
@@ -54,7 +56,10 @@ class PinocchioArm(TriangularModel):
         return np.triu(m) + np.triu(m, 1).T
 
     def mass_matrix_inverse(self, q: np.ndarray) -> np.ndarray:
-        """:math:`M(q)^{-1}`."""
+        """:math:`M(q)^{-1}`; for columns q (n, copies), one per copy, (copies, n, n)."""
+        if q.ndim == 2:
+            model, data = self.pin_model, self.pin_data
+            return np.array([pin.computeMinverse(model, data, c) for c in np.ascontiguousarray(q.T)])
         return pin.computeMinverse(self.pin_model, self.pin_data, q).copy()
 
     def bias(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
@@ -68,8 +73,21 @@ class PinocchioArm(TriangularModel):
         return self.mass_matrix_inverse(x13)
 
     def last_rate(self, x13, x46, u):
-        """:math:`\\ddot q = M^{-1}(u - C\\dot q - G)` (``pinocchio.aba``)."""
+        """:math:`\\ddot q = M^{-1}(u - C\\dot q - G)` (``pinocchio.aba``; per copy for columns)."""
+        if x13.ndim == 2:
+            return self._per_copy(pin.aba, x13, x46, u)
         return pin.aba(self.pin_model, self.pin_data, x13, x46, u).copy()
 
+    def same_as(self, other) -> bool:
+        return type(other) is type(self) and other.source == self.source
+
     def input_for(self, x13, x46, x46_dot):
+        if x13.ndim == 2:  # columns: one RNEA per copy
+            return self._per_copy(pin.rnea, x13, x46, x46_dot)
         return pin.rnea(self.pin_model, self.pin_data, x13, x46, x46_dot).copy()
+
+    def _per_copy(self, function, *columns: np.ndarray) -> np.ndarray:
+        """``function(model, data, a, b, c)`` for each copy of columns (n, copies), as columns."""
+        model, data = self.pin_model, self.pin_data
+        rows = [np.ascontiguousarray(c.T) for c in columns]
+        return np.array([function(model, data, *args) for args in zip(*rows, strict=True)]).T

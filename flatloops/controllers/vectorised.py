@@ -1,0 +1,118 @@
+r"""The vectorised batch of the successive-loops laws: many copies in one call of ``step``.
+
+The laws are written for one run's vectors; their models accept the same vectors as columns,
+shape (n, copies) (:mod:`flatloops.columns`), so a batch is one prototype controller whose
+``step`` is called once with every copy's measurement as a column and every per-copy value
+stacked the same way: per copy the very operations of a single run, so the batch is bitwise
+equal to calling each copy in turn (tested on every system and scenario).
+
+:meth:`Controller.batch <flatloops.controllers.base.Controller.batch>` gives this batch to a
+class that opts in with ``columns = True`` in its own body (not inherited: a subclass that
+changes ``step`` is looped, :class:`~flatloops.controllers.base.LoopedBatch`, until it says its
+``step`` takes columns too) and names what differs between copies:
+
+- ``column_constants``: attributes fixed for a run (``k0``, the actuator limits, PD's inertia
+  ``m0``; the successive loops' stage gains always), stacked once;
+- ``column_state``: attributes the law updates (an integral, an observer's estimates, dotted
+  for an attribute of an attribute), kept stacked in the prototype while the batch runs and
+  written back into each copy's controller by :meth:`ColumnBatch.sync`, so that the copies'
+  own objects can take over at any instant (when a copy ends and the batch is rebuilt, or to
+  find the copy whose step raised).
+
+Vectors and numbers stack along a trailing copies axis, matrices (``m0``) along a leading one
+(what :func:`flatloops.columns.matvec` takes).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+from types import SimpleNamespace
+
+import numpy as np
+
+from flatloops.controllers.base import ControlOutput, LoopedBatch
+from flatloops.trajectories.base import Reference
+
+
+def takes_columns(controllers: Sequence) -> bool:
+    """Whether ``controllers`` (one class) can run as one vectorised call: the class declares
+    ``columns`` itself and every copy's model takes columns, of one type and with equal
+    parameters (the nominal model is the same for every scenario)."""
+    cls = type(controllers[0])
+    if not cls.__dict__.get("columns", False) or any(type(c) is not cls for c in controllers):
+        return False
+    model = getattr(controllers[0], "model", None)
+    if model is None:  # a law without a model: its step alone decides
+        return True
+    return getattr(model, "columns", False) and all(c.model.same_as(model) for c in controllers)
+
+
+def batch_of(controllers: Sequence):
+    """A :class:`ColumnBatch` of ``controllers`` where they take columns, else a looped batch."""
+    return ColumnBatch(controllers) if takes_columns(controllers) else LoopedBatch(controllers)
+
+
+def _get(obj, path: str):
+    for name in path.split("."):
+        obj = getattr(obj, name)
+    return obj
+
+
+def _set(obj, path: str, value) -> None:
+    *parents, name = path.split(".")
+    for parent in parents:
+        obj = getattr(obj, parent)
+    setattr(obj, name, value)
+
+
+def _stack(values: list):
+    if any(v is None for v in values):
+        if not all(v is None for v in values):
+            raise ValueError("some copies have a value where others have None")
+        return None
+    first = np.asarray(values[0])
+    return np.stack(values, axis=0 if first.ndim == 2 else -1)
+
+
+class ColumnBatch:
+    """One prototype controller whose per-copy values are stacked as columns (module
+    docstring).
+
+    Args:
+        controllers: one per copy, all of one class that declares ``columns``.
+    """
+
+    def __init__(self, controllers: Sequence):
+        first = controllers[0]
+        self.controllers = list(controllers)
+        proto = copy.copy(first)
+        for path in {p.split(".")[0] for p in first.column_state if "." in p}:
+            setattr(proto, path, copy.copy(getattr(first, path)))  # its own sub-objects
+        stack = lambda values: np.stack(values, axis=-1)  # noqa: E731
+        if hasattr(first, "stage_gains"):  # the successive loops' gains
+            proto.stage_gains = [stack([c.stage_gains[s] for c in controllers])
+                                 for s in range(len(first.stage_gains))]
+            proto._k1 = stack([c._k1 for c in controllers])
+            proto.gains = SimpleNamespace(k1=stack([c.gains.k1 for c in controllers]),
+                                          k2=stack([c.gains.k2 for c in controllers]))
+        for path in (*first.column_constants, *first.column_state):
+            _set(proto, path, _stack([_get(c, path) for c in controllers]))
+        self.proto = proto
+
+    def step(self, t, x13: np.ndarray, x46: np.ndarray, ref: Reference) -> ControlOutput:
+        """Inputs of all copies; arguments and results one row per copy (the batch
+        interface of :class:`~flatloops.controllers.base.LoopedBatch`)."""
+        out = self.proto.step(t, x13.T, x46.T, type(ref)(*(f.T for f in ref)))
+        u, star, star_dot, v, estimates = out
+        if estimates is not None:
+            estimates = {name: np.moveaxis(np.asarray(value), -1, 0) for name, value in estimates.items()}
+        return ControlOutput(u.T, None if star is None else star.T, None if star_dot is None else star_dot.T,
+                             v, estimates)
+
+    def sync(self) -> None:
+        """Write the stacked state back into each copy's own controller."""
+        for path in self.controllers[0].column_state:
+            value = _get(self.proto, path)
+            for j, c in enumerate(self.controllers):
+                _set(c, path, None if value is None else np.array(value[..., j]))
