@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from flatloops.auv_parameters import BLUEROV2_HEAVY, AUVParameters
+from flatloops.columns import cos_sin
 from flatloops.paths import asset_path
 from flatloops.plants import callbacks, native_hydrodynamics
 from flatloops.plants.base import MujocoPlant, load_model
@@ -99,6 +100,15 @@ class AUVPlant(MujocoPlant):
         xd, yd = v[self._v["x"]], v[self._v["y"]]
         return (np.array([q[self._q["x"]], q[self._q["y"]], psi]),
                 np.array([c * xd + s * yd, -s * xd + c * yd, v[self._v["yaw"]]]))
+
+    def measure_rows(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        psi = qpos[:, self._q["yaw"]]
+        c, s = cos_sin(psi)  # math.cos per copy, as measure()
+        xd, yd = qvel[:, self._v["x"]], qvel[:, self._v["y"]]
+        x13, x46 = np.empty((len(psi), 3)), np.empty((len(psi), 3))
+        x13[:, 0], x13[:, 1], x13[:, 2] = qpos[:, self._q["x"]], qpos[:, self._q["y"]], psi
+        x46[:, 0], x46[:, 1], x46[:, 2] = c * xd + s * yd, -s * xd + c * yd, qvel[:, self._v["yaw"]]
+        return x13, x46
 
     def draw(self, x13: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The hull outline with a pointed bow, (N, 6, 3), and its centre (N, 3) [m]."""

@@ -125,6 +125,20 @@ class MujocoPlant:
             return self.data.qpos[i : i + n].copy(), self.data.qvel[j : j + n].copy()
         return self.data.qpos[self.qpos_index], self.data.qvel[self.dof_index]
 
+    def measure_rows(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The measured states of many copies of this plant from their ``qpos`` and ``qvel``
+        (one row per copy, as :class:`mujoco.batch.Batch` binds them): ``(x13, x46)``, one row
+        per copy, row i bitwise equal to :meth:`measure` of copy i (fresh arrays)."""
+        return qpos[:, self.qpos_index], qvel[:, self.dof_index]
+
+    def applied_force(self, time: float) -> np.ndarray | None:
+        """The external generalized force [N m or N] this plant holds on ``qfrc_applied`` over
+        the control step that begins at ``time`` [s] (on :attr:`disturbed_dofs`), or None."""
+        return None
+
+    #: the dofs :meth:`applied_force` acts on
+    disturbed_dofs: np.ndarray | None = None
+
     def actuate(self, u: np.ndarray) -> None:
         """Hold ``u`` on the actuators until the next call (zero-order hold)."""
         if self._contiguous:

@@ -105,6 +105,11 @@ def registered() -> int:
     return len(_callbacks) + len(_native)
 
 
+def python_callbacks() -> int:
+    """How many models have a Python callback now (they cannot run in a batch's C threads)."""
+    return len(_callbacks)
+
+
 def is_native(model: mujoco.MjModel) -> bool:
     """Whether ``model``'s callback is a C one."""
     return model._address in _native

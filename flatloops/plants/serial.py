@@ -93,6 +93,13 @@ class SerialArmPlant(MujocoPlant):
                         for j in spec.joints]
         self._base = int(model.body_parentid[self._bodies[0]])
 
+    @property
+    def disturbed_dofs(self) -> np.ndarray:
+        return self._links
+
+    def applied_force(self, time: float) -> np.ndarray | None:
+        return None if self.disturbance is None else self.disturbance(time)
+
     def step(self, substeps: int = 1) -> bool:
         if self.disturbance is not None:
             self.data.qfrc_applied[self._links] = self.disturbance(self.data.time)

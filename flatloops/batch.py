@@ -1,0 +1,445 @@
+r"""Many closed-loop runs of one system at once: the physics of every copy in
+:class:`mujoco.batch.Batch`, the controllers called once per control instant for all copies.
+
+:func:`simulate_batch` is :func:`flatloops.sim.simulate` for a list of runs that share the
+control instants (duration and rate), the delay and the state's layout, each with its own
+plant (its own model: mismatch, saturation, disturbances), reference, initial state, noise,
+input bias and controller. Copy i's :class:`~flatloops.sim.Run` is **bitwise equal** to the one
+``simulate`` returns for the same run (tested on every system, controller and scenario):
+
+- the physics: each copy keeps its own ``MjData`` (a persistent batch) on its plant's own
+  ``MjModel`` (``Batch.set_models``), started from the state the plant's :meth:`reset` gives,
+  so that MuJoCo's ``mj_step`` sees the same inputs as in a single run;
+- the loop: measurement (:meth:`~flatloops.plants.base.MujocoPlant.measure_rows`), noise, delay,
+  input bias, the held disturbance, the divergence checks and the records are the
+  :class:`~flatloops.sim.Episode`'s, elementwise over a leading copies axis;
+- the controllers: a class whose :meth:`~flatloops.controllers.Controller.batch` returns a
+  vectorised form is called once for all copies (``flatness``, ``backstepping``, ``ctc``,
+  ``pd``: :mod:`flatloops.controllers.vectorised`); any other is called copy by copy, each
+  copy's own object, exactly as a single run calls it.
+
+A copy whose run ends (divergence, a controller raising) stops stepping; the others go on.
+Only what the metrics need is kept unless ``keep_states``: ``e13``, ``e46``, ``u`` and V (the
+measured states, setpoints and estimates only with it, for recordings), so that a batch of 64
+40-s AUV runs holds about 200 MB.
+
+The C threads of the batch cannot run a Python passive callback: :func:`batchable` says
+whether a set of plants can be batched (no Python callback registered in the process); the
+callers run the others one by one.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from flatloops.controllers.base import ControlOutput, LoopedBatch, as_output
+from flatloops.errors import ControllerFailure, Divergence, InvalidParameter, RunFailure
+from flatloops.plants import callbacks
+from flatloops.plants.base import MujocoPlant
+from flatloops.sim import RUNAWAY, Noise, Run, _why
+from flatloops.trajectories.base import Reference
+
+#: MjData fields a copy's state is carried in from its plant's reset
+STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart", "ctrl", "qfrc_applied", "xfrc_applied")
+#: |u|_inf and V below these cannot reach RUNAWAY (n <= 9 axes): the exact check is skipped
+_SAFE_U, _SAFE_V = 1e7, 1e15
+
+
+def batchable(plants) -> bool:
+    """Whether ``plants`` can step in one :class:`mujoco.batch.Batch`: no Python passive
+    callback in the process (C ones run in the batch's threads) and one data layout."""
+    if callbacks.python_callbacks():
+        return False
+    first = plants[0].model
+    return all(layout(p.model) == layout(first) for p in plants)
+
+
+def layout(model: mujoco.MjModel) -> tuple:
+    """What makes two models' ``MjData`` alike (``Batch.set_models`` needs one layout)."""
+    names = ("nq", "nv", "nu", "na", "nbody", "njnt", "ngeom", "nsite", "nmocap", "nuserdata",
+             "nsensordata", "neq", "ntendon", "nplugin", "nhistory")
+    return tuple(getattr(model, name, 0) for name in names)
+
+
+class BatchEpisode:
+    """The runs of :func:`simulate_batch`, stepped one control instant at a time (the
+    :class:`~flatloops.sim.Episode` of many copies; arguments as there, one per copy)."""
+
+    def __init__(self, plants: list[MujocoPlant], references: list[Reference], t: np.ndarray, rate: float,
+                 n: int, initial_states, noises, delay: int, labels, input_biases, nthread: int = 1,
+                 keep_states: bool = False):
+        copies = len(plants)
+        if not (isinstance(delay, int) and delay >= 0):
+            raise InvalidParameter(f"delay must be a whole number of samples >= 0, got {delay!r}")
+        self.plants, self.t, self.rate, self.n, self.labels = plants, t, float(rate), n, list(labels)
+        self.steps = len(t) - 1
+        self.copies = copies
+        substeps = {p.set_timestep_for(1.0 / rate) for p in plants}
+        self.substeps = substeps.pop()
+        for plant, state in zip(plants, initial_states, strict=True):
+            plant.reset(*state)
+        n_state = len(initial_states[0][0])
+        self._flat = slice(0, n)
+        size = self.steps + 1
+        # the references, one stack per distinct object: (size, distinct, n) per field
+        distinct: dict[int, int] = {}
+        for ref in references:
+            distinct.setdefault(id(ref), len(distinct))
+        ordered = list({id(r): r for r in references}.values())  # first appearance order
+        self._sample = type(references[0])
+        self._ref_fields = [np.stack([r[f] for r in ordered], axis=1) for f in range(len(references[0]))]
+        self._ref_of = np.array([distinct[id(r)] for r in references])
+        self._ref_in_order = bool(np.array_equal(self._ref_of, np.arange(copies)))
+        for ref in references:
+            if len(ref.p) != len(t):
+                raise InvalidParameter(f"reference has {len(ref.p)} samples, the run needs {len(t)}")
+        # noise per copy (the single run's samples, seed for seed)
+        self._noisy = np.array([z is not None for z in noises])
+        self._n13 = np.zeros((copies, size, n_state)) if self._noisy.any() else None
+        self._n46 = np.zeros((copies, size, n_state)) if self._noisy.any() else None
+        for i, z in enumerate(noises):
+            if z is not None:
+                self._n13[i], self._n46[i] = z.samples(size, n_state)
+        self._delay = delay
+        self._pending = [np.zeros((copies, n)) for _ in range(delay)]
+        self.bias = np.zeros((copies, n))
+        self._biased = np.zeros(copies, bool)
+        for i, b in enumerate(input_biases):
+            if b is not None:
+                b = np.array(b, float)
+                if b.shape != (n,):
+                    raise InvalidParameter(f"input bias must have {n} entries, got {b.shape}")
+                self.bias[i], self._biased[i] = b, True
+        self._biased_any = bool(self._biased.any())
+        # histories, copies first (each copy's rows contiguous)
+        self.e13, self.e46, self.u = (np.full((copies, size, n), np.nan) for _ in range(3))
+        self.lyapunov = np.full((copies, size), np.nan)
+        self.keep_states = keep_states
+        if keep_states:
+            self.x13, self.x46 = (np.full((copies, size, n_state), np.nan) for _ in range(2))
+            self.x46_star, self.x46_star_dot = (np.full((copies, size, n), np.nan) for _ in range(2))
+            self.estimates: list[dict] = [{} for _ in range(copies)]
+        self.samples = np.zeros(copies, int)  #: samples recorded per copy
+        self.status = ["ok"] * copies
+        self.failures: list[RunFailure | None] = [None] * copies
+        self.active = np.arange(copies)  #: the copies still running
+        self.k = 0
+        # the physics: one persistent batch over the plants' own models
+        model = plants[0].model
+        self.batch = mujoco.batch.Batch(model, copies, nthread=nthread, persistent=True)
+        self.batch.set_models([p.model for p in plants])
+        views = {f: self.batch.bind(f) for f in STATE_FIELDS}
+        for i, plant in enumerate(plants):
+            for f in STATE_FIELDS:
+                views[f][i] = getattr(plant.data, f)
+        self.batch.forward()
+        self._time, self._qpos, self._qvel = views["time"], views["qpos"], views["qvel"]
+        self._ctrl, self._qfrc = views["ctrl"], views["qfrc_applied"]
+        act = plants[0].actuator_index
+        self._act = None if np.array_equal(act, np.arange(model.nu)) else act
+        self._disturbed = [i for i, p in enumerate(plants) if p.applied_force(0.0) is not None]
+        self._measure = plants[0].measure_rows
+        self._true = None
+
+    # -- one control instant -------------------------------------------------------------
+    def observe(self):
+        """``(t, x13, x46, ref)`` of the active copies (rows), as measured."""
+        k, act = self.k, self._rows()
+        x13, x46 = self._measure(self._qpos[act], self._qvel[act])
+        self._true = (x13, x46)
+        rows = self._ref_rows(act)
+        ref = self._sample(*(f[k] if rows is None else f[k][rows] for f in self._ref_fields))
+        self._p = ref[0]
+        if self._n13 is not None:
+            noisy = self._noisy[act]
+            if noisy.all():
+                x13, x46 = x13 + self._n13[act, k], x46 + self._n46[act, k]
+            elif noisy.any():
+                x13, x46 = x13.copy(), x46.copy()
+                chosen = self.active[noisy]
+                x13[noisy] += self._n13[chosen, k]
+                x46[noisy] += self._n46[chosen, k]
+        self._seen = x46
+        return self.t[k], x13, x46, ref
+
+    def _rows(self):
+        """The active copies as an index: a slice while every copy runs (cheaper), else an array."""
+        return slice(None) if len(self.active) == self.copies else self.active
+
+    def _ref_rows(self, act):
+        """Which stacked reference each active copy follows (None: one each, in order)."""
+        if isinstance(act, slice) and self._ref_in_order:
+            return None
+        return self._ref_of[act]
+
+    def apply(self, out: ControlOutput, ended: dict[int, RunFailure] | None = None,
+              no_lyapunov: frozenset = frozenset()) -> bool:
+        """Record the stacked outputs of the active copies (``out``: one row per active copy;
+        ``ended``: positions among them whose controller failed at this instant, which record
+        nothing, as in a single run; ``no_lyapunov``: positions that gave no V), hold their
+        inputs for one period and step the physics. False once no copy is left."""
+        k, act = self.k, self.active
+        ended = ended or {}
+        if ended:
+            rec = np.delete(act, sorted(ended))
+            ok = np.setdiff1d(np.arange(len(act)), sorted(ended))
+        else:
+            rec, ok = self._rows(), slice(None)
+        recorded = act if isinstance(rec, slice) else rec  # as copy numbers
+        u, x13, x46 = out.u[ok], self._true[0][ok], self._true[1][ok]
+        star, v = out.x46_star, out.lyapunov
+        flat = self._flat
+        self.u[rec, k] = u
+        self.e13[rec, k] = x13[:, flat] - self._p[ok]
+        if star is not None:
+            self.e46[rec, k] = self._seen[ok][:, flat] - star[ok]
+        if v is not None:
+            v = v[ok]
+            self.lyapunov[rec, k] = v
+        if self.keep_states:
+            self._keep(k, recorded, ok, out, x13, x46)
+        self.samples[rec] = k + 1
+        self.k = k + 1
+        if ended:
+            self._end(dict(ended), act)
+        skip = set()
+        if no_lyapunov:  # their positions among the recorded copies
+            positions = {int(i): j for j, i in enumerate(recorded)}
+            skip = {positions[int(act[j])] for j in no_lyapunov if j not in ended}
+        lost = {}
+        for j in self._runaway(u, v, skip):
+            vj = None if v is None or j in skip else float(v[j])
+            lost[j] = Divergence(self.t[k], np.concatenate([x13[j], x46[j]]), _why(vj, u[j]))
+        if lost:
+            self._end(lost, recorded)
+        if lost or ended:
+            keep = np.isin(recorded, self.active)
+            u, x13, x46 = u[keep], x13[keep], x46[keep]
+        if not len(self.active):
+            return False
+        act = self._rows()
+        if k == self.steps:
+            self.active = self.active[:0]
+            return False
+        if self._delay:
+            held = self._pending.pop(0)
+            fresh = np.zeros((self.copies, self.n))
+            fresh[act] = u
+            self._pending.append(fresh)
+            u = held[act]
+        if self._biased_any:
+            u = u + self.bias[act]
+        if self._act is None:
+            self._ctrl[act] = u
+        elif isinstance(act, slice):
+            self._ctrl[:, self._act] = u
+        else:
+            self._ctrl[np.ix_(act, self._act)] = u
+        if self._disturbed:
+            running = set(self.active.tolist())
+            for i in self._disturbed:
+                if i in running:
+                    plant = self.plants[i]
+                    self._qfrc[i, plant.disturbed_dofs] = plant.applied_force(self._time[i])
+        before = self._time[act].copy()
+        self.batch.step(ids=None if isinstance(act, slice) else act, nstep=self.substeps)
+        reset = self._time[act] <= before
+        if reset.any():
+            lost = {}
+            running = self.active
+            for j in np.nonzero(reset)[0]:
+                plant = self.plants[int(running[j])]
+                self.batch.get_data(int(running[j]), plant.data)
+                reason = plant.bad_physics() or "MuJoCo reset the simulation (unstable physics)"
+                lost[j] = Divergence(self.t[k + 1], np.concatenate([x13[j], x46[j]]),
+                                     f"{reason} in the control step that began at t = {self.t[k]:.4f} s")
+            self._end(lost)
+        return bool(len(self.active))
+
+    def _keep(self, k, rec, ok, out, x13, x46) -> None:
+        """The states, setpoints and estimates at instant k (``keep_states``)."""
+        self.x13[rec, k], self.x46[rec, k] = x13, x46
+        if out.x46_star is not None:
+            self.x46_star[rec, k] = out.x46_star[ok]
+        if out.x46_star_dot is not None:
+            self.x46_star_dot[rec, k] = out.x46_star_dot[ok]
+        if out.estimates is not None:
+            for name, value in out.estimates.items():
+                value = np.asarray(value, float)[ok]
+                for j, i in enumerate(rec):
+                    store = self.estimates[i].get(name)
+                    if store is None:
+                        store = self.estimates[i][name] = np.full((self.steps + 1, *value.shape[1:]), np.nan)
+                    store[k] = value[j]
+
+    def _runaway(self, u: np.ndarray, v, skip) -> list[int]:
+        """Rows of the copies whose V + |u|^2 is not below RUNAWAY (the Episode's check, V = 0
+        for the rows in ``skip``, which gave none; the exact sum only where cheap bounds do not
+        settle it)."""
+        if np.abs(u).max() < _SAFE_U and (v is None or (not skip and v.max() < _SAFE_V)):
+            return []  # every copy far below (NaN fails both tests)
+        big = ~(np.abs(u).max(axis=1) < _SAFE_U)
+        if v is not None:
+            if skip:
+                v = v.copy()
+                v[list(skip)] = 0.0
+            big |= ~(v < _SAFE_V)
+        if not big.any():
+            return []
+        out = []
+        for j in np.nonzero(big)[0]:
+            vj = 0.0 if v is None or j in skip else float(v[j])
+            if not (vj + float(u[j] @ u[j]) < RUNAWAY):
+                out.append(int(j))
+        return out
+
+    def _end(self, lost: dict[int, RunFailure], among=None) -> None:
+        """End the copies at positions ``lost`` among ``among`` (default: the active copies)."""
+        among = self.active if among is None else among
+        gone = {int(among[j]) for j in lost}
+        for j, failure in lost.items():
+            i = int(among[j])
+            self.failures[i] = failure
+            self.status[i] = "diverged" if isinstance(failure, Divergence) else "failed"
+        self.active = np.array([i for i in self.active if int(i) not in gone], int)
+
+    # -- results ---------------------------------------------------------------------------
+    def run(self, i: int) -> Run:
+        """Copy i's :class:`~flatloops.sim.Run` (without the states unless ``keep_states``)."""
+        s = slice(0, int(self.samples[i]))
+        ref = self._ref_fields
+        r = self._ref_of[i]
+        empty = np.zeros((0, self.n))
+        kept = self.keep_states
+        plant = self.plants[i]
+        return Run(
+            t=self.t[s], x13=self.x13[i, s] if kept else empty, x46=self.x46[i, s] if kept else empty,
+            x13_ref=ref[0][s, r], x13_ref_dot=ref[1][s, r],
+            x46_star=self.x46_star[i, s] if kept else empty,
+            x46_star_dot=self.x46_star_dot[i, s] if kept else empty, u=self.u[i, s], e13=self.e13[i, s],
+            e46=self.e46[i, s], lyapunov=self.lyapunov[i, s], rate=self.rate,
+            substeps=self.substeps, physics_dt=plant.timestep, integrator=plant.integrator,
+            status=self.status[i], failure=self.failures[i],
+            estimates={name: v[s] for name, v in self.estimates[i].items()} if kept else {},
+            u_limits=plant.input_limits(), input_bias=self.bias[i].copy() if self._biased[i] else None,
+        )
+
+    def sync_plants(self) -> None:
+        """Copy every copy's final state back into its plant's ``MjData``."""
+        for i, plant in enumerate(self.plants):
+            self.batch.get_data(i, plant.data)
+
+
+def simulate_batch(plants: list[MujocoPlant], controllers: list, references: list[Reference], t: np.ndarray,
+                   rate: float, initial_states, noises: list[Noise | None] | None = None, delay: int = 0,
+                   labels=None, input_biases=None, nthread: int = 1, keep_states: bool = False,
+                   counts: dict | None = None) -> list[Run]:
+    """Run ``controllers[i]`` on ``plants[i]`` along ``references[i]`` (sampled at ``t``) for
+    every copy i at once; the :class:`~flatloops.sim.Run` of each, bitwise equal to
+    :func:`~flatloops.sim.simulate`'s (module docstring). All controllers are of one class.
+    ``counts``, if given, gets how many instants the law ran ``vectorised`` and ``alone``
+    (copy by copy)."""
+    copies = len(plants)
+    noises = noises or [None] * copies
+    labels = labels or [getattr(c, "name", "") or type(c).__name__ for c in controllers]
+    input_biases = input_biases or [None] * copies
+    n = len(references[0].p[0])
+    episode = BatchEpisode(plants, references, t, rate, n, initial_states, noises, delay, labels,
+                           input_biases,
+                           nthread, keep_states)
+    law = _vectorised(controllers, episode.active)
+    try:
+        while True:
+            active = episode.active
+            t_k, x13, x46, ref = episode.observe()
+            ended: dict[int, RunFailure] = {}
+            no_v: frozenset = frozenset()
+            out = None
+            if law is not None:
+                try:
+                    out = law.step(t_k, x13, x46, ref)
+                except Exception:
+                    out = None  # find the copy that raised, one by one, from the copies' own state
+                    _sync(law)
+            stepped_alone = out is None
+            if counts is not None:
+                key = "alone" if stepped_alone else "vectorised"
+                counts[key] = counts.get(key, 0) + 1
+            if stepped_alone:
+                out, ended, no_v = _one_by_one(episode, controllers, active, t_k, x13, x46, ref)
+            if not episode.apply(out, ended, no_v):
+                break
+            if law is not None and stepped_alone:  # the copies' own objects moved on
+                law = _vectorised(controllers, episode.active)
+            elif law is not None and len(episode.active) != len(active):
+                _sync(law)
+                law = _vectorised(controllers, episode.active)
+    except KeyboardInterrupt:
+        for i in episode.active:
+            episode.status[int(i)] = "interrupted"
+    if law is not None:
+        _sync(law)
+    episode.sync_plants()
+    return [episode.run(i) for i in range(copies)]
+
+
+def _vectorised(controllers, active):
+    """The vectorised batch of the active copies' controllers, or None (called one by one)."""
+    batch = getattr(type(controllers[0]), "batch", None)
+    if batch is None:
+        return None
+    law = batch([controllers[i] for i in active])
+    return None if isinstance(law, LoopedBatch) else law
+
+
+def _sync(law) -> None:
+    sync = getattr(law, "sync", None)
+    if sync is not None:
+        sync()
+
+
+def _one_by_one(episode: BatchEpisode, controllers, active, t_k, x13, x46, ref):
+    """Each active copy's own ``step``, as a single run calls it; a copy that raises or returns
+    a bad shape is ended (a bad shape at t = 0 is bad input, as in a single run)."""
+    m, n = len(active), episode.n
+    u = np.full((m, n), np.nan)
+    star, star_dot, lyap = np.full((m, n), np.nan), np.full((m, n), np.nan), np.full(m, np.nan)
+    has_star = has_dot = has_v = False
+    no_v = set()
+    estimates = None
+    ended: dict[int, RunFailure] = {}
+    sample = type(ref)
+    for j, i in enumerate(active):
+        label = episode.labels[i]
+        try:
+            o = as_output(controllers[i].step(t_k, x13[j], x46[j], sample(*(f[j] for f in ref))))
+        except Exception as exc:
+            ended[j] = ControllerFailure(t_k, np.concatenate([episode._true[0][j], episode._true[1][j]]),
+                                         f"{label!r} raised {type(exc).__name__}: {exc}")
+            continue
+        if o.u.shape != (n,):
+            what = (f"{label!r} returned an input of shape {o.u.shape}; the system has {n} inputs, "
+                    f"shape ({n},)")
+            if episode.k == 0:
+                raise InvalidParameter(f"controller {what}")
+            ended[j] = ControllerFailure(t_k, np.concatenate([episode._true[0][j], episode._true[1][j]]),
+                                         what)
+            continue
+        u[j] = o.u
+        if o.x46_star is not None:
+            star[j], has_star = o.x46_star, True
+        if o.x46_star_dot is not None:
+            star_dot[j], has_dot = o.x46_star_dot, True
+        if o.lyapunov is not None:
+            lyap[j], has_v = o.lyapunov, True
+        else:
+            no_v.add(j)
+        if o.estimates is not None and episode.keep_states:
+            estimates = estimates or {}
+            for name, value in o.estimates.items():
+                value = np.asarray(value, float)
+                estimates.setdefault(name, np.full((m, *value.shape), np.nan))[j] = value
+    return ControlOutput(u, star if has_star else None, star_dot if has_dot else None,
+                         lyap if has_v else None, estimates), ended, frozenset(no_v)
