@@ -393,6 +393,12 @@ def _build_parser() -> tuple[_Parser, Registry]:
                             "cluster of --jobs CPUs, or --ray-address)")
     suite.add_argument("--ray-address", default=None, metavar="ADDRESS",
                        help="the Ray cluster to connect to (default: $RAY_ADDRESS, else a local one)")
+    suite.add_argument("--batch-size", type=options.whole("--batch-size", 1), default=None, metavar="N",
+                       help="at most N runs stepped together in one batch (default: as many as 128 "
+                            "or the memory bound of 400 MB per batch allow)")
+    suite.add_argument("--no-batch", dest="batch", action="store_false",
+                       help="run each case alone instead of stepping alike cases together in one "
+                            "MuJoCo batch (the rows are the same but for wall_time)")
     commands.register("suite", _suite_command)
     sweep = sub.add_parser("sweep",
                            help="rows over a grid or random samples of gains and scenario magnitudes",
@@ -429,6 +435,14 @@ def _build_parser() -> tuple[_Parser, Registry]:
                        help="local processes (default) or Ray")
     sweep.add_argument("--ray-address", default=None, metavar="ADDRESS",
                        help="the Ray cluster to connect to (default: $RAY_ADDRESS, else a local one)")
+    sweep.add_argument("--parquet", action="store_true",
+                       help="also write OUT/results.parquet (one row per run, a column per metric and "
+                            "swept name; needs pandas and pyarrow: the [analysis] extra)")
+    sweep.add_argument("--batch-size", type=options.whole("--batch-size", 1), default=None, metavar="N",
+                       help="at most N runs stepped together in one batch (default: as many as 128 "
+                            "or the memory bound of 400 MB per batch allow)")
+    sweep.add_argument("--no-batch", dest="batch", action="store_false",
+                       help="run each case alone instead of in MuJoCo batches (same rows but wall_time)")
     commands.register("sweep", _sweep_command)
     plot = sub.add_parser("plot", help="PNG of the four controllers' tracking errors (needs matplotlib)",
                           description="Error curves of the four controllers on one trajectory per "
@@ -446,6 +460,14 @@ def _build_parser() -> tuple[_Parser, Registry]:
                       help="repetitions; the fastest counts (default: 3)")
     perf.add_argument("--systems", type=options.system_list, default=SYSTEMS.keys(), metavar="A,B",
                       help=f"comma-separated systems (default: {','.join(SYSTEMS.keys())})")
+    perf.add_argument("--suite", action="store_true",
+                      help="also run the default suite (batched) and print its wall time, steps per "
+                           "second and peak memory")
+    perf.add_argument("--suite-args", default=None, metavar="ARGS",
+                      help='the suite\'s options instead of the default matrix, e.g. '
+                           '"--controllers flatness,ctc --trajs 1-2"')
+    perf.add_argument("--jobs", type=options.whole("--jobs", 1), default=os.cpu_count() or 1, metavar="N",
+                      help="processes of the --suite run (default: the cores)")
     commands.register("perf", _perf_command)
     table = sub.add_parser("table", help="Markdown table of the nominal metrics of every trajectory",
                            description="Run every trajectory at the defaults and print the metrics "

@@ -1,7 +1,10 @@
 """Where the suite's runs execute: the local process pool (the default) or a Ray cluster.
 
-Both take the cases still to run and hand every finished row to ``on_row`` in the parent, which
-appends it to ``results.jsonl``: the file, its manifest and ``--resume`` are the executors'
+Both take the cases still to run as *tasks* (lists of cases: a batch of copies for the batched
+path, :func:`flatloops.batch_rows.plan`; one case a task for the local one-run path, a few for
+Ray's), run ``work(cases, duration, record_dir)`` on each, which returns their rows, and hand
+every finished row to ``on_row`` in the parent, which appends it to ``results.jsonl``: the file,
+its manifest and ``--resume`` are the executors'
 common ground, so a suite started on one resumes on the other. A row is a pure function of its
 case (:func:`flatloops.evaluation.run_row`), so both give the same rows.
 
@@ -60,40 +63,47 @@ def _worker_start(parent: int) -> None:
     threading.Thread(target=watch, daemon=True, name="flatloops-parent-watch").start()
 
 
-def run_local(todo: list[dict], duration, record_dir, jobs: int, on_row: OnRow, address=None,
-              work=run_row) -> None:
-    """The cases on a pool of ``jobs`` local processes, one case per task (``work(case,
-    duration, record_dir)`` gives its row). Ctrl-C cancels what has not started and re-raises."""
+def each(cases: list[dict], duration, record_dir, work=run_row) -> list[dict]:
+    """``work(case, duration, record_dir)`` for each case: a task of the one-run path."""
+    return [work(c, duration, record_dir) for c in cases]
+
+
+def run_local(tasks: list[list[dict]], duration, record_dir, jobs: int, on_row: OnRow, address=None,
+              work=each) -> None:
+    """The tasks on a pool of ``jobs`` local processes (``work(cases, duration, record_dir)``
+    gives their rows). Ctrl-C cancels what has not started and re-raises."""
     pool_options = {}
     if record_dir is not None:  # each Rerun stream leaks two threads and some memory: recycle workers
         pool_options = {"mp_context": multiprocessing.get_context("spawn"),
                         "max_tasks_per_child": RECORDINGS_PER_WORKER}
     with ProcessPoolExecutor(jobs, initializer=_worker_start, initargs=(os.getpid(),),
                              **pool_options) as pool:
-        pending = {pool.submit(work, c, duration, record_dir): c for c in todo}
+        pending = {pool.submit(work, task, duration, record_dir): task for task in tasks}
         try:
             while pending:
                 ready, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in ready:
-                    on_row(pending.pop(future), future.result())
+                    task = pending.pop(future)
+                    for case, row in zip(task, future.result(), strict=True):
+                        on_row(case, row)
         except KeyboardInterrupt:
             for future in pending:
                 future.cancel()
             raise
 
 
-def run_batch(cases: list[dict], duration, record_dir, work=run_row) -> list[dict]:
+def run_task(cases: list[dict], duration, record_dir, work=each) -> list[dict]:
     """The rows of ``cases``, in order (one Ray task)."""
     marker = os.environ.get(FAULT_ONCE)
     if marker and not os.path.exists(marker):  # fault injection for the tests: lose this worker once
         open(marker, "w").close()
         os._exit(1)
-    return [work(c, duration, record_dir) for c in cases]
+    return work(cases, duration, record_dir)
 
 
-def run_ray(todo: list[dict], duration, record_dir, jobs: int, on_row: OnRow, address=None,
-            work=run_row) -> None:
-    """The cases on Ray, in batches of a few cases per task (module docstring)."""
+def run_ray(tasks: list[list[dict]], duration, record_dir, jobs: int, on_row: OnRow, address=None,
+            work=each) -> None:
+    """The tasks on Ray, one Ray task each (module docstring)."""
     try:
         import ray
     except ImportError:
@@ -109,10 +119,8 @@ def run_ray(todo: list[dict], duration, record_dir, jobs: int, on_row: OnRow, ad
             raise InvalidParameter(f"--ray-address {address!r}: cannot connect to a Ray cluster "
                                    f"({exc})") from None
     try:
-        size = max(1, min(16, len(todo) // (4 * jobs)))
-        batches = [todo[i:i + size] for i in range(0, len(todo), size)]
-        task = ray.remote(max_retries=RAY_RETRIES)(run_batch)
-        pending = {task.remote(batch, duration, record_dir, work): batch for batch in batches}
+        remote = ray.remote(max_retries=RAY_RETRIES)(run_task)
+        pending = {remote.remote(task, duration, record_dir, work): task for task in tasks}
         try:
             while pending:
                 ready, _ = ray.wait(list(pending), num_returns=1)

@@ -27,7 +27,17 @@ fastest of ``--repeat`` timings:
 - each built-in controller on the system (the robust ones included): its step through the
   interface, and its ratio to ``flatness``;
 - ``rollout``: ``mujoco.rollout`` stepping 64 copies open loop on 2 threads, per copy and control
-  step: the floor a batched runner could approach (the single-run loop's multiple of it shown).
+  step: the floor a batched runner could approach (the single-run loop's multiple of it shown);
+- ``batched``: the suite's batched path (:func:`flatloops.batch.simulate_batch`), 64 copies of
+  the ``flatness`` loop on trajectories 1-8, per copy and control step, on 1 thread (what each
+  of the suite's worker processes runs) and on 2 (one process on both cores); beside the
+  single-run loop and the floor.
+
+``--suite`` also runs the default suite (``python -m bench suite``'s matrix, batched, on
+``--jobs`` processes) in a temporary folder and prints its wall time, its runs, control and
+physics steps, the steps per second, and the peak memory of the whole process tree (sampled
+every 50 ms from ``/proc``; target under 2 GB). ``--suite-args`` replaces the matrix (e.g.
+``"--controllers flatness,backstepping,ctc,pd"``).
 """
 
 from __future__ import annotations
@@ -179,6 +189,8 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
         f["loop"] = _best(repeat, lambda: simulate(plant, controller, traj, duration, RATE)) / steps
         f["controllers"] = _registry_costs(system, states, ref, ref_t, repeat)
         f["rollout"] = _rollout_floor(plant, x13, x46, substeps, min(steps, 2000), repeat)
+    f["batched"] = _batched(system, min(steps, 2000) / RATE, 1, repeat)
+    f["batched_2"] = _batched(system, min(steps, 2000) / RATE, 2, repeat)
     result = run_case(system, TRAJECTORY, duration, RATE)
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "perf.rrd"
@@ -209,6 +221,101 @@ def _rollout_floor(plant, x13, x46, substeps: int, steps: int, repeat: int) -> f
     datas = [mujoco.MjData(plant.model) for _ in range(ROLLOUT_THREADS)]
     seconds = _best(repeat, lambda: rollout.rollout(plant.model, datas, initial, control))
     return seconds / (ROLLOUT_COPIES * steps)
+
+
+BATCH_COPIES = 64
+
+
+def _batched(system, duration: float, threads: int, repeat: int) -> float:
+    """Per copy and control step [s]: :func:`~flatloops.batch.simulate_batch` of BATCH_COPIES
+    ``flatness`` copies (nominal, trajectories 1-8 in turn) on ``threads`` MuJoCo threads."""
+    from flatloops.batch import simulate_batch
+    from flatloops.case import start_case
+
+    def once() -> float:
+        started = [start_case(system, 1 + i % 8, duration) for i in range(BATCH_COPIES)]
+        cases = [s.case for s in started]
+        begun = time.perf_counter()
+        try:
+            simulate_batch([c.plant for c in cases], [s.law for s in started], [c.reference for c in cases],
+                           cases[0].t, cases[0].rate, [c.trajectory.initial_state() for c in cases],
+                           nthread=threads)
+        finally:
+            for c in cases:
+                c.plant.close()
+        return (time.perf_counter() - begun) / (BATCH_COPIES * (len(cases[0].t)))
+
+    return min(once() for _ in range(repeat))
+
+
+def measure_suite(jobs: int, extra: list[str]) -> dict:
+    """Run the default suite (or ``extra``'s matrix) batched on ``jobs`` processes in a temporary
+    folder: wall time [s], runs, control and physics steps, peak memory of the process tree [B]."""
+    import json
+    import threading
+
+    from bench.cli import _build_parser
+
+    with tempfile.TemporaryDirectory() as folder:
+        parser, commands = _build_parser()
+        args = parser.parse_args(["suite", "--out", str(Path(folder) / "suite"), "--jobs", str(jobs), *extra])
+        peak, stop = [0], threading.Event()
+
+        def sample() -> None:
+            while not stop.is_set():
+                peak[0] = max(peak[0], _tree_rss())
+                stop.wait(0.05)
+
+        watcher = threading.Thread(target=sample, daemon=True)
+        watcher.start()
+        begun = time.perf_counter()
+        try:
+            commands.get("suite")(args)
+        finally:
+            wall = time.perf_counter() - begun
+            stop.set()
+            watcher.join()
+        lines = (Path(folder) / "suite" / "results.jsonl").read_text().splitlines()
+        rows = [json.loads(line) for line in lines]
+    control = physics = 0
+    from flatloops.scenarios import compose
+    from flatloops.sim import DEFAULT_RATE
+
+    for row in rows:
+        duration = (row["metrics"] or {}).get("duration") or 0.0
+        rate = compose(tuple(row["scenario"].split("+")), row["system"]).rate or DEFAULT_RATE
+        control += round(duration * rate) + 1
+        physics += round(duration * 1000.0)  # 1 ms physics steps
+    return {"wall": wall, "runs": len(rows), "control_steps": control, "physics_steps": physics,
+            "peak_memory": peak[0]}
+
+
+def _tree_rss() -> int:
+    """Resident memory [B] of this process and all its descendants (Linux /proc; 0 elsewhere)."""
+    import os
+
+    try:
+        children: dict[int, list[int]] = {}
+        for entry in os.listdir("/proc"):
+            if entry.isdigit():
+                try:
+                    with open(f"/proc/{entry}/stat") as f:
+                        ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+                except OSError:
+                    continue
+                children.setdefault(ppid, []).append(int(entry))
+        total, todo = 0, [os.getpid()]
+        while todo:
+            pid = todo.pop()
+            todo += children.get(pid, [])
+            try:
+                with open(f"/proc/{pid}/statm") as f:
+                    total += int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+            except OSError:
+                continue
+        return total
+    except OSError:
+        return 0
 
 
 def _registry_costs(system, states, ref, ref_t, repeat: int) -> dict[str, float]:
@@ -271,8 +378,27 @@ def main(args: argparse.Namespace) -> int:
         label = f"mujoco.rollout floor ({ROLLOUT_COPIES} copies, {ROLLOUT_THREADS} threads)"
         print(f"  {label:<50} {f['rollout'] * 1e6:8.2f}   (per copy-step; loop / floor "
               f"{f['loop'] / f['rollout']:.1f}x)")
+        for key, threads in (("batched", 1), ("batched_2", 2)):
+            label = f"batched path ({BATCH_COPIES} copies, {threads} thread{'s' if threads > 1 else ''})"
+            print(f"  {label:<50} {f[key] * 1e6:8.2f}   (per copy-step; loop / batched "
+                  f"{f['loop'] / f[key]:.1f}x, batched / floor {f[key] / f['rollout']:.2f}x)")
         costs = f["controllers"]
         print("  each built-in controller's step [us] (and / flatness):")
         for label, seconds in costs.items():
             print(f"    {label:<48} {seconds * 1e6:8.2f}   ({seconds / costs['flatness']:.2f}x)")
+    if args.suite:
+        import shlex
+
+        extra = shlex.split(args.suite_args or "")
+        what = " ".join(extra) or "the default matrix"
+        print(f"suite ({what}, batched, {args.jobs} processes):", flush=True)
+        s = measure_suite(args.jobs, extra)
+        print(f"  {'wall time [s]':<50} {s['wall']:8.1f}   (target <= 60)")
+        print(f"  {'runs':<50} {s['runs']:8d}")
+        print(f"  {'control steps, physics steps [millions]':<50} {s['control_steps'] / 1e6:8.2f} "
+              f"{s['physics_steps'] / 1e6:8.2f}")
+        print(f"  {'physics steps per second [millions]':<50} {s['physics_steps'] / s['wall'] / 1e6:8.3f}")
+        print(f"  {'wall time per physics step [us]':<50} {s['wall'] / s['physics_steps'] * 1e6:8.2f}")
+        print(f"  {'peak memory of the process tree [MB]':<50} {s['peak_memory'] / 2**20:8.0f}"
+              "   (target < 2048)")
     return 0

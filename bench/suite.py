@@ -16,13 +16,15 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from functools import partial
 from pathlib import Path
 
-from bench.executors import EXECUTORS
+from bench.executors import EXECUTORS, each
 from bench.leaderboard import leaderboard, ratio_table
+from flatloops.batch_rows import plan
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.errors import InvalidParameter
-from flatloops.evaluation import case_key, matrix, run_row
+from flatloops.evaluation import case_conditions, case_key, matrix, run_row, run_rows
 from flatloops.io import ensure_writable, write_text
 from flatloops.results import RESULTS, RowWriter, check_manifest, drop_torn_tail, read_results
 from flatloops.sim import check_timing
@@ -113,7 +115,7 @@ def run_suite(args: argparse.Namespace) -> int:
         if skipped:
             print(f"suite: controller {spec.label!r} supports {', '.join(spec.systems)}; its "
                   f"{', '.join(skipped)} cases are left out", file=sys.stderr)
-    rows = execute(out, cases, settings, args, run_row, "suite")
+    rows = execute(out, cases, settings, args, run_row, "suite", run_rows, case_conditions)
     if rows is None:
         return 130
     board = out / LEADERBOARD
@@ -124,10 +126,12 @@ def run_suite(args: argparse.Namespace) -> int:
 
 
 def execute(out: Path, cases: list[dict], settings: dict, args: argparse.Namespace, work,
-            what: str) -> list[dict] | None:
-    """Run the ``cases`` not yet in ``out``'s results (``work(case, duration, record_dir)`` gives
-    a row) on the chosen executor, appending each row as it comes; return every row, or None
-    when interrupted (the rows so far are kept: ``--resume`` finishes)."""
+            what: str, work_batched=None, conditions=None) -> list[dict] | None:
+    """Run the ``cases`` not yet in ``out``'s results on the chosen executor, appending each row
+    as it comes; return every row, or None when interrupted (the rows so far are kept:
+    ``--resume`` finishes). ``work(case, duration, record_dir)`` gives one case's row;
+    ``work_batched(cases, duration, record_dir)`` the rows of a batch, planned with
+    ``conditions(case)`` (:func:`flatloops.batch_rows.plan`), unless ``--no-batch``."""
     results = ensure_writable(out / RESULTS, "--out")
     if results.exists() and results.stat().st_size and not args.resume:
         raise InvalidParameter(f"{results} exists; pass --resume to finish it or choose another --out")
@@ -144,8 +148,15 @@ def execute(out: Path, cases: list[dict], settings: dict, args: argparse.Namespa
         record_dir = str(out / "recordings")
         os.makedirs(record_dir, exist_ok=True)
     total, finished = len(cases), len(cases) - len(todo)
+    batched = work_batched is not None and getattr(args, "batch", True)
+    if batched:
+        tasks = plan(todo, args.duration, conditions, getattr(args, "batch_size", None))
+        task_work = work_batched
+    else:
+        size = 1 if args.executor == "local" else max(1, min(16, len(todo) // (4 * args.jobs)))
+        tasks, task_work = [todo[i:i + size] for i in range(0, len(todo), size)], partial(each, work=work)
     print(f"{what}: {total} runs, {finished} already in {results}, {len(todo)} to go on {args.jobs} "
-          f"processes", file=sys.stderr, flush=True)
+          f"processes{f' in {len(tasks)} batches' if batched else ''}", file=sys.stderr, flush=True)
     interrupted = False
     progress = Progress(total, finished)
 
@@ -155,8 +166,8 @@ def execute(out: Path, cases: list[dict], settings: dict, args: argparse.Namespa
 
     with RowWriter(results) as sink:
         try:
-            EXECUTORS.get(args.executor)(todo, args.duration, record_dir, args.jobs, on_row,
-                                         getattr(args, "ray_address", None), work)
+            EXECUTORS.get(args.executor)(tasks, args.duration, record_dir, args.jobs, on_row,
+                                         getattr(args, "ray_address", None), task_work)
         except KeyboardInterrupt:
             interrupted = True
         finally:

@@ -24,8 +24,10 @@ from flatloops.sweeps import (
     MAGNITUDES,
     conditions_of,
     grid_points,
+    point_conditions,
     random_points,
     run_point,
+    run_points,
     sweep_cases,
 )
 from flatloops.systems import SYSTEMS
@@ -106,12 +108,16 @@ def run_sweep(args: argparse.Namespace) -> int:
     settings = {"duration": args.duration, "rate": DEFAULT_RATE, "k1": None, "k2": None, "match": True,
                 "sweep": spec}
     out = Path(args.out)
-    rows = execute(out, cases, settings, args, run_point, "sweep")
+    rows = execute(out, cases, settings, args, run_point, "sweep", run_points, point_conditions)
     if rows is None:
         return 130
     swept = list(spec.get("grid") or spec["ranges"])
     write_text(out / REPORT, "# flatloops sweep\n\n" + report(rows, swept))
     print(f"results: {out / 'results.jsonl'}\nreport: {out / REPORT}")
+    if args.parquet:
+        from flatloops.results import write_parquet
+
+        print(f"parquet: {write_parquet(out)}")
     try:
         figure(rows, swept, out / FIGURE)
         print(f"figure: {out / FIGURE}")

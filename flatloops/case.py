@@ -93,6 +93,45 @@ def run_case(
 
     The plant is closed (its callbacks removed) when the run is over; it can still draw.
     """
+    started = start_case(system, trajectory, duration, rate, k1, k2, controller, scenarios, seed, match,
+                         k_more, params, conditions)
+    case = started.case
+    with case.plant as plant:
+        run = simulate(plant, started.law, case.trajectory, case.duration, case.rate, noise=case.noise,
+                       delay=case.delay, reference=case.reference, label=started.label,
+                       input_bias=case.input_bias)
+    return started.finish(run)
+
+
+@dataclass
+class StartedCase:
+    """A case with its plant, reference and controller built, ready to simulate (alone with
+    :func:`~flatloops.sim.simulate`, or with others in :func:`~flatloops.batch.simulate_batch`);
+    :meth:`finish` turns its run into the :class:`CaseResult`. :func:`start_case` makes it."""
+
+    system: System
+    case: PreparedCase
+    gains: Gains
+    law: object
+    label: str
+    scenarios: tuple[str, ...]
+    seed: int
+    params: dict
+
+    def finish(self, run: Run) -> CaseResult:
+        metrics = compute_metrics(run, self.system.steady_after)
+        case = self.case
+        gains = getattr(self.law, "gains", self.gains)
+        return CaseResult(self.system, case.trajectory, gains, case.plant, run, metrics, float(case.duration),
+                          self.label, self.scenarios, self.seed, self.law, self.params)
+
+
+def start_case(system: str | System, trajectory: int, duration: float | None = None,
+               rate: float = DEFAULT_RATE, k1=None, k2=None, controller="flatness", scenarios=("nominal",),
+               seed: int = 0, match: bool = True, k_more=None, params=None,
+               conditions: Conditions | None = None) -> StartedCase:
+    """Everything :func:`run_case` does before the run (same arguments): the plant is open
+    (close it when done)."""
     sys_ = SYSTEMS.get(system) if isinstance(system, str) else system
     spec = resolve(controller)
     spec.check_system(sys_.name)
@@ -100,14 +139,12 @@ def run_case(
                                                     for m, d in zip(k_more, sys_.more_gains, strict=True)]
     gains = Gains.of(sys_.k1 if k1 is None else k1, sys_.k2 if k2 is None else k2, sys_.n, *more)
     case = prepare_case(sys_, trajectory, duration, rate, scenarios, seed, conditions)
-    with case.plant as plant:
+    try:
         law = spec.build(case.setup(gains, match, params))
-        run = simulate(plant, law, case.trajectory, case.duration, case.rate, noise=case.noise,
-                       delay=case.delay, reference=case.reference, label=spec.label,
-                       input_bias=case.input_bias)
-    metrics = compute_metrics(run, sys_.steady_after)
-    return CaseResult(sys_, case.trajectory, getattr(law, "gains", gains), plant, run, metrics,
-                      float(case.duration), spec.label, tuple(scenarios), seed, law, dict(params or {}))
+    except BaseException:
+        case.plant.close()
+        raise
+    return StartedCase(sys_, case, gains, law, spec.label, tuple(scenarios), seed, dict(params or {}))
 
 
 @dataclass

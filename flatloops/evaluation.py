@@ -66,26 +66,56 @@ def run_row(case: dict, duration: float | None = None, record_dir: str | Path | 
     from flatloops.case import run_case
 
     spec = resolve(case["controller"] if controller is None else controller)
-    return row_from(case, lambda: run_case(case["system"], case["trajectory"], duration, controller=spec,
-                                           scenarios=tuple(case["scenario"].split("+")), seed=case["seed"]),
-                    record_dir)
+    return row_from(case, lambda: run_case(**case_arguments(case, duration, spec)), record_dir)
+
+
+def case_arguments(case: dict, duration: float | None = None, controller=None) -> dict:
+    """The keyword arguments of :func:`~flatloops.case.run_case` (and ``start_case``) for a
+    suite case."""
+    return {"system": case["system"], "trajectory": case["trajectory"], "duration": duration,
+            "controller": case["controller"] if controller is None else controller,
+            "scenarios": tuple(case["scenario"].split("+")), "seed": case["seed"]}
+
+
+def case_conditions(case: dict):
+    """The :class:`~flatloops.scenarios.Conditions` of a suite case (its rate and delay, for
+    planning batches)."""
+    return compose(tuple(case["scenario"].split("+")), case["system"])
+
+
+def run_rows(cases: list[dict], duration: float | None = None,
+             record_dir: str | Path | None = None) -> list[dict]:
+    """The rows of suite ``cases`` in batches (:func:`flatloops.batch_rows.run_rows`), equal to
+    :func:`run_row`'s but for ``wall_time``."""
+    from flatloops import batch_rows
+
+    return batch_rows.run_rows(cases, duration, case_arguments, record_dir)
 
 
 def row_from(case: dict, run, record_dir: str | Path | None = None) -> dict:
     """The row of ``case`` from ``run()`` (which returns a :class:`~flatloops.case.CaseResult`),
     timed, written as a recording into ``record_dir`` if given; a run that cannot start
     (:class:`~flatloops.errors.FlatloopsError`) is a row with status ``error`` and the reason."""
-    from flatloops.case import record_case
-
     started = time.perf_counter()
     try:
         result = run()
     except FlatloopsError as exc:
-        return dict(case, status="error", metrics=None, failure=str(exc),
-                    wall_time=time.perf_counter() - started)
+        return error_row(case, exc, time.perf_counter() - started)
+    return result_row(case, result, time.perf_counter() - started, record_dir)
+
+
+def error_row(case: dict, exc: Exception, wall_time: float) -> dict:
+    """The row of a case that could not start."""
+    return dict(case, status="error", metrics=None, failure=str(exc), wall_time=wall_time)
+
+
+def result_row(case: dict, result, wall_time: float, record_dir: str | Path | None = None) -> dict:
+    """The row of ``case`` from its :class:`~flatloops.case.CaseResult`, recorded into
+    ``record_dir`` if given."""
+    from flatloops.case import record_case
+
     row = dict(case, status=result.run.status, metrics=result.metrics.as_dict(),
-               failure=str(result.run.failure) if result.run.failure else None,
-               wall_time=time.perf_counter() - started)
+               failure=str(result.run.failure) if result.run.failure else None, wall_time=wall_time)
     if record_dir is not None:
         record_case(result, Path(record_dir) / (file_stem(case_key(case)) + ".rrd"))
     return finite_or_none(row)

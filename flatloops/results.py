@@ -120,9 +120,11 @@ def _show(value) -> str:
 
 def load(folder: str | Path):
     """The rows of the suite or sweep in ``folder`` (or of a ``results.jsonl`` file) as a pandas
-    DataFrame, one row per run: the case columns, ``status``, ``failure``, ``wall_time``, and one
+    DataFrame, one row per run: the case columns, ``status``, ``failure``, ``wall_time``, one
     column per metric (``peak_u`` split into ``peak_u_1``, ``peak_u_2``, ...; a failed run's
-    metrics are missing values). Needs pandas (``pip install "flatloops[analysis]"``).
+    metrics are missing values) and, for a sweep, one ``point_NAME`` column per swept name (its
+    value, missing where a point does not set it). Needs pandas (``pip install
+    "flatloops[analysis]"``).
 
     Raises:
         InvalidParameter: no results there, pandas missing, or a file that is not a results file.
@@ -139,6 +141,7 @@ def load(folder: str | Path):
     records = []
     for row in read_results(path).rows:
         record = {k: row[k] for k in ROW_KEYS if k != "metrics"}
+        record.update({f"point_{name}": value for name, value in row.get("point", {}).items()})
         for name, value in (row["metrics"] or {}).items():
             if isinstance(value, list):
                 record.update({f"{name}_{i + 1}": v for i, v in enumerate(value)})
@@ -146,3 +149,27 @@ def load(folder: str | Path):
                 record[name] = value
         records.append(record)
     return pd.DataFrame.from_records(records)
+
+
+def write_parquet(folder: str | Path, path: str | Path | None = None) -> Path:
+    """Write :func:`load`'s DataFrame of ``folder`` as Parquet to ``path`` (default
+    ``folder/results.parquet``), atomically (a temporary file renamed into place). Needs pandas
+    and pyarrow (``pip install "flatloops[analysis]"``)."""
+    import os
+    import tempfile
+
+    frame = load(folder)
+    target = Path(path) if path is not None else Path(folder) / "results.parquet"
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        raise InvalidParameter('Parquet needs pyarrow: pip install "flatloops[analysis]"') from None
+    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=target.name, suffix=".tmp")
+    os.close(handle)
+    try:
+        frame.to_parquet(temporary, index=False)
+        os.replace(temporary, target)
+    except BaseException:
+        os.unlink(temporary)
+        raise
+    return target

@@ -165,11 +165,29 @@ def run_point(case: dict, duration: float | None = None, record_dir: str | Path 
     from flatloops.case import run_case
     from flatloops.evaluation import row_from
 
+    return row_from(case, lambda: run_case(**point_arguments(case, duration)), record_dir)
+
+
+def point_arguments(case: dict, duration: float | None = None) -> dict:
+    """The keyword arguments of :func:`~flatloops.case.run_case` for a sweep case (raises
+    for a magnitude that does not apply to its system)."""
     point = case["point"]
     system = SYSTEMS.get(case["system"])
     more = [point.get(f"k{i}") for i in range(3, system.stages + 1)]
-    return row_from(case, lambda: run_case(
-        system, case["trajectory"], duration, k1=point.get("k1"), k2=point.get("k2"),
-        controller=case["controller"], seed=case["seed"],
-        k_more=more if any(m is not None for m in more) else None,
-        conditions=conditions_of(system.name, point)), record_dir)
+    return {"system": system, "trajectory": case["trajectory"], "duration": duration, "k1": point.get("k1"),
+            "k2": point.get("k2"), "controller": case["controller"], "seed": case["seed"],
+            "k_more": more if any(m is not None for m in more) else None,
+            "conditions": conditions_of(system.name, point)}
+
+
+def point_conditions(case: dict) -> Conditions:
+    """The :class:`~flatloops.scenarios.Conditions` of a sweep case (for planning batches)."""
+    return conditions_of(case["system"], case["point"])
+
+
+def run_points(cases: list[dict], duration: float | None = None,
+               record_dir: str | Path | None = None) -> list[dict]:
+    """The rows of sweep ``cases`` in batches, equal to :func:`run_point`'s but for ``wall_time``."""
+    from flatloops import batch_rows
+
+    return batch_rows.run_rows(cases, duration, point_arguments, record_dir)

@@ -148,12 +148,16 @@ def test_a_controller_cannot_reach_the_plant_through_its_arguments(system):
     assert any(isinstance(o, MujocoPlant) for o in _reachable([result]))
 
 
+class LoopedLoops(SuccessiveLoops):
+    """A subclass that does not say its step takes columns: batched by the loop."""
+
+
 def test_looped_batch_stacks_what_each_copy_returns():
     setups = [Setup.of("arm") for _ in range(3)]
-    controllers = [SuccessiveLoops(s) for s in setups]
+    controllers = [LoopedLoops(s) for s in setups]
     rng = np.random.default_rng(1)
     x13, x46, p, v, a = (rng.normal(size=(3, 3)) for _ in range(5))
-    batch = SuccessiveLoops.batch(controllers)
+    batch = LoopedLoops.batch(controllers)
     assert isinstance(batch, LoopedBatch)
     out = batch.step(0.5, x13, x46, Reference(p, v, a))
     for i, c in enumerate(controllers):

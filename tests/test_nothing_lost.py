@@ -24,7 +24,7 @@ from flatloops.io import remove_stale_temporaries, temporary_path
 from flatloops.results import read_results
 
 MATRIX = ["--systems", "arm", "--controllers", "flatness,pd", "--scenarios", "nominal,noise", "--seeds", "2",
-          "--trajs", "1-8", "--duration", "1", "--jobs", "2"]  # 48 runs
+          "--trajs", "1-8", "--duration", "1", "--jobs", "2", "--batch-size", "4"]  # 48 runs, 12 batches
 
 
 def _suite(out: Path, *extra: str) -> subprocess.Popen:

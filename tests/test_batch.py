@@ -1,0 +1,245 @@
+"""Batched runs (flatloops.batch): every copy's run bitwise equal to the single run, on every
+system, controller and scenario; the vectorised laws equal to each copy's own step; copies that
+fail end alone; what cannot be batched runs alone with the same rows."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flatloops.batch import batchable, layout, simulate_batch
+from flatloops.batch_rows import copies_per_task, plan, run_rows
+from flatloops.case import start_case
+from flatloops.controllers import CONTROLLERS, ControlOutput, Setup, resolve
+from flatloops.controllers.base import LoopedBatch
+from flatloops.controllers.integral import IntegralSuccessiveLoops
+from flatloops.controllers.vectorised import ColumnBatch
+from flatloops.evaluation import case_arguments, case_conditions, matrix, run_row
+from flatloops.gains import Gains
+from flatloops.sim import simulate
+from flatloops.systems import SYSTEMS
+from flatloops.trajectories.base import Reference
+
+SYSTEM_NAMES = ("arm", "auv", "ur5", "panda", "flexarm", "flexarm-stiff")
+#: the built-in laws whose step takes columns, by the systems where their model does
+COLUMN_LAWS = ("flatness", "backstepping", "ctc", "pd", "smc", "flatness-i", "flatness-dob")
+RUN_FIELDS = ("t", "x13_ref", "u", "e13", "e46", "lyapunov")
+
+
+def _start(system, controller, scenario, trajectory, seed=0, duration=1.0):
+    return start_case(system, trajectory, duration, controller=controller, scenarios=(scenario,), seed=seed)
+
+
+def _single(started):
+    c = started.case
+    with c.plant:
+        return simulate(c.plant, started.law, c.trajectory, c.duration, c.rate, noise=c.noise, delay=c.delay,
+                        reference=c.reference, label=started.label, input_bias=c.input_bias)
+
+
+def _batched(started, counts=None, keep_states=False):
+    cases = [s.case for s in started]
+    first = cases[0]
+    try:
+        return simulate_batch([c.plant for c in cases], [s.law for s in started],
+                              [c.reference for c in cases],
+                              first.t, first.rate, [c.trajectory.initial_state() for c in cases],
+                              [c.noise for c in cases], first.delay, [s.label for s in started],
+                              [c.input_bias for c in cases], counts=counts, keep_states=keep_states)
+    finally:
+        for c in cases:
+            c.plant.close()
+
+
+def _assert_same_run(batched, single, what):
+    for name in RUN_FIELDS:
+        a, b = getattr(batched, name), getattr(single, name)
+        assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True), f"{what}: {name}"
+    assert batched.status == single.status, what
+    assert str(batched.failure) == str(single.failure), what
+    assert (batched.substeps, batched.physics_dt) == (single.substeps, single.physics_dt), what
+    assert np.array_equal(batched.u_limits, single.u_limits), what
+
+
+def _ci_cases(system):
+    """Every controller on ``system`` in every scenario: trajectory 3 (noise: two seeds), plus a
+    second trajectory where a group would hold one copy (mismatch's payload, slow's rate)."""
+    out = []
+    for controller in CONTROLLERS.keys():
+        if not resolve(controller).supports(system):
+            continue
+        for scenario in ("nominal", "mismatch", "noise", "disturbance", "saturation", "bias", "slow"):
+            seeds = (0, 1) if scenario == "noise" else (0,)
+            trajectories = (3, 5) if scenario in ("mismatch", "slow") else (3,)
+            out += [(controller, scenario, tr, seed) for tr in trajectories for seed in seeds]
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("system", SYSTEM_NAMES)
+def test_batched_runs_are_bitwise_the_single_runs_on_every_controller_and_scenario(system):
+    cases = _ci_cases(system)
+    groups: dict[tuple, list] = {}
+    for case in cases:
+        started = _start(system, *case)
+        key = (case[0], started.case.rate, layout(started.case.plant.model))
+        groups.setdefault(key, []).append((case, started))
+    for (controller, _, _), members in groups.items():
+        assert len(members) >= 2  # a real batch every time
+        counts: dict = {}
+        runs = _batched([s for _, s in members], counts)
+        if controller in COLUMN_LAWS and system not in ("flexarm", "flexarm-stiff"):
+            assert counts.get("alone", 0) == 0 and counts["vectorised"] > 0, controller
+        for (case, _), run in zip(members, runs, strict=True):
+            _assert_same_run(run, _single(_start(system, *case)), f"{system} {case}")
+
+
+@pytest.mark.parametrize("system", ["arm", "auv", "ur5", "panda"])
+@pytest.mark.parametrize("controller", COLUMN_LAWS)
+def test_the_vectorised_law_is_each_copys_own_step(system, controller):
+    spec = resolve(controller)
+    sys_ = SYSTEMS.get(system)
+    n = sys_.n
+    rng = np.random.default_rng(7)
+    limits = [np.full(n, np.inf), np.full(n, 0.5)]  # one copy saturates: flatness-i holds its integral
+    setups = []
+    for i in range(3):
+        info = Setup.of(system).system
+        info = type(info)(info.name, n, info.x13_labels, info.x46_labels, info.u_labels, limits[i % 2],
+                          info.control_period)
+        start = Reference(rng.normal(size=n) * 0.1, np.zeros(n), np.zeros(n))
+        gains = Gains.of(np.full(n, 4.0 + i), np.full(n, 15.0 + 2 * i), n)
+        setups.append(Setup(info, sys_.make_model(), gains, start))
+    alone = [spec.build(s) for s in setups]
+    together = [spec.build(s) for s in setups]
+    batch = type(together[0]).batch(together)
+    assert isinstance(batch, ColumnBatch)
+    for k in range(3):  # three instants: the state a law carries moves on the same
+        x13, x46, p, v, a = (rng.normal(size=(3, n)) * 0.3 for _ in range(5))
+        out = batch.step(0.001 * k, x13, x46, Reference(p, v, a))
+        for i, c in enumerate(alone):
+            single = c.step(0.001 * k, x13[i], x46[i], Reference(p[i], v[i], a[i]))
+            for field in ("u", "x46_star", "x46_star_dot", "lyapunov"):
+                mine, theirs = getattr(out, field), getattr(single, field)
+                assert (mine is None) == (theirs is None), field
+                if mine is not None:
+                    assert np.array_equal(mine[i], theirs), (field, k, i)
+            for name, value in (single.estimates or {}).items():
+                assert np.array_equal(out.estimates[name][i], value), name
+    batch.sync()  # the copies' own objects now hold the state the batch carried
+    for c, ref in zip(together, alone, strict=True):
+        for path in c.column_state:
+            obj_a, obj_b = c, ref
+            for part in path.split("."):
+                obj_a, obj_b = getattr(obj_a, part), getattr(obj_b, part)
+            assert np.array_equal(obj_a, obj_b), path
+
+
+def test_only_classes_that_say_so_are_vectorised():
+    class Mine(IntegralSuccessiveLoops):  # changes nothing, says nothing: looped
+        pass
+
+    setups = [Setup.of("arm") for _ in range(2)]
+    assert isinstance(Mine.batch([Mine(s) for s in setups]), LoopedBatch)
+    flex = [resolve("flatness").build(Setup.of("flexarm")) for _ in range(2)]  # its model takes no columns
+    assert isinstance(type(flex[0]).batch(flex), LoopedBatch)
+
+
+class Flaky:
+    """Raises at t >= 0.2 s on the copy made with ``raise_at``; returns NaN from 0.3 s on the one
+    with ``nan_at``; a PD otherwise (no V on odd copies: the runaway check must not count it)."""
+
+    def __init__(self, raise_at=None, nan_at=None, with_v=True):
+        self.raise_at, self.nan_at, self.with_v = raise_at, nan_at, with_v
+
+    def step(self, t, x13, x46, ref):
+        if self.raise_at is not None and t >= self.raise_at:
+            raise RuntimeError("flaky")
+        u = -10.0 * (x13 - ref.p) - (x46 - ref.v)
+        if self.nan_at is not None and t >= self.nan_at:
+            u = u * np.nan
+        return ControlOutput(u, None, None, float(u @ u) if self.with_v else None)
+
+
+class ColumnsThatRaise(IntegralSuccessiveLoops):
+    """flatness-i whose vectorised call raises from 0.25 s on: the batch must go on copy by copy
+    from the copies' own state, which the batch wrote back."""
+
+    columns = True
+
+    def step(self, t, x13, x46, ref):
+        if x13.ndim == 2 and t >= 0.25:
+            raise RuntimeError("no columns today")
+        return super().step(t, x13, x46, ref)
+
+
+def test_copies_that_fail_end_alone_and_the_others_go_on():
+    laws = [Flaky(), Flaky(raise_at=0.2), Flaky(nan_at=0.3, with_v=False), Flaky(with_v=False)]
+    started = [_start("arm", "flatness", "nominal", tr) for tr in (1, 2, 3, 4)]
+    for s, law in zip(started, laws, strict=True):
+        s.law = law
+    runs = _batched(started)
+    assert [r.status for r in runs] == ["ok", "failed", "diverged", "ok"]
+    for tr, law, run in zip((1, 2, 3, 4), laws, runs, strict=True):
+        single = _start("arm", "flatness", "nominal", tr)
+        single.law = law
+        _assert_same_run(run, _single(single), f"trajectory {tr}")
+
+
+def test_a_vectorised_law_that_raises_goes_on_copy_by_copy_from_the_copies_state():
+    started = [_start("auv", ColumnsThatRaise, scenario, 3) for scenario in ("nominal", "bias", "saturation")]
+    counts: dict = {}
+    runs = _batched(started, counts)
+    assert counts["vectorised"] == 250 and counts["alone"] == 751
+    for scenario, run in zip(("nominal", "bias", "saturation"), runs, strict=True):
+        _assert_same_run(run, _single(_start("auv", IntegralSuccessiveLoops, scenario, 3)), scenario)
+
+
+def test_recordings_keep_the_states_and_estimates():
+    started = [_start("auv", "flatness-dob", "bias", tr) for tr in (2, 3)]
+    runs = _batched(started, keep_states=True)
+    single = _single(_start("auv", "flatness-dob", "bias", 3))
+    for name in ("x13", "x46", "x46_star", "x46_star_dot"):
+        assert np.array_equal(getattr(runs[1], name), getattr(single, name)), name
+    assert np.array_equal(runs[1].estimates["input_disturbance"], single.estimates["input_disturbance"])
+
+
+def test_python_callbacks_are_not_batched_and_the_rows_are_the_same():
+    from flatloops.plants.native_hydrodynamics import python_reference
+
+    cases = matrix(["auv"], ["flatness"], ["nominal", "disturbance"], [1, 2], 1)
+    with python_reference():
+        started = [_start("auv", "flatness", "nominal", tr) for tr in (1, 2)]
+        assert not batchable([s.case.plant for s in started])
+        for s in started:
+            s.case.plant.close()
+        rows = run_rows(cases, 1.0, case_arguments, min_copies=2)
+    strip = lambda r: {k: v for k, v in r.items() if k != "wall_time"}  # noqa: E731
+    assert [strip(r) for r in rows] == [strip(run_row(c, 1.0)) for c in cases]
+
+
+def test_rows_of_a_batch_are_the_rows_of_single_runs_including_errors():
+    cases = matrix(["arm"], ["flatness", "ctc"], ["nominal", "noise", "slow"], [1, 2], 2)
+    cases.append({"system": "arm", "controller": "flatness", "scenario": "nominal", "trajectory": 9,
+                  "seed": 0})
+    rows = run_rows(cases, 3.5, case_arguments, min_copies=2)
+    strip = lambda r: {k: v for k, v in r.items() if k != "wall_time"}  # noqa: E731
+    assert [strip(r) for r in rows] == [strip(run_row(c, 3.5)) for c in cases]
+    assert rows[-1]["status"] == "error" and "9" in rows[-1]["failure"]
+    assert all(r["wall_time"] > 0 for r in rows)
+
+
+def test_plan_puts_each_case_in_one_task_of_one_kind_within_the_memory_bound():
+    cases = matrix(["arm", "auv"], list(CONTROLLERS.keys()), ["nominal", "mismatch", "noise", "slow"],
+                   list(range(1, 9)), 3)
+    tasks = plan(cases, None, case_conditions)
+    assert sorted(map(str, (c for t in tasks for c in t))) == sorted(map(str, cases))
+    for task in tasks:
+        kinds = {(c["system"], c["controller"], case_conditions(c).rate, case_conditions(c).delay)
+                 for c in task}
+        assert len(kinds) == 1
+        system = SYSTEMS.get(task[0]["system"])
+        rate = case_conditions(task[0]).rate or 1000.0
+        assert len(task) <= copies_per_task(round(system.duration * rate), system.n)
+    auv = [t for t in tasks if t[0]["system"] == "auv" and case_conditions(t[0]).rate is None]
+    assert tasks[0] in auv  # the costliest first
