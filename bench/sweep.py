@@ -141,12 +141,35 @@ def _fmt(x: float) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{x:.3g}"
 
 
+#: more distinct values of a swept name than this (random samples) are put in BINS bins
+MAX_VALUES, BINS = 12, 8
+
+
+def binning(rows: list[dict], name: str):
+    """A function from a value of ``name`` to the value it is reported at: itself for a grid
+    (at most MAX_VALUES distinct values), else the centre of its bin among BINS of equal width
+    over the sampled range (random samples); and whether it bins."""
+    values = sorted({row["point"][name] for row in rows})
+    if len(values) <= MAX_VALUES:
+        return (lambda v: v), False
+    lo, hi = values[0], values[-1]
+    width = (hi - lo) / BINS
+
+    def centre(v: float) -> float:
+        index = min(int((v - lo) / width), BINS - 1)
+        return float(lo + (index + 0.5) * width)
+
+    return centre, True
+
+
 def curves(rows: list[dict], name: str) -> dict[tuple[str, str], dict[float, tuple[float, float]]]:
-    """Per (system, controller), per value of ``name``: (median rms e13 of the runs that ended
-    well, the fraction of runs that did not)."""
+    """Per (system, controller), per value of ``name`` (per bin centre for random samples,
+    :func:`binning`): (median rms e13 of the runs that ended well, the fraction of runs that did
+    not)."""
+    at, _ = binning(rows, name)
     groups: dict[tuple[str, str], dict[float, list[dict]]] = defaultdict(lambda: defaultdict(list))
     for row in rows:
-        groups[(row["system"], row["controller"])][row["point"][name]].append(row)
+        groups[(row["system"], row["controller"])][at(row["point"][name])].append(row)
     out = {}
     for key, by_value in groups.items():
         out[key] = {}
@@ -166,36 +189,40 @@ def report(rows: list[dict], swept: list[str]) -> str:
         unit = _unit(name)
         table = curves(rows, name)
         values = sorted({v for c in table.values() for v in c})
-        if len(values) > 12:  # random samples: bins of equal width
-            parts.append(f"#### {name} [{unit}]: {len(values)} sampled values (see the figure)\n")
-            continue
-        head = "| system | controller | " + " | ".join(f"{v:g}" for v in values) + " | first fails at |"
+        _, binned = binning(rows, name)
+        what = f" (random samples in {BINS} bins of equal width: their centres)" if binned else ""
+        head = "| system | controller | " + " | ".join(f"{v:.4g}" for v in values) + " | first fails at |"
         rule = "|---|---|" + "---|" * (len(values) + 1)
-        lines = [f"#### median rms e13 against {name} [{unit}]\n", head, rule]
+        lines = [f"#### median rms e13 against {name} [{unit}]{what}\n", head, rule]
         for (system, controller), curve in sorted(table.items()):
             cells = [_fmt(curve[v][0]) if v in curve else "" for v in values]
             failing = [v for v in values if v in curve and curve[v][1] > 0.5]
             lines.append(f"| {system} | {controller} | " + " | ".join(cells)
-                         + f" | {f'{failing[0]:g}' if failing else 'never'} |")
+                         + f" | {f'{failing[0]:.4g}' if failing else 'never'} |")
         parts.append("\n".join(lines) + "\n")
     if {"k1", "k2"} <= set(swept):
         for (system, controller), heat in sorted(heat_maps(rows).items()):
             k1s, k2s = sorted({a for a, _ in heat}), sorted({b for _, b in heat})
             lines = [f"#### {system}, {controller}: median rms e13, k1 (rows) x k2 (columns) [1/s]\n",
-                     "| k1 \\ k2 | " + " | ".join(f"{b:g}" for b in k2s) + " |", "|---|" + "---|" * len(k2s)]
+                     "| k1 \\ k2 | " + " | ".join(f"{b:.4g}" for b in k2s) + " |",
+                     "|---|" + "---|" * len(k2s)]
             for a in k1s:
                 cells = " | ".join(_fmt(heat.get((a, b), float("nan"))) for b in k2s)
-                lines.append(f"| {a:g} | {cells} |")
+                lines.append(f"| {a:.4g} | {cells} |")
             parts.append("\n".join(lines) + "\n")
     return "\n".join(parts)
 
 
 def heat_maps(rows: list[dict]) -> dict[tuple[str, str], dict[tuple[float, float], float]]:
-    """Per (system, controller): the median rms e13 at each (k1, k2) (inf where most runs fail)."""
+    """Per (system, controller): the median rms e13 at each (k1, k2) (inf where most runs fail;
+    bin centres for random samples, :func:`binning`; empty bins are left out)."""
     groups: dict[tuple[str, str], dict[tuple[float, float], list[dict]]] = defaultdict(
         lambda: defaultdict(list))
+    at1, _ = binning(rows, "k1")
+    at2, _ = binning(rows, "k2")
     for row in rows:
-        groups[(row["system"], row["controller"])][(row["point"]["k1"], row["point"]["k2"])].append(row)
+        cell = (at1(row["point"]["k1"]), at2(row["point"]["k2"]))
+        groups[(row["system"], row["controller"])][cell].append(row)
     out = {}
     for key, cells in groups.items():
         out[key] = {}

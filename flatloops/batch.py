@@ -84,10 +84,8 @@ class BatchEpisode:
         self._flat = slice(0, n)
         size = self.steps + 1
         # the references, one stack per distinct object: (size, distinct, n) per field
-        distinct: dict[int, int] = {}
-        for ref in references:
-            distinct.setdefault(id(ref), len(distinct))
         ordered = list({id(r): r for r in references}.values())  # first appearance order
+        distinct = {id(r): i for i, r in enumerate(ordered)}
         self._sample = type(references[0])
         self._ref_fields = [np.stack([r[f] for r in ordered], axis=1) for f in range(len(references[0]))]
         self._ref_of = np.array([distinct[id(r)] for r in references])
@@ -95,13 +93,15 @@ class BatchEpisode:
         for ref in references:
             if len(ref.p) != len(t):
                 raise InvalidParameter(f"reference has {len(ref.p)} samples, the run needs {len(t)}")
-        # noise per copy (the single run's samples, seed for seed)
+        # noise of the noisy copies (the single run's samples, seed for seed), one row each
         self._noisy = np.array([z is not None for z in noises])
-        self._n13 = np.zeros((copies, size, n_state)) if self._noisy.any() else None
-        self._n46 = np.zeros((copies, size, n_state)) if self._noisy.any() else None
+        self._noise_row = np.cumsum(self._noisy) - 1  # copy -> its row in the noise arrays
+        count = int(self._noisy.sum())
+        self._n13 = np.zeros((count, size, n_state)) if count else None
+        self._n46 = np.zeros((count, size, n_state)) if count else None
         for i, z in enumerate(noises):
             if z is not None:
-                self._n13[i], self._n46[i] = z.samples(size, n_state)
+                self._n13[self._noise_row[i]], self._n46[self._noise_row[i]] = z.samples(size, n_state)
         self._delay = delay
         self._pending = [np.zeros((copies, n)) for _ in range(delay)]
         self.bias = np.zeros((copies, n))
@@ -155,12 +155,13 @@ class BatchEpisode:
         if self._n13 is not None:
             noisy = self._noisy[act]
             if noisy.all():
-                x13, x46 = x13 + self._n13[act, k], x46 + self._n46[act, k]
+                rows = self._noise_row[act]
+                x13, x46 = x13 + self._n13[rows, k], x46 + self._n46[rows, k]
             elif noisy.any():
                 x13, x46 = x13.copy(), x46.copy()
-                chosen = self.active[noisy]
-                x13[noisy] += self._n13[chosen, k]
-                x46[noisy] += self._n46[chosen, k]
+                rows = self._noise_row[self.active[noisy]]
+                x13[noisy] += self._n13[rows, k]
+                x46[noisy] += self._n46[rows, k]
         self._seen = x46
         return self.t[k], x13, x46, ref
 

@@ -21,6 +21,8 @@ from collections import defaultdict
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 from flatloops.batch import batchable, layout, simulate_batch
 from flatloops.errors import FlatloopsError
 from flatloops.sim import DEFAULT_RATE
@@ -47,6 +49,7 @@ def run_rows(cases: list[dict], duration: float | None, arguments: Arguments,
 
     rows: list[dict | None] = [None] * len(cases)
     groups: dict[tuple, list] = defaultdict(list)
+    references: dict[tuple, list] = defaultdict(list)  # one object per distinct reference
     for i, case in enumerate(cases):
         begun = time.perf_counter()
         try:
@@ -55,6 +58,12 @@ def run_rows(cases: list[dict], duration: float | None, arguments: Arguments,
             rows[i] = error_row(case, exc, time.perf_counter() - begun)
             continue
         c = started.case
+        alike = references[(started.system.name, c.trajectory.number, len(c.t), float(c.t[-1]))]
+        same = [r for r in alike if all(np.array_equal(a, b) for a, b in zip(r, c.reference, strict=True))]
+        if same:
+            c.reference = same[0]  # the samples are equal: share them (memory)
+        else:
+            alike.append(c.reference)
         key = (started.system.name, type(started.law), len(c.t), float(c.t[-1]), c.rate, c.delay,
                layout(c.plant.model), started.label)
         groups[key].append((i, started, time.perf_counter() - begun))

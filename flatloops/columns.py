@@ -35,9 +35,9 @@ def cos_sin(angle):
     """``(math.cos(angle), math.sin(angle))`` for a number, or per entry of a 1-D array."""
     if not isinstance(angle, np.ndarray) or angle.ndim == 0:
         return math.cos(angle), math.sin(angle)
-    count = len(angle)
-    return (np.fromiter(map(math.cos, angle), float, count),
-            np.fromiter(map(math.sin, angle), float, count))
+    count, values = len(angle), angle.tolist()  # Python floats: math's fastest argument
+    return (np.fromiter(map(math.cos, values), float, count),
+            np.fromiter(map(math.sin, values), float, count))
 
 
 def matvec(a: np.ndarray, x: np.ndarray) -> np.ndarray:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from conftest import run_bench
@@ -116,3 +117,50 @@ def test_the_sweep_figure_is_a_png_of_the_robustness_curves(tmp_path):
     with Image.open(tmp_path / "s" / "sweep.png") as image:
         assert image.format == "PNG" and image.size[0] > 2 * image.size[1] > 300  # two panels side by side
     assert [p.name for p in (tmp_path / "s").glob(".*")] == []  # written atomically
+
+
+def test_a_batched_sweep_gives_the_one_run_rows_and_parquet_holds_them(tmp_path):
+    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pyarrow")
+    grid = ["--controllers", "flatness,ctc", "--grid", "k1=3,4,5,6", "--grid", "payload_mass=0,0.2",
+            "--duration", "3.2", "--jobs", "2"]  # batches of four (a payload changes MuJoCo's layout)
+    batched = run_bench("sweep", *grid, "--out", str(tmp_path / "b"), "--parquet", cwd=tmp_path, timeout=300)
+    assert batched.returncode == 0, batched.stderr
+    alone = run_bench("sweep", *grid, "--out", str(tmp_path / "a"), "--no-batch", cwd=tmp_path, timeout=300)
+    assert alone.returncode == 0, alone.stderr
+    rows = _rows(tmp_path / "b")
+    assert rows == _rows(tmp_path / "a") and len(rows) == 16
+    frame = pd.read_parquet(tmp_path / "b" / "results.parquet")
+    assert len(frame) == 16 and {"point_k1", "point_payload_mass", "rms_e13"} <= set(frame.columns)
+    for (controller, point), row in rows.items():
+        point = json.loads(point)
+        (value,) = frame[(frame.controller == controller) & (frame.point_k1 == point["k1"])
+                         & (frame.point_payload_mass == point["payload_mass"])].rms_e13
+        assert value == row["metrics"]["rms_e13"]
+    assert [p.name for p in (tmp_path / "b").glob("*.tmp")] == []
+
+
+def test_random_samples_are_reported_in_bins_of_equal_width():
+    from bench.sweep import BINS, binning, report
+
+    rng = np.random.default_rng(3)
+    rows = []
+    for k1, k2 in rng.uniform((2.0, 10.0), (10.0, 40.0), size=(500, 2)):
+        rms = 1.0 / k2  # a known surface: the binned medians fall along k2, bin after bin
+        rows.append({"system": "arm", "controller": "flatness", "status": "ok", "point": {"k1": k1, "k2": k2},
+                     "metrics": {"rms_e13": rms}})
+    at, binned = binning(rows, "k1")
+    assert binned and len({at(r["point"]["k1"]) for r in rows}) == BINS
+    lo = min(r["point"]["k1"] for r in rows)
+    hi = max(r["point"]["k1"] for r in rows)
+    half = (hi - lo) / (2 * BINS)
+    assert at(lo) == pytest.approx(lo + half) and at(hi) == pytest.approx(hi - half)
+    text = report(rows, ["k1", "k2"])
+    assert len(text) < 5000 and f"{BINS} bins of equal width" in text
+    heat_rows = [line for line in text.splitlines() if line.startswith("| ") and "\\" not in line
+                 and "system" not in line and "flatness" not in line]
+    assert len(heat_rows) == BINS  # k1 bins as rows
+    medians = [float(cell) for cell in heat_rows[0].strip("| ").split(" | ")[1:]]
+    assert medians == sorted(medians, reverse=True) and len(set(medians)) == BINS
+    grid = [dict(r, point={"k1": float(round(r["point"]["k1"])), "k2": 20.0}) for r in rows]
+    assert not binning(grid, "k1")[1]  # a grid's values are its own
