@@ -91,6 +91,15 @@ def leaderboard(rows: list[dict]) -> str:
 RATIO_SCENARIOS = ("nominal", "mismatch", "disturbance", "bias", "noise", "saturation", "slow")
 
 
+def _registry_order(controller: str) -> tuple[int, str]:
+    """Built-ins in the registry's order, then the others by name (not the rows' order, which a
+    batched suite changes)."""
+    from flatloops.controllers import CONTROLLERS
+
+    names = list(CONTROLLERS.keys())
+    return (names.index(controller), "") if controller in names else (len(names), controller)
+
+
 def ratio_table(rows: list[dict], baseline: str = "flatness") -> str:
     """Markdown: per system and controller, the median ``rms_e13`` over the scenario's runs
     divided by ``baseline``'s (below 1: better than it), per scenario; ``div`` where the
@@ -106,7 +115,8 @@ def ratio_table(rows: list[dict], baseline: str = "flatness") -> str:
     scenarios = [s for s in RATIO_SCENARIOS if any(k[2] == s for k in groups)]
     lines = ["| system | controller | " + " | ".join(scenarios) + " |", "|---|---|" + "---|" * len(scenarios)]
     for system in sorted({k[0] for k in groups}):
-        controllers = [c for c in dict.fromkeys(k[1] for k in groups if k[0] == system) if c != baseline]
+        controllers = sorted({k[1] for k in groups if k[0] == system and k[1] != baseline},
+                             key=_registry_order)
         for controller in controllers:
             cells = []
             for scenario in scenarios:
