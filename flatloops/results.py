@@ -153,10 +153,10 @@ def load(folder: str | Path):
 
 def write_parquet(folder: str | Path, path: str | Path | None = None) -> Path:
     """Write :func:`load`'s DataFrame of ``folder`` as Parquet to ``path`` (default
-    ``folder/results.parquet``), atomically (a temporary file renamed into place). Needs pandas
+    ``folder/results.parquet``), atomically (a temporary file beside it, renamed into place;
+    stale ones from a killed writer are cleared as for every file flatloops writes). Needs pandas
     and pyarrow (``pip install "flatloops[analysis]"``)."""
-    import os
-    import tempfile
+    from flatloops.io import temporary_path
 
     frame = load(folder)
     target = Path(path) if path is not None else Path(folder) / "results.parquet"
@@ -164,12 +164,11 @@ def write_parquet(folder: str | Path, path: str | Path | None = None) -> Path:
         import pyarrow  # noqa: F401
     except ImportError:
         raise InvalidParameter('Parquet needs pyarrow: pip install "flatloops[analysis]"') from None
-    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=target.name, suffix=".tmp")
-    os.close(handle)
+    temporary = temporary_path(target)
     try:
         frame.to_parquet(temporary, index=False)
-        os.replace(temporary, target)
+        temporary.replace(target)
     except BaseException:
-        os.unlink(temporary)
+        temporary.unlink(missing_ok=True)
         raise
     return target

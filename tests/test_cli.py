@@ -167,8 +167,26 @@ def test_perf_prints_its_figures(tmp_path):
     assert proc.returncode == 0, proc.stderr
     for fragment in ["mj_step (bare physics, RK4)", "hydrodynamics callback (per physics step)",
                      "whole loop (simulate)", "loop / (mj_step + model call)", "real-time factor",
-                     "each built-in controller's step", "mujoco.rollout floor (64 copies, 2 threads)"]:
+                     "each built-in controller's step", "mujoco.rollout floor (64 copies, 2 threads)",
+                     "batched path (64 copies, 1 thread)", "batched path (64 copies, 2 threads)"]:
         assert proc.stdout.count(fragment) == 6  # arm, auv, ur5, panda, flexarm, flexarm-stiff
+
+
+def test_perf_measures_a_suite_its_steps_per_second_and_memory(tmp_path):
+    from bench.perf import measure_suite
+
+    matrix = "--systems arm --controllers flatness --scenarios nominal,slow --trajs 1-2 --duration 1.5"
+    figures = measure_suite(2, matrix.split())
+    assert figures["runs"] == 4
+    assert figures["control_steps"] == 2 * 1501 + 2 * 151  # 1 kHz, and slow's 100 Hz
+    assert figures["physics_steps"] == 4 * 1500  # 1 ms each
+    assert 50 * 2**20 < figures["peak_memory"] < 2 * 2**30 and figures["wall"] > 0
+    proc = run_bench("perf", "--systems", "arm", "--duration", "0.1", "--repeat", "1", "--suite",
+                     "--suite-args", matrix, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    for fragment in ["wall time [s]", "physics steps per second [millions]",
+                     "peak memory of the process tree [MB]"]:
+        assert fragment in proc.stdout
 
 
 def test_help_explains_options_with_units_and_defaults(tmp_path):

@@ -137,7 +137,7 @@ def test_a_batched_sweep_gives_the_one_run_rows_and_parquet_holds_them(tmp_path)
         (value,) = frame[(frame.controller == controller) & (frame.point_k1 == point["k1"])
                          & (frame.point_payload_mass == point["payload_mass"])].rms_e13
         assert value == row["metrics"]["rms_e13"]
-    assert [p.name for p in (tmp_path / "b").glob("*.tmp")] == []
+    assert [p.name for p in (tmp_path / "b").glob(".*")] == []  # written atomically
 
 
 def test_random_samples_are_reported_in_bins_of_equal_width():
