@@ -14,8 +14,8 @@ input bias and controller. Copy i's :class:`~flatloops.sim.Run` is **bitwise equ
   input bias, the held disturbance, the divergence checks and the records are the
   :class:`~flatloops.sim.Episode`'s, elementwise over a leading copies axis;
 - the controllers: a class whose :meth:`~flatloops.controllers.Controller.batch` returns a
-  vectorised form is called once for all copies (``flatness``, ``backstepping``, ``ctc``,
-  ``pd``: :mod:`flatloops.controllers.vectorised`); any other is called copy by copy, each
+  vectorised form is called once for all copies (every built-in but the elastic arm's three
+  baselines: :mod:`flatloops.controllers.vectorised`); any other is called copy by copy, each
   copy's own object, exactly as a single run calls it.
 
 A copy whose run ends (divergence, a controller raising) stops stepping; the others go on.

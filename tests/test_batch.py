@@ -10,19 +10,20 @@ import pytest
 from flatloops.batch import batchable, layout, simulate_batch
 from flatloops.batch_rows import copies_per_task, plan, run_rows
 from flatloops.case import start_case
-from flatloops.controllers import CONTROLLERS, ControlOutput, Setup, resolve
+from flatloops.controllers import CONTROLLERS, ControlOutput, Setup, SuccessiveLoops, resolve
 from flatloops.controllers.base import LoopedBatch
 from flatloops.controllers.integral import IntegralSuccessiveLoops
 from flatloops.controllers.vectorised import ColumnBatch
 from flatloops.evaluation import case_arguments, case_conditions, matrix, run_row
 from flatloops.gains import Gains
+from flatloops.models.auv import AUVModel
 from flatloops.sim import simulate
 from flatloops.systems import SYSTEMS
-from flatloops.trajectories.base import Reference
+from flatloops.trajectories.base import Reference, Reference4
 
 SYSTEM_NAMES = ("arm", "auv", "ur5", "panda", "flexarm", "flexarm-stiff")
 #: the built-in laws whose step takes columns, by the systems where their model does
-COLUMN_LAWS = ("flatness", "backstepping", "ctc", "pd", "smc", "flatness-i", "flatness-dob")
+COLUMN_LAWS = ("flatness", "backstepping", "ctc", "pd", "smc", "flatness-i", "flatness-dob", "adaptive")
 RUN_FIELDS = ("t", "x13_ref", "u", "e13", "e46", "lyapunov")
 
 
@@ -88,14 +89,14 @@ def test_batched_runs_are_bitwise_the_single_runs_on_every_controller_and_scenar
         assert len(members) >= 2  # a real batch every time
         counts: dict = {}
         runs = _batched([s for _, s in members], counts)
-        if controller in COLUMN_LAWS and system not in ("flexarm", "flexarm-stiff"):
+        if controller in COLUMN_LAWS:
             assert counts.get("alone", 0) == 0 and counts["vectorised"] > 0, controller
         for (case, _), run in zip(members, runs, strict=True):
             _assert_same_run(run, _single(_start(system, *case)), f"{system} {case}")
 
 
-@pytest.mark.parametrize("system", ["arm", "auv", "ur5", "panda"])
-@pytest.mark.parametrize("controller", COLUMN_LAWS)
+@pytest.mark.parametrize(("system", "controller"), [(s, c) for s in SYSTEM_NAMES for c in COLUMN_LAWS
+                                                   if resolve(c).supports(s)])
 def test_the_vectorised_law_is_each_copys_own_step(system, controller):
     spec = resolve(controller)
     sys_ = SYSTEMS.get(system)
@@ -108,17 +109,21 @@ def test_the_vectorised_law_is_each_copys_own_step(system, controller):
         info = type(info)(info.name, n, info.x13_labels, info.x46_labels, info.u_labels, limits[i % 2],
                           info.control_period)
         start = Reference(rng.normal(size=n) * 0.1, np.zeros(n), np.zeros(n))
-        gains = Gains.of(np.full(n, 4.0 + i), np.full(n, 15.0 + 2 * i), n)
+        more = [np.full(n, 40.0 + 5 * i) for _ in sys_.more_gains]  # the elastic arm's K3, K4
+        gains = Gains.of(np.full(n, 4.0 + i), np.full(n, 15.0 + 2 * i), n, *more)
         setups.append(Setup(info, sys_.make_model(), gains, start))
+    chain = sys_.stages > 2  # the elastic arm: (q, theta) and four derivatives of the reference
+    sample, width = (Reference4, 2 * n) if chain else (Reference, n)
     alone = [spec.build(s) for s in setups]
     together = [spec.build(s) for s in setups]
     batch = type(together[0]).batch(together)
     assert isinstance(batch, ColumnBatch)
     for k in range(3):  # three instants: the state a law carries moves on the same
-        x13, x46, p, v, a = (rng.normal(size=(3, n)) * 0.3 for _ in range(5))
-        out = batch.step(0.001 * k, x13, x46, Reference(p, v, a))
+        x13, x46 = (rng.normal(size=(3, width)) * 0.3 for _ in range(2))
+        ref = sample(*(rng.normal(size=(3, n)) * 0.3 for _ in sample._fields))
+        out = batch.step(0.001 * k, x13, x46, ref)
         for i, c in enumerate(alone):
-            single = c.step(0.001 * k, x13[i], x46[i], Reference(p[i], v[i], a[i]))
+            single = c.step(0.001 * k, x13[i], x46[i], sample(*(f[i] for f in ref)))
             for field in ("u", "x46_star", "x46_star_dot", "lyapunov"):
                 mine, theirs = getattr(out, field), getattr(single, field)
                 assert (mine is None) == (theirs is None), field
@@ -141,8 +146,14 @@ def test_only_classes_that_say_so_are_vectorised():
 
     setups = [Setup.of("arm") for _ in range(2)]
     assert isinstance(Mine.batch([Mine(s) for s in setups]), LoopedBatch)
-    flex = [resolve("flatness").build(Setup.of("flexarm")) for _ in range(2)]  # its model takes no columns
-    assert isinstance(type(flex[0]).batch(flex), LoopedBatch)
+    class Rows(AUVModel):  # a model that does not take columns
+        columns = False
+
+    gains = SYSTEMS.get("auv").default_gains()
+    laws = [SuccessiveLoops(Setup.for_model(Rows(), gains)) for _ in range(2)]
+    assert isinstance(SuccessiveLoops.batch(laws), LoopedBatch)
+    flex = [resolve("flatness").build(Setup.of("flexarm")) for _ in range(2)]  # its model does
+    assert isinstance(type(flex[0]).batch(flex), ColumnBatch)
 
 
 class Flaky:

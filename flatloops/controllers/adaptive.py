@@ -40,6 +40,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from flatloops.columns import matvec
 from flatloops.controllers.base import Controller, ControlOutput, Parameter
 
 
@@ -64,11 +65,14 @@ class SlotineLi(Controller):
     name = "adaptive"
     description = "Slotine-Li adaptive control, inertial parameters from Pinocchio's regressor"
     systems = ("arm", "ur5", "panda")
+    columns = True  #: step takes columns (flatloops.controllers.vectorised): Pinocchio per copy
+    column_constants = ("lam", "k2", "gamma")
+    column_state = ("theta",)
     parameters = {"adaptation_gain": Parameter("(as theta) / (N m rad)", "gamma of Gamma = gamma I", 0.2)}
 
     def __init__(self, setup):
         super().__init__(setup)
-        model = setup.model
+        self.model = model = setup.model
         self.pin_model, self.pin_data = model.pin_model, model.pin_model.createData()
         self.theta = dynamic_parameters(self.pin_model)
         self.lam, self.k2 = setup.gains.k1, setup.gains.k2
@@ -85,8 +89,16 @@ class SlotineLi(Controller):
         dq_r = v - self.lam * e
         ddq_r = a - self.lam * (dq - v)
         s = dq - dq_r
-        y = slotine_li_regressor(self.pin_model, self.pin_data, q, dq, dq_r, ddq_r)
         theta = self.theta
-        u = y @ theta - self.k2 * (self.mass_matrix(q) @ s)
-        self.theta = theta - (self.period * self.gamma) * (y.T @ s)
+        if q.ndim == 1:
+            y = slotine_li_regressor(self.pin_model, self.pin_data, q, dq, dq_r, ddq_r)
+            u = y @ theta - self.k2 * (self.mass_matrix(q) @ s)
+            self.theta = theta - (self.period * self.gamma) * (y.T @ s)
+        else:  # columns: the regressor and M per copy, the products per copy (flatloops.columns)
+            rows = [np.ascontiguousarray(x.T) for x in (q, dq, dq_r, ddq_r)]
+            y = np.array([slotine_li_regressor(self.pin_model, self.pin_data, *args)
+                          for args in zip(*rows, strict=True)])
+            m = np.array([self.mass_matrix(c) for c in rows[0]])
+            u = matvec(y, theta) - self.k2 * matvec(m, s)
+            self.theta = theta - (self.period * self.gamma) * matvec(np.swapaxes(y, 1, 2), s)
         return ControlOutput(u, dq_r, ddq_r, None, {"parameters": theta.copy()})

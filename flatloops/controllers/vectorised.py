@@ -1,4 +1,5 @@
-r"""The vectorised batch of the successive-loops laws: many copies in one call of ``step``.
+r"""The vectorised batch of a law: many copies in one call of ``step`` (flatness,
+backstepping, ctc, pd, smc, flatness-i, flatness-dob and adaptive, on every system they support).
 
 The laws are written for one run's vectors; their models accept the same vectors as columns,
 shape (n, copies) (:mod:`flatloops.columns`), so a batch is one prototype controller whose

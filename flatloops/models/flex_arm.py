@@ -54,8 +54,12 @@ class FlexArmModel:
 
     stages = 4
     input_method = "four-stage successive loops, RNEA jets"
+    #: the hooks also take columns, states (2n, copies): Pinocchio and the jets once per copy,
+    #: the rest elementwise (flatloops.columns)
+    columns = True
 
     def __init__(self, mjcf: str | Path, stiffness, rotor_inertia):
+        self.source = str(mjcf)
         self.pin_model = pin.buildModelFromMJCF(str(mjcf))
         names = tuple(self.pin_model.names[1:])
         if names != LINK_JOINTS:
@@ -71,6 +75,16 @@ class FlexArmModel:
         self.jets = rnea_jets(self.pin_model)
         self.stage1 = Identity(self.n)
 
+    def same_as(self, other) -> bool:
+        return (type(other) is type(self) and other.source == self.source
+                and np.array_equal(other.stiffness, self.stiffness)
+                and np.array_equal(other.rotor_inertia, self.rotor_inertia))
+
+    def _per_axis(self, values: np.ndarray, like: np.ndarray) -> np.ndarray:
+        """Per-axis constants (n,) shaped to multiply ``like``: as they are for vectors, a column
+        (n, 1) for columns (n, copies)."""
+        return values if like.ndim == 1 else values[:, None]
+
     def split(self, x13: np.ndarray, x46: np.ndarray):
         """``(q, theta, q', theta')`` of the state."""
         n = self.n
@@ -78,6 +92,8 @@ class FlexArmModel:
 
     def link_acceleration(self, q, dq, theta) -> np.ndarray:
         """:math:`\\ddot q = M^{-1}(K(\\theta - q) - C\\dot q - G)` [rad/s^2]."""
+        if q.ndim == 2:
+            return _columns(self.link_acceleration, q, dq, theta)
         return pin.aba(self.pin_model, self.pin_data, q, dq, self.stiffness * (theta - q)).copy()
 
     def last_gain(self, x13, x46):
@@ -91,27 +107,41 @@ class FlexArmModel:
     def last_rate(self, x13, x46, u):
         """:math:`\\ddot\\theta = J^{-1}(u - K(\\theta - q))`."""
         q, theta, _, _ = self.split(x13, x46)
-        return (u - self.stiffness * (theta - q)) / self.rotor_inertia
+        return (u - self._per_axis(self.stiffness, u) * (theta - q)) / self._per_axis(self.rotor_inertia, u)
 
     def stage_states(self, x13, x46):
         """Jets, rows value first: ``(q, q', q'', q''')``, ``(q', q'', q''')``, ``(theta,
         theta')``, ``(theta',)``; q'' and q''' from the model. The second and fourth are views
         of the first and third."""
         q, theta, dq, dtheta = self.split(x13, x46)
+        if x13.ndim == 2:  # columns: the links' jet per copy, the rotors' as they are
+            links = _columns(self._link_jet, q, theta, dq, dtheta)
+        else:
+            links = self._link_jet(q, theta, dq, dtheta)
+        rotors = np.array((theta, dtheta))
+        return [links, links[1:], rotors, rotors[1:]]
+
+    def _link_jet(self, q, theta, dq, dtheta) -> np.ndarray:
+        """The jet of q (q and its first three derivatives) of one copy."""
         spring = self.stiffness * (theta - q)
         ddq_dq, ddq_dv, minv = pin.computeABADerivatives(self.pin_model, self.pin_data, q, dq, spring)
         ddq = self.pin_data.ddq
         dddq = ddq_dq @ dq + ddq_dv @ ddq + minv @ (self.stiffness * (dtheta - dq))
-        links, rotors = np.array((q, dq, ddq, dddq)), np.array((theta, dtheta))
-        return [links, links[1:], rotors, rotors[1:]]
+        return np.array((q, dq, ddq, dddq))
 
     def stage_inverse(self, stage, x13, x46, rate, states):
         if stage in (1, 3):  # g = I, f = 0
             return rate
         if stage == 2:  # alpha_2 = q + K^-1 RNEA(q, q', r2), with its first two derivatives
-            return states[0][:3] + self.jets.torque(states[0][:3], states[1], rate) / self.stiffness
+            links = states[0][:3]
+            if rate.ndim == 3:  # columns: the jets per copy
+                torque = _columns(self.jets.torque, links, states[1], rate)
+            else:
+                torque = self.jets.torque(links, states[1], rate)
+            return links + torque / self._per_axis(self.stiffness, rate[0])
         q, theta, _, _ = self.split(x13, x46)
-        return (self.rotor_inertia * rate[0] + self.stiffness * (theta - q))[None]
+        inertia, stiffness = self._per_axis(self.rotor_inertia, q), self._per_axis(self.stiffness, q)
+        return (inertia * rate[0] + stiffness * (theta - q))[None]
 
     def coupling_transpose(self, stage, x13, x46, z, states):
         r"""The jet of :math:`g_{stage}^T z`: z itself for stages 1 and 3 (g = I); for stage 2,
@@ -119,6 +149,8 @@ class FlexArmModel:
         :math:`K(M^{-1}\dot z - M^{-1}\dot M M^{-1} z)`, :math:`\dot M = C + C^T`."""
         if stage != 2:
             return z
+        if z.ndim == 3:  # columns: per copy
+            return _columns(lambda a, b, c: self.coupling_transpose(stage, a, b, c, None), x13, x46, z)
         q, _, dq, _ = self.split(x13, x46)
         model, data = self.pin_model, self.pin_data
         minv = pin.computeMinverse(model, data, q).copy()
@@ -127,3 +159,10 @@ class FlexArmModel:
             c = pin.computeCoriolisMatrix(model, data, q, dq)
             out.append(self.stiffness * (minv @ z[1] - minv @ ((c + c.T) @ (minv @ z[0]))))
         return np.array(out)
+
+
+def _columns(function, *columns: np.ndarray) -> np.ndarray:
+    """``function`` of one copy's arrays, for each copy of arrays whose last axis is the copies
+    (each copy's array made contiguous, as a single run has it), stacked on a last axis."""
+    rows = [np.ascontiguousarray(np.moveaxis(c, -1, 0)) for c in columns]  # copies first: rows contiguous
+    return np.stack([function(*args) for args in zip(*rows, strict=True)], axis=-1)
