@@ -42,10 +42,28 @@ FAULT_ONCE = "FLATLOOPS_FAULT_KILL_ONCE"
 OnRow = Callable[[dict, dict], None]
 
 
+M_MMAP_THRESHOLD = -3  # glibc's malloc.h
+MMAP_FROM = 128 * 1024  #: [bytes] allocations from this size get their own mapping
+
+
+def _return_freed_memory() -> None:
+    """glibc: give every allocation of MMAP_FROM bytes or more its own mapping, so that a
+    batch's samples go back to the system when freed. (By default the threshold grows after the
+    first such free, later arrays come from the heap, and what they free stays in the process:
+    a worker's memory grew batch after batch, and the robots' suite peaked at 2.2 GB.)"""
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None).mallopt(M_MMAP_THRESHOLD, MMAP_FROM)
+        except (OSError, AttributeError):
+            pass
+
+
 def _worker_start(parent: int) -> None:
-    """In each worker: ignore Ctrl-C (the parent handles it) and end when the parent dies, even
-    by ``kill -9`` (Linux: the kernel's parent-death signal; elsewhere a watchdog thread)."""
+    """In each worker: ignore Ctrl-C (the parent handles it), return freed memory, and end when
+    the parent dies, even by ``kill -9`` (Linux: the kernel's parent-death signal; elsewhere a
+    watchdog thread)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _return_freed_memory()
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL(None, use_errno=True)
@@ -98,6 +116,7 @@ def run_task(cases: list[dict], duration, record_dir, work=each) -> list[dict]:
     if marker and not os.path.exists(marker):  # fault injection for the tests: lose this worker once
         open(marker, "w").close()
         os._exit(1)
+    _return_freed_memory()
     return work(cases, duration, record_dir)
 
 
