@@ -254,3 +254,40 @@ def test_plan_puts_each_case_in_one_task_of_one_kind_within_the_memory_bound():
         assert len(task) <= copies_per_task(round(system.duration * rate), system.n)
     auv = [t for t in tasks if t[0]["system"] == "auv" and case_conditions(t[0]).rate is None]
     assert tasks[0] in auv  # the costliest first
+
+
+@pytest.mark.parametrize("system", SYSTEM_NAMES)
+def test_the_constraint_stage_is_skipped_only_where_it_cannot_act_and_changes_no_bit(system):
+    import mujoco
+
+    from flatloops.plants.base import constraint_free
+
+    flag = int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    with SYSTEMS.get(system).make_plant() as plant:
+        skipped = bool(plant.model.opt.disableflags & flag)
+        assert skipped == (system not in ("ur5", "panda"))  # the robots have joint limits
+        assert constraint_free(plant.model) == skipped
+    runs = []
+    for keep in (False, True):
+        started = _start(system, "flatness", "disturbance", 3, duration=0.5)
+        if keep:
+            started.case.plant.model.opt.disableflags &= ~flag
+        runs.append(_single(started))
+    _assert_same_run(runs[0], runs[1], system)
+
+
+def test_a_model_that_can_collide_or_is_limited_keeps_its_constraint_stage():
+    import mujoco
+
+    from flatloops.plants.base import constraint_free
+
+    base = '<mujoco><option><flag contact="{c}"/></option><worldbody><body><joint type="hinge" {j}/>' \
+           '<geom size="0.1" {g}/></body></worldbody></mujoco>'
+    free = base.format(c="enable", j='limited="false"', g='contype="0" conaffinity="0"')
+    assert constraint_free(mujoco.MjModel.from_xml_string(free))
+    for c, j, g in (("enable", 'limited="false"', 'contype="1" conaffinity="1"'),
+                    ("enable", 'limited="true" range="-1 1"', 'contype="0" conaffinity="0"'),
+                    ("enable", 'limited="false" frictionloss="0.1"', 'contype="0" conaffinity="0"')):
+        assert not constraint_free(mujoco.MjModel.from_xml_string(base.format(c=c, j=j, g=g))), (j, g)
+    off = base.format(c="disable", j='limited="false"', g='contype="1" conaffinity="1"')
+    assert constraint_free(mujoco.MjModel.from_xml_string(off))  # contacts disabled: no contact

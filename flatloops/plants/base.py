@@ -44,6 +44,23 @@ def load_model(path: str | Path) -> mujoco.MjModel:
         return mujoco.MjModel.from_xml_path(str(path))
 
 
+def constraint_free(model: mujoco.MjModel) -> bool:
+    """Whether no constraint of ``model`` can ever become active: no contact (contacts disabled,
+    or no geom that collides and no explicit pair), no equality, no flex, no limited joint or
+    tendon, no friction loss. MuJoCo's constraint stage then only sets :math:`\\ddot q` to the
+    unconstrained :math:`\\ddot q_{smooth}`, so disabling it (``mjDSBL_CONSTRAINT``) leaves
+    every step bitwise the same and saves about 15 % of an RK4 step on the arm and the AUV (5 %
+    of a batched copy-step; every committed row unchanged). The UR5 and Panda have joint
+    limits: theirs stays."""
+    colliding = bool(np.any(model.geom_contype != 0) and np.any(model.geom_conaffinity != 0))
+    contacts = not (model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT) and (
+        model.npair > 0 or colliding)
+    limited = bool(np.any(model.jnt_limited)) or bool(model.ntendon and np.any(model.tendon_limited))
+    friction = bool(np.any(model.dof_frictionloss)) or bool(
+        model.ntendon and np.any(model.tendon_frictionloss))
+    return not (contacts or limited or friction or model.neq or model.nflex)
+
+
 class MujocoPlant:
     """A MuJoCo model whose actuators take the control input directly.
 
@@ -66,6 +83,8 @@ class MujocoPlant:
                 model.actuator_ctrllimited[i] = 1
                 model.actuator_ctrlrange[i] = (-limit, limit)
         self.model = model
+        if constraint_free(model):  # qacc = qacc_smooth whatever the stage does: skip its cost
+            model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
         self.data = mujoco.MjData(model)
         self.joint_names = list(joints)
         self.actuator_names = list(actuators)
