@@ -31,7 +31,8 @@ fastest of ``--repeat`` timings:
 - ``batched``: the suite's batched path (:func:`flatloops.batch.simulate_batch`), 64 copies of
   the ``flatness`` loop on trajectories 1-8, per copy and control step, on 1 thread (what each
   of the suite's worker processes runs) and on 2 (one process on both cores); beside the
-  single-run loop and the floor.
+  single-run loop and the floor; and the physics share of it: the same 64 plants in one batch on
+  1 thread, stepped with no law (the rest is the law and the loop, in Python).
 
 ``--suite`` also runs the default suite (``python -m bench suite``'s matrix, batched, on
 ``--jobs`` processes) in a temporary folder and prints its wall time, its runs, control and
@@ -190,6 +191,7 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
         f["controllers"] = _registry_costs(system, states, ref, ref_t, repeat)
         f["rollout"] = _rollout_floor(plant, x13, x46, substeps, min(steps, 2000), repeat)
     f["batched"] = _batched(system, min(steps, 2000) / RATE, 1, repeat)
+    f["batched_physics"] = _batched_physics(system, min(steps, 2000), repeat)
     f["batched_2"] = _batched(system, min(steps, 2000) / RATE, 2, repeat)
     result = run_case(system, TRAJECTORY, duration, RATE)
     with tempfile.TemporaryDirectory() as folder:
@@ -246,6 +248,27 @@ def _batched(system, duration: float, threads: int, repeat: int) -> float:
         return (time.perf_counter() - begun) / (BATCH_COPIES * (len(cases[0].t)))
 
     return min(once() for _ in range(repeat))
+
+
+def _batched_physics(system, steps: int, repeat: int) -> float:
+    """Per copy and control step [s]: the same BATCH_COPIES plants in one persistent batch on 1
+    thread, stepped with a constant input and no law: the physics share of the batched path."""
+    import mujoco.batch
+
+    plants = [system.make_plant() for _ in range(BATCH_COPIES)]
+    try:
+        substeps = {p.set_timestep_for(1.0 / RATE) for p in plants}.pop()
+        batch = mujoco.batch.Batch(plants[0].model, BATCH_COPIES, nthread=1, persistent=True)
+        batch.set_models([p.model for p in plants])
+        batch.forward()
+
+        def run():
+            for _ in range(steps):
+                batch.step(nstep=substeps)
+        return _best(repeat, run) / (BATCH_COPIES * steps)
+    finally:
+        for p in plants:
+            p.close()
 
 
 def measure_suite(jobs: int, extra: list[str]) -> dict:
@@ -382,6 +405,10 @@ def main(args: argparse.Namespace) -> int:
             label = f"batched path ({BATCH_COPIES} copies, {threads} thread{'s' if threads > 1 else ''})"
             print(f"  {label:<50} {f[key] * 1e6:8.2f}   (per copy-step; loop / batched "
                   f"{f['loop'] / f[key]:.1f}x, batched / floor {f[key] / f['rollout']:.2f}x)")
+            if threads == 1:
+                print(f"  {'  of which physics (the batch stepped, no law)':<50} "
+                      f"{f['batched_physics'] * 1e6:8.2f}   (the law and the loop: "
+                      f"{(f['batched'] - f['batched_physics']) * 1e6:.2f})")
         costs = f["controllers"]
         print("  each built-in controller's step [us] (and / flatness):")
         for label, seconds in costs.items():

@@ -168,7 +168,8 @@ def test_perf_prints_its_figures(tmp_path):
     for fragment in ["mj_step (bare physics, RK4)", "hydrodynamics callback (per physics step)",
                      "whole loop (simulate)", "loop / (mj_step + model call)", "real-time factor",
                      "each built-in controller's step", "mujoco.rollout floor (64 copies, 2 threads)",
-                     "batched path (64 copies, 1 thread)", "batched path (64 copies, 2 threads)"]:
+                     "batched path (64 copies, 1 thread)", "batched path (64 copies, 2 threads)",
+                     "of which physics (the batch stepped, no law)"]:
         assert proc.stdout.count(fragment) == 6  # arm, auv, ur5, panda, flexarm, flexarm-stiff
 
 
