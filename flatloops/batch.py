@@ -348,8 +348,7 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
     input_biases = input_biases or [None] * copies
     n = len(references[0].p[0])
     episode = BatchEpisode(plants, references, t, rate, n, initial_states, noises, delay, labels,
-                           input_biases,
-                           nthread, keep_states)
+                           input_biases, nthread, keep_states)
     law = _vectorised(controllers, episode.active)
     try:
         while True:

@@ -18,7 +18,8 @@ changes ``step`` is looped, :class:`~flatloops.controllers.base.LoopedBatch`, un
   for an attribute of an attribute), kept stacked in the prototype while the batch runs and
   written back into each copy's controller by :meth:`ColumnBatch.sync`, so that the copies'
   own objects can take over at any instant (when a copy ends and the batch is rebuilt, or to
-  find the copy whose step raised).
+  find the copy whose step raised: a ``step`` must therefore update its state only after
+  everything that can raise, as the built-ins do).
 
 Vectors and numbers stack along a trailing copies axis, matrices (``m0``) along a leading one
 (what :func:`flatloops.columns.matvec` takes).
