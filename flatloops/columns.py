@@ -40,6 +40,14 @@ def cos_sin(angle):
             np.fromiter(map(math.sin, values), float, count))
 
 
+def per_copy(function, *columns: np.ndarray) -> np.ndarray:
+    """``function`` of one copy's arrays, for each copy of arrays whose last axis is the copies
+    (each copy's array contiguous, as a single run has it), the results stacked on a last axis:
+    for the calls that have no columns form (Pinocchio, the compiled RNEA jets)."""
+    rows = [np.ascontiguousarray(np.moveaxis(c, -1, 0)) for c in columns]  # copies first: rows contiguous
+    return np.stack([function(*args) for args in zip(*rows, strict=True)], axis=-1)
+
+
 def matvec(a: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``a @ x`` for a matrix and a vector, or per copy for matrices (copies, n, n) and columns
     (n, copies), each product the single run's ``@`` on a contiguous vector."""

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from flatloops.columns import per_copy
 from flatloops.errors import InvalidParameter
 from flatloops.kinematics import Identity
 from flatloops.models.rnea_jets import rnea_jets
@@ -93,7 +94,7 @@ class FlexArmModel:
     def link_acceleration(self, q, dq, theta) -> np.ndarray:
         """:math:`\\ddot q = M^{-1}(K(\\theta - q) - C\\dot q - G)` [rad/s^2]."""
         if q.ndim == 2:
-            return _columns(self.link_acceleration, q, dq, theta)
+            return per_copy(self.link_acceleration, q, dq, theta)
         return pin.aba(self.pin_model, self.pin_data, q, dq, self.stiffness * (theta - q)).copy()
 
     def last_gain(self, x13, x46):
@@ -115,7 +116,7 @@ class FlexArmModel:
         of the first and third."""
         q, theta, dq, dtheta = self.split(x13, x46)
         if x13.ndim == 2:  # columns: the links' jet per copy, the rotors' as they are
-            links = _columns(self._link_jet, q, theta, dq, dtheta)
+            links = per_copy(self._link_jet, q, theta, dq, dtheta)
         else:
             links = self._link_jet(q, theta, dq, dtheta)
         rotors = np.array((theta, dtheta))
@@ -135,7 +136,7 @@ class FlexArmModel:
         if stage == 2:  # alpha_2 = q + K^-1 RNEA(q, q', r2), with its first two derivatives
             links = states[0][:3]
             if rate.ndim == 3:  # columns: the jets per copy
-                torque = _columns(self.jets.torque, links, states[1], rate)
+                torque = per_copy(self.jets.torque, links, states[1], rate)
             else:
                 torque = self.jets.torque(links, states[1], rate)
             return links + torque / self._per_axis(self.stiffness, rate[0])
@@ -150,7 +151,7 @@ class FlexArmModel:
         if stage != 2:
             return z
         if z.ndim == 3:  # columns: per copy
-            return _columns(lambda a, b, c: self.coupling_transpose(stage, a, b, c, None), x13, x46, z)
+            return per_copy(lambda a, b, c: self.coupling_transpose(stage, a, b, c, None), x13, x46, z)
         q, _, dq, _ = self.split(x13, x46)
         model, data = self.pin_model, self.pin_data
         minv = pin.computeMinverse(model, data, q).copy()
@@ -159,10 +160,3 @@ class FlexArmModel:
             c = pin.computeCoriolisMatrix(model, data, q, dq)
             out.append(self.stiffness * (minv @ z[1] - minv @ ((c + c.T) @ (minv @ z[0]))))
         return np.array(out)
-
-
-def _columns(function, *columns: np.ndarray) -> np.ndarray:
-    """``function`` of one copy's arrays, for each copy of arrays whose last axis is the copies
-    (each copy's array made contiguous, as a single run has it), stacked on a last axis."""
-    rows = [np.ascontiguousarray(np.moveaxis(c, -1, 0)) for c in columns]  # copies first: rows contiguous
-    return np.stack([function(*args) for args in zip(*rows, strict=True)], axis=-1)

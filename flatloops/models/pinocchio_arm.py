@@ -15,11 +15,13 @@ in one pass: :meth:`input_for` uses it, and a test holds it to the literal
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
+from flatloops.columns import per_copy
 from flatloops.kinematics import Identity
 from flatloops.models.base import TriangularModel
 
@@ -75,7 +77,7 @@ class PinocchioArm(TriangularModel):
     def last_rate(self, x13, x46, u):
         """:math:`\\ddot q = M^{-1}(u - C\\dot q - G)` (``pinocchio.aba``; per copy for columns)."""
         if x13.ndim == 2:
-            return self._per_copy(pin.aba, x13, x46, u)
+            return per_copy(partial(pin.aba, self.pin_model, self.pin_data), x13, x46, u)
         return pin.aba(self.pin_model, self.pin_data, x13, x46, u).copy()
 
     def same_as(self, other) -> bool:
@@ -83,11 +85,5 @@ class PinocchioArm(TriangularModel):
 
     def input_for(self, x13, x46, x46_dot):
         if x13.ndim == 2:  # columns: one RNEA per copy
-            return self._per_copy(pin.rnea, x13, x46, x46_dot)
+            return per_copy(partial(pin.rnea, self.pin_model, self.pin_data), x13, x46, x46_dot)
         return pin.rnea(self.pin_model, self.pin_data, x13, x46, x46_dot).copy()
-
-    def _per_copy(self, function, *columns: np.ndarray) -> np.ndarray:
-        """``function(model, data, a, b, c)`` for each copy of columns (n, copies), as columns."""
-        model, data = self.pin_model, self.pin_data
-        rows = [np.ascontiguousarray(c.T) for c in columns]
-        return np.array([function(model, data, *args) for args in zip(*rows, strict=True)]).T

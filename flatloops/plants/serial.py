@@ -101,8 +101,9 @@ class SerialArmPlant(MujocoPlant):
         return None if self.disturbance is None else self.disturbance(time)
 
     def step(self, substeps: int = 1) -> bool:
-        if self.disturbance is not None:
-            self.data.qfrc_applied[self._links] = self.disturbance(self.data.time)
+        force = self.applied_force(self.data.time)  # held over the step, as a batch holds it
+        if force is not None:
+            self.data.qfrc_applied[self._links] = force
         return super().step(substeps)
 
     def draw(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
