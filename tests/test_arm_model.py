@@ -130,3 +130,20 @@ def test_model_is_the_papers_f_and_g(model, mj_model, q, dq):
     literal = TriangularModel.input_for(model, q, dq, a)  # solve(g, a - f)
     np.testing.assert_allclose(model.input_for(q, dq, a), literal, atol=1e-10)
     np.testing.assert_allclose(model.input_for(q, dq, a), m @ a + bias, atol=1e-10)
+
+
+@pytest.mark.parametrize("system", ["arm", "ur5", "panda"])
+def test_columns_input_for_is_each_copys_rnea_bitwise(system):
+    """The columns path (``rneaInParallel``, one C++ call for every copy) gives each copy the
+    very bits of that copy's own ``pinocchio.rnea`` call, on a model with gravity too."""
+    from flatloops.systems import SYSTEMS
+
+    model = SYSTEMS.get(system).make_model()
+    rng = np.random.default_rng(7)
+    q, dq, a = (rng.uniform(-2, 2, (model.n, 9)) for _ in range(3))
+    columns = model.input_for(q, dq, a)
+    one_by_one = np.stack([model.input_for(q[:, i].copy(), dq[:, i].copy(), a[:, i].copy())
+                           for i in range(9)], axis=1)
+    assert columns.shape == (model.n, 9)
+    assert np.array_equal(columns, one_by_one)
+    assert not np.array_equal(columns[:, 0], columns[:, 1])  # each copy its own state

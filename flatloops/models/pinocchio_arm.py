@@ -49,6 +49,7 @@ class PinocchioArm(TriangularModel):
         if not gravity:
             self.pin_model.gravity.linear[:] = 0.0
         self.pin_data = self.pin_model.createData()
+        self._model_pool = None
         self.n = self.pin_model.nv
         self.stage1 = Identity(self.n)
 
@@ -84,6 +85,17 @@ class PinocchioArm(TriangularModel):
         return type(other) is type(self) and other.source == self.source
 
     def input_for(self, x13, x46, x46_dot):
-        if x13.ndim == 2:  # columns: one RNEA per copy
-            return per_copy(partial(pin.rnea, self.pin_model, self.pin_data), x13, x46, x46_dot)
+        """:math:`u = M\\dot x_{46} + C + G` [N m] (``pinocchio.rnea``); for columns (n, copies)
+        ``pinocchio.rneaInParallel`` on one thread, the same RNEA per copy in C++ (bitwise equal,
+        tested) without a Python call per copy."""
+        if x13.ndim == 2:
+            return pin.rneaInParallel(1, self._pool(), np.asfortranarray(x13), np.asfortranarray(x46),
+                                      np.asfortranarray(x46_dot))
         return pin.rnea(self.pin_model, self.pin_data, x13, x46, x46_dot).copy()
+
+    def _pool(self):
+        """The ``pinocchio.ModelPool`` of the columns path, made on first use: a copy of
+        ``pin_model`` as it is then (the model is not meant to change after construction)."""
+        if self._model_pool is None:
+            self._model_pool = pin.ModelPool(self.pin_model, 1)
+        return self._model_pool
