@@ -35,10 +35,12 @@ fastest of ``--repeat`` timings:
   1 thread, stepped with no law (the rest is the law and the loop, in Python).
 
 ``--suite`` also runs the default suite (``python -m bench suite``'s matrix, batched, on
-``--jobs`` processes) in a temporary folder and prints its wall time, its runs, control and
-physics steps, the steps per second, and the peak memory of the whole process tree (sampled
-every 50 ms from ``/proc``; target under 2 GB). ``--suite-args`` replaces the matrix (e.g.
-``"--controllers flatness,backstepping,ctc,pd"``).
+``--jobs`` processes) in a process of its own in a temporary folder and prints its wall time,
+its runs, control and physics steps, the steps per second, the peak memory of the suite's
+process and its workers (sampled every 50 ms from ``/proc``; target under 2 GB), and the
+physics floor of the matrix: the time ``mujoco.rollout`` on 2 threads takes for the same
+physics steps with no controller, which no runner on this machine can beat.
+``--suite-args`` replaces the matrix (e.g. ``"--controllers flatness,backstepping,ctc,pd"``).
 """
 
 from __future__ import annotations
@@ -272,35 +274,31 @@ def _batched_physics(system, steps: int, repeat: int) -> float:
 
 
 def measure_suite(jobs: int, extra: list[str]) -> dict:
-    """Run the default suite (or ``extra``'s matrix) batched on ``jobs`` processes in a temporary
-    folder: wall time [s], runs, control and physics steps, peak memory of the process tree [B]."""
+    """Run the default suite (or ``extra``'s matrix) batched on ``jobs`` processes, as a user
+    would (``python -m bench suite`` in a process of its own), in a temporary folder: wall time
+    [s], runs, control and physics steps, peak memory of that process and its workers [B]."""
     import json
-    import threading
-
-    from bench.cli import _build_parser
+    import subprocess
+    import sys
 
     with tempfile.TemporaryDirectory() as folder:
-        parser, commands = _build_parser()
-        args = parser.parse_args(["suite", "--out", str(Path(folder) / "suite"), "--jobs", str(jobs), *extra])
-        peak, stop = [0], threading.Event()
-
-        def sample() -> None:
-            while not stop.is_set():
-                peak[0] = max(peak[0], _tree_rss())
-                stop.wait(0.05)
-
-        watcher = threading.Thread(target=sample, daemon=True)
-        watcher.start()
-        begun = time.perf_counter()
-        try:
-            commands.get("suite")(args)
-        finally:
+        out = Path(folder) / "suite"
+        command = [sys.executable, "-m", "bench", "suite", "--out", str(out), "--jobs", str(jobs), *extra]
+        peak = 0
+        with open(Path(folder) / "stderr", "w+") as errors:
+            begun = time.perf_counter()
+            proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=errors)
+            while proc.poll() is None:
+                peak = max(peak, _tree_rss(proc.pid))
+                time.sleep(0.05)
             wall = time.perf_counter() - begun
-            stop.set()
-            watcher.join()
-        lines = (Path(folder) / "suite" / "results.jsonl").read_text().splitlines()
-        rows = [json.loads(line) for line in lines]
+            errors.seek(0)
+            lines = errors.read().strip().splitlines()
+        if proc.returncode != 0:
+            raise SystemExit(f"the suite failed (exit {proc.returncode}): {lines[-1] if lines else ''}")
+        rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
     control = physics = 0
+    by_system: dict[str, int] = {}
     from flatloops.scenarios import compose
     from flatloops.sim import DEFAULT_RATE
 
@@ -308,13 +306,31 @@ def measure_suite(jobs: int, extra: list[str]) -> dict:
         duration = (row["metrics"] or {}).get("duration") or 0.0
         rate = compose(tuple(row["scenario"].split("+")), row["system"]).rate or DEFAULT_RATE
         control += round(duration * rate) + 1
-        physics += round(duration * 1000.0)  # 1 ms physics steps
+        steps = round(duration * 1000.0)  # 1 ms physics steps
+        physics += steps
+        by_system[row["system"]] = by_system.get(row["system"], 0) + steps
     return {"wall": wall, "runs": len(rows), "control_steps": control, "physics_steps": physics,
-            "peak_memory": peak[0]}
+            "physics_steps_by_system": by_system, "peak_memory": peak}
 
 
-def _tree_rss() -> int:
-    """Resident memory [B] of this process and all its descendants (Linux /proc; 0 elsewhere)."""
+def physics_floor(steps_by_system: dict[str, int], floors: dict[str, float], repeat: int) -> float:
+    """Wall time [s] ``mujoco.rollout`` needs for these physics steps per system with no
+    controller (each system's :func:`_rollout_floor` per 1-ms step, measured where ``floors``
+    lacks it): no batched runner on this machine can run the matrix faster."""
+    total = 0.0
+    for name, steps in steps_by_system.items():
+        if name not in floors:
+            system = SYSTEMS.get(name)
+            with system.make_plant() as plant:
+                x13, x46 = system.trajectory(TRAJECTORY, plant).initial_state()
+                floors[name] = _rollout_floor(plant, x13, x46, plant.set_timestep_for(1.0 / RATE), 2000,
+                                              repeat)
+        total += steps * floors[name]
+    return total
+
+
+def _tree_rss(root: int) -> int:
+    """Resident memory [B] of process ``root`` and all its descendants (Linux /proc; 0 elsewhere)."""
     import os
 
     try:
@@ -327,7 +343,7 @@ def _tree_rss() -> int:
                 except OSError:
                     continue
                 children.setdefault(ppid, []).append(int(entry))
-        total, todo = 0, [os.getpid()]
+        total, todo = 0, [root]
         while todo:
             pid = todo.pop()
             todo += children.get(pid, [])
@@ -366,8 +382,10 @@ def main(args: argparse.Namespace) -> int:
     check_timing(args.duration, RATE)  # at least one control step, within the memory budget
     print(f"cost per control step (1 kHz, trajectory {TRAJECTORY}, {args.duration:g} s simulated, "
           f"best of {args.repeat}) [us]")
+    floors: dict[str, float] = {}  # rollout per physics step [s] (at 1 kHz one a control step)
     for name in args.systems:
         f = measure(name, args.duration, args.repeat)
+        floors[name] = f["rollout"]
         model = f.pop("model_method")
         print(f"{name}:")
         rows = [
@@ -426,6 +444,9 @@ def main(args: argparse.Namespace) -> int:
               f"{s['physics_steps'] / 1e6:8.2f}")
         print(f"  {'physics steps per second [millions]':<50} {s['physics_steps'] / s['wall'] / 1e6:8.3f}")
         print(f"  {'wall time per physics step [us]':<50} {s['wall'] / s['physics_steps'] * 1e6:8.2f}")
-        print(f"  {'peak memory of the process tree [MB]':<50} {s['peak_memory'] / 2**20:8.0f}"
+        floor = physics_floor(s["physics_steps_by_system"], floors, args.repeat)
+        print(f"  {'physics floor: the rollout of these steps [s]':<50} {floor:8.1f}   (no controller, "
+              f"{ROLLOUT_THREADS} threads; wall / floor {s['wall'] / floor:.2f}x)")
+        print(f"  {'peak memory of the suite and its workers [MB]':<50} {s['peak_memory'] / 2**20:8.0f}"
               "   (target < 2048)")
     return 0

@@ -181,13 +181,25 @@ def test_perf_measures_a_suite_its_steps_per_second_and_memory(tmp_path):
     assert figures["runs"] == 4
     assert figures["control_steps"] == 2 * 1501 + 2 * 151  # 1 kHz, and slow's 100 Hz
     assert figures["physics_steps"] == 4 * 1500  # 1 ms each
+    assert figures["physics_steps_by_system"] == {"arm": 4 * 1500}
     assert 50 * 2**20 < figures["peak_memory"] < 2 * 2**30 and figures["wall"] > 0
     proc = run_bench("perf", "--systems", "arm", "--duration", "0.1", "--repeat", "1", "--suite",
                      "--suite-args", matrix, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     for fragment in ["wall time [s]", "physics steps per second [millions]",
-                     "peak memory of the process tree [MB]"]:
+                     "peak memory of the suite and its workers [MB]",
+                     "physics floor: the rollout of these steps [s]"]:
         assert fragment in proc.stdout
+
+
+def test_physics_floor_is_each_systems_steps_at_its_rollout_cost():
+    from bench.perf import physics_floor
+
+    floors = {"arm": 2e-6}
+    assert physics_floor({"arm": 1000}, floors, 1) == pytest.approx(2e-3)
+    both = physics_floor({"arm": 1000, "auv": 3000}, floors, 1)  # the AUV's cost measured now
+    assert 1e-7 < floors["auv"] < 1e-4  # a MuJoCo step of a 4-joint body: microseconds
+    assert both == pytest.approx(2e-3 + 3000 * floors["auv"])
 
 
 def test_help_explains_options_with_units_and_defaults(tmp_path):
