@@ -380,6 +380,9 @@ def _build_parser() -> tuple[_Parser, Registry]:
                        help="trajectories, e.g. 1-8, 3 or 1,3,5-6 (default: 1-8)")
     suite.add_argument("--seeds", type=options.whole("--seeds", 1), default=3, metavar="N",
                        help="seeds per random scenario (noise) (default: 3)")
+    suite.add_argument("--param", type=options.parameter_list, default={}, metavar="NAME=V,...",
+                       help="controller parameters, each given to the controllers that declare it "
+                            "(e.g. boundary_layer=0.1 for smc; python -m bench --list shows them)")
     suite.add_argument("--jobs", type=options.whole("--jobs", 1), default=os.cpu_count() or 1, metavar="N",
                        help=f"parallel processes (default: {os.cpu_count() or 1}, the cores)")
     suite.add_argument("--duration", type=options.positive("the duration", "[s]"), default=None, metavar="S",
@@ -401,10 +404,12 @@ def _build_parser() -> tuple[_Parser, Registry]:
                             "MuJoCo batch (the rows are the same but for wall_time)")
     commands.register("suite", _suite_command)
     sweep = sub.add_parser("sweep",
-                           help="rows over a grid or random samples of gains and scenario magnitudes",
+                           help="rows over a grid or random samples of gains, scenario magnitudes and "
+                                "controller parameters",
                            description="Run controllers over a grid (--grid) or random samples (--random "
                                        "with --range) of gains (k1, k2, k3, k4) and scenario magnitudes "
-                                       f"({', '.join(MAGNITUDES.keys())}); rows like the suite's, resumable; "
+                                       f"({', '.join(MAGNITUDES.keys())}) and the controllers' own "
+                                       "parameters; rows like the suite's, resumable; "
                                        "then OUT/sweep.md (robustness tables, k1 x k2 heat maps) and, with "
                                        "matplotlib, OUT/sweep.png.")
     sweep.add_argument("--systems", type=options.system_list, default=["arm"], metavar="A,B",
@@ -424,6 +429,9 @@ def _build_parser() -> tuple[_Parser, Registry]:
                        help="trajectories, e.g. 1-8 or 1,3 (default: 3)")
     sweep.add_argument("--seeds", type=options.whole("--seeds", 1), default=1, metavar="N",
                        help="seeds at points with noise (default: 1)")
+    sweep.add_argument("--param", type=options.parameter_list, default={}, metavar="NAME=V,...",
+                       help="controller parameters held fixed, each given to the controllers that "
+                            "declare it (a parameter can be swept too: --grid bandwidth=10,20,40)")
     sweep.add_argument("--jobs", type=options.whole("--jobs", 1), default=os.cpu_count() or 1, metavar="N",
                        help="parallel processes (default: the number of CPUs)")
     sweep.add_argument("--duration", type=options.positive("the duration", "[s]"), default=None, metavar="S",

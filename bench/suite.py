@@ -23,6 +23,7 @@ from bench.executors import EXECUTORS, each
 from bench.leaderboard import leaderboard, ratio_table
 from flatloops.batch_rows import plan
 from flatloops.controllers import CONTROLLERS, resolve
+from flatloops.controllers.loading import check_parameters, parameter_problem
 from flatloops.errors import InvalidParameter
 from flatloops.evaluation import case_conditions, case_key, matrix, run_row, run_rows
 from flatloops.io import ensure_writable, write_text
@@ -95,7 +96,20 @@ def suite_settings(args: argparse.Namespace) -> dict:
     refused (``duration`` None: each system's default)."""
     from flatloops.case import DEFAULT_RATE
 
-    return {"duration": args.duration, "rate": DEFAULT_RATE, "k1": None, "k2": None, "match": True}
+    settings = {"duration": args.duration, "rate": DEFAULT_RATE, "k1": None, "k2": None, "match": True}
+    return dict(settings, params=args.param) if getattr(args, "param", None) else settings
+
+
+def check_given_parameters(specs, systems, params: dict) -> None:
+    """Refuse, before any run, a parameter no controller declares or a value a controller's
+    check refuses on a system it runs on (one line, exit 2)."""
+    check_parameters(specs, systems, params)
+    for spec in specs:
+        own = {k: v for k, v in params.items() if k in spec.parameters}
+        for system in systems:
+            problem = parameter_problem(spec, system, own) if own and spec.supports(system) else None
+            if problem:
+                raise InvalidParameter(problem)
 
 
 def run_suite(args: argparse.Namespace) -> int:
@@ -106,7 +120,8 @@ def run_suite(args: argparse.Namespace) -> int:
     for name in args.systems:  # a duration beyond the memory budget is refused before any run
         system = SYSTEMS.get(name)
         check_timing(system.duration if args.duration is None else args.duration, settings["rate"], system.n)
-    cases = matrix(args.systems, specs, args.scenarios, args.trajs, args.seeds)
+    check_given_parameters(specs, args.systems, args.param)
+    cases = matrix(args.systems, specs, args.scenarios, args.trajs, args.seeds, args.param)
     if not cases:
         raise InvalidParameter("the matrix is empty; give at least one system, controller, scenario "
                                "and trajectory")
@@ -119,8 +134,14 @@ def run_suite(args: argparse.Namespace) -> int:
     if rows is None:
         return 130
     board = out / LEADERBOARD
-    write_text(board, "# flatloops leaderboard\n\n#### median rms e13 relative to flatness (below 1: "
-               "better)\n\n" + ratio_table(rows) + "\n" + leaderboard(rows))
+    given = ""
+    for spec in specs:  # the parameters each controller ran with, if the user gave any
+        own = {k: v for k, v in args.param.items() if k in spec.parameters}
+        if own:
+            values = ", ".join(f"{k} = {v:g}" for k, v in own.items())
+            given += f"Controller parameters: {values} ({spec.label}).\n\n"
+    write_text(board, "# flatloops leaderboard\n\n" + given + "#### median rms e13 relative to flatness "
+               "(below 1: better)\n\n" + ratio_table(rows) + "\n" + leaderboard(rows))
     print(f"results: {out / RESULTS}\nleaderboard: {board}")
     return 0
 

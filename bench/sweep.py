@@ -15,7 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.suite import execute
+from bench.suite import check_given_parameters, execute
+from flatloops.controllers import CONTROLLERS, resolve
+from flatloops.controllers.loading import parameter_problem
 from flatloops.errors import InvalidParameter
 from flatloops.io import write_text
 from flatloops.sim import DEFAULT_RATE, check_timing
@@ -36,10 +38,57 @@ REPORT, FIGURE = "sweep.md", "sweep.png"
 
 
 def _name(text: str) -> str:
-    if text not in GAINS and text not in MAGNITUDES:
-        raise InvalidParameter(f"{text!r} cannot be swept; known: {', '.join(GAINS)}, "
-                               f"{', '.join(MAGNITUDES.keys())}")
+    if not text:
+        raise InvalidParameter(f"a swept name is empty; known: {', '.join(GAINS)}, "
+                               f"{', '.join(MAGNITUDES.keys())} and the controllers' parameters")
     return text
+
+
+def check_names(names, specs) -> None:
+    """Refuse a swept name that is neither a gain, a magnitude nor a parameter that every swept
+    controller declares (one line naming it and what is known)."""
+    for name in names:
+        if name in GAINS or name in MAGNITUDES:
+            continue
+        lacking = [spec.label for spec in specs if name not in spec.parameters]
+        if len(lacking) == len(specs):
+            takes = "; ".join(f"{spec.label}: {', '.join(spec.parameters) or 'none'}" for spec in specs)
+            raise InvalidParameter(f"{name!r} cannot be swept; known: {', '.join(GAINS)}, "
+                                   f"{', '.join(MAGNITUDES.keys())}, and the controllers' parameters "
+                                   f"({takes})")
+        if lacking:
+            verb = "does" if len(lacking) == 1 else "do"
+            raise InvalidParameter(f"parameter {name!r} cannot be swept with "
+                                   f"{', '.join(map(repr, lacking))}, which {verb} not declare it; sweep "
+                                   "it with the controllers that do")
+
+
+def check_parameter_values(specs, systems, values: dict[str, list[float]], fixed: dict) -> None:
+    """Refuse a swept parameter's value (each grid value, each end of a range) that a
+    controller's own check refuses on a system it runs on."""
+    for name, options in values.items():
+        if name in GAINS or name in MAGNITUDES:
+            continue
+        for spec in specs:
+            own = {k: v for k, v in fixed.items() if k in spec.parameters}
+            for system in systems:
+                for value in options if spec.supports(system) else ():
+                    problem = parameter_problem(spec, system, {**own, name: value})
+                    if problem:
+                        raise InvalidParameter(problem)
+
+
+def units_of(names, specs) -> dict[str, str]:
+    """Each swept name's unit: 1/s for a gain, a magnitude's, else the declaring controller's."""
+    out = {}
+    for name in names:
+        if name in GAINS:
+            out[name] = "1/s"
+        elif name in MAGNITUDES:
+            out[name] = MAGNITUDES.get(name).unit
+        else:
+            out[name] = next((spec.parameters[name].unit for spec in specs if name in spec.parameters), "")
+    return out
 
 
 def parse_grid(entries: list[str]) -> dict[str, list[float]]:
@@ -84,10 +133,14 @@ def run_sweep(args: argparse.Namespace) -> int:
     if bool(args.grid) == bool(args.random):
         raise InvalidParameter("give either --grid NAME=V1,V2,... (a grid) or --random N with --range "
                                "NAME=LOW:HIGH (random samples)")
+    specs = [resolve(c) for c in args.controllers]
+    fixed = getattr(args, "param", None) or {}
+    check_given_parameters(specs, args.systems, fixed)
     if args.random:
         if not args.range:
             raise InvalidParameter("--random needs at least one --range NAME=LOW:HIGH")
         ranges = parse_ranges(args.range)
+        _check_swept(ranges, fixed, specs, args.systems)
         points = random_points(ranges, args.random, args.sample_seed)
         spec = {"ranges": {k: list(v) for k, v in ranges.items()}, "samples": args.random,
                 "sample_seed": args.sample_seed}
@@ -95,6 +148,7 @@ def run_sweep(args: argparse.Namespace) -> int:
         if args.range:
             raise InvalidParameter("--range goes with --random; a grid takes --grid only")
         grid = parse_grid(args.grid)
+        _check_swept(grid, fixed, specs, args.systems)
         points = grid_points(grid)
         spec = {"grid": grid}
     for name in args.systems:
@@ -102,24 +156,25 @@ def run_sweep(args: argparse.Namespace) -> int:
         conditions_of(name, points[0])  # a magnitude that does not apply to a system: refused now
         rates = [p.get("rate", DEFAULT_RATE) for p in points]
         check_timing(system.duration if args.duration is None else args.duration, min(rates), system.n)
-    cases = sweep_cases(args.systems, args.controllers, points, args.trajs, args.seeds)
+    cases = sweep_cases(args.systems, specs, points, args.trajs, args.seeds, fixed)
     if not cases:
         raise InvalidParameter("the sweep is empty: no controller supports the systems given")
     settings = {"duration": args.duration, "rate": DEFAULT_RATE, "k1": None, "k2": None, "match": True,
-                "sweep": spec}
+                "sweep": spec, **({"params": fixed} if fixed else {})}
     out = Path(args.out)
     rows = execute(out, cases, settings, args, run_point, "sweep", run_points, point_conditions)
     if rows is None:
         return 130
     swept = list(spec.get("grid") or spec["ranges"])
-    write_text(out / REPORT, "# flatloops sweep\n\n" + report(rows, swept))
+    units = units_of(swept, specs)
+    write_text(out / REPORT, "# flatloops sweep\n\n" + report(rows, swept, units))
     print(f"results: {out / 'results.jsonl'}\nreport: {out / REPORT}")
     if args.parquet:
         from flatloops.results import write_parquet
 
         print(f"parquet: {write_parquet(out)}")
     try:
-        figure(rows, swept, out / FIGURE)
+        figure(rows, swept, out / FIGURE, units)
         print(f"figure: {out / FIGURE}")
     except ImportError:
         print('sweep: no figure (matplotlib is not installed: pip install "flatloops[plot]")',
@@ -127,8 +182,13 @@ def run_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-def _unit(name: str) -> str:
-    return "1/s" if name in GAINS else MAGNITUDES.get(name).unit
+def _check_swept(values: dict, fixed: dict, specs, systems) -> None:
+    """The swept names and, for parameters, their values (a range by its two ends)."""
+    check_names(values, specs)
+    both = sorted(set(values) & set(fixed))
+    if both:
+        raise InvalidParameter(f"parameter {both[0]!r} is both swept and held fixed (--param); give it once")
+    check_parameter_values(specs, systems, {k: list(v) for k, v in values.items()}, fixed)
 
 
 def _good(runs: list[dict]) -> list[float]:
@@ -181,12 +241,14 @@ def curves(rows: list[dict], name: str) -> dict[tuple[str, str], dict[float, tup
     return out
 
 
-def report(rows: list[dict], swept: list[str]) -> str:
+def report(rows: list[dict], swept: list[str], units: dict[str, str] | None = None) -> str:
     """Markdown: for each swept name, median rms e13 per value and controller and the first value
-    at which more than half of a controller's runs fail; k1 x k2 heat maps when both are swept."""
+    at which more than half of a controller's runs fail; k1 x k2 heat maps when both are swept.
+    ``units``: each swept name's (default: :func:`units_of` with the built-in controllers)."""
+    units = units or units_of(swept, [resolve(name) for name in CONTROLLERS.keys()])
     parts = []
     for name in swept:
-        unit = _unit(name)
+        unit = units[name]
         table = curves(rows, name)
         values = sorted({v for c in table.values() for v in c})
         _, binned = binning(rows, name)
@@ -232,7 +294,7 @@ def heat_maps(rows: list[dict]) -> dict[tuple[str, str], dict[tuple[float, float
     return out
 
 
-def figure(rows: list[dict], swept: list[str], path: Path) -> None:
+def figure(rows: list[dict], swept: list[str], path: Path, units: dict[str, str]) -> None:
     """Robustness curves (median rms e13 against each swept value, per controller; a cross where
     most runs fail), written atomically to ``path``."""
     import matplotlib
@@ -252,7 +314,7 @@ def figure(rows: list[dict], swept: list[str], path: Path) -> None:
             if failed:
                 finite = [m for m in medians if math.isfinite(m)]
                 ax.plot(failed, [max(finite, default=1.0)] * len(failed), "x", color="red")
-        ax.set_xlabel(f"{name} [{_unit(name)}]")
+        ax.set_xlabel(f"{name} [{units[name]}]")
         ax.set_ylabel("median rms e13")
         ax.set_yscale("log")
         ax.grid(True, which="both", alpha=0.3)

@@ -33,25 +33,30 @@ def case_key(case: dict) -> str:
     return key
 
 
-def matrix(systems, controllers, scenarios, trajectories, seeds: int) -> list[dict]:
+def matrix(systems, controllers, scenarios, trajectories, seeds: int, params=None) -> list[dict]:
     """Every case; a random scenario gets seeds 0..seeds-1, the others seed 0.
 
     ``controllers`` are labels (strings) or :class:`ControllerSpec`; a controller that declares
-    the systems it supports gets cases on those only.
+    the systems it supports gets cases on those only. ``params``: controller parameters by name;
+    each case gets (as ``params``) those its controller declares (specs only).
     """
+    params = params or {}
     cases = []
     for system in systems:
         for scenario in scenarios:
             random = is_random(scenario, system)
             for controller in controllers:
+                own = {}
                 if isinstance(controller, ControllerSpec):
                     if not controller.supports(system):
                         continue
+                    own = {k: v for k, v in params.items() if k in controller.parameters}
                     controller = controller.label
                 for trajectory in trajectories:
                     for seed in range(seeds if random else 1):
-                        cases.append({"system": system, "controller": controller, "scenario": scenario,
-                                      "trajectory": trajectory, "seed": seed})
+                        case = {"system": system, "controller": controller, "scenario": scenario,
+                                "trajectory": trajectory, "seed": seed}
+                        cases.append(dict(case, params=own) if own else case)
     return cases
 
 
@@ -74,7 +79,8 @@ def case_arguments(case: dict, duration: float | None = None, controller=None) -
     suite case."""
     return {"system": case["system"], "trajectory": case["trajectory"], "duration": duration,
             "controller": case["controller"] if controller is None else controller,
-            "scenarios": tuple(case["scenario"].split("+")), "seed": case["seed"]}
+            "scenarios": tuple(case["scenario"].split("+")), "seed": case["seed"],
+            "params": case.get("params")}
 
 
 def case_conditions(case: dict):
@@ -122,7 +128,7 @@ def result_row(case: dict, result, wall_time: float, record_dir: str | Path | No
 
 
 def evaluate(controller, system: str = "arm", trajectories=None, scenarios=("nominal",), seeds: int = 1,
-             duration: float | None = None) -> list[dict]:
+             duration: float | None = None, params: dict | None = None) -> list[dict]:
     """Run ``controller`` the way ``python -m bench suite`` does and return the rows.
 
     Args:
@@ -134,6 +140,8 @@ def evaluate(controller, system: str = "arm", trajectories=None, scenarios=("nom
         scenarios: scenario names; ``"a+b"`` composes.
         seeds: seeds per random scenario (noise): 0..seeds-1.
         duration: simulated time per run [s] (default: each system's).
+        params: the controller's own parameters by name (``setup.params``; each row carries
+            them as ``params``).
 
     Returns:
         One row per case (see the module docstring), in the suite's order.
@@ -154,5 +162,6 @@ def evaluate(controller, system: str = "arm", trajectories=None, scenarios=("nom
             conditions = compose(tuple(scenario.split("+")), name)
             check_timing(sys_.duration if duration is None else duration, conditions.rate or DEFAULT_RATE,
                          sys_.n)
-        plan += matrix([name], [spec], scenarios, numbers, seeds)
+        plan += [dict(case, params=dict(params)) if params else case
+                 for case in matrix([name], [spec], scenarios, numbers, seeds)]
     return [run_row(case, duration, controller=spec) for case in plan]

@@ -122,9 +122,10 @@ def load(folder: str | Path):
     """The rows of the suite or sweep in ``folder`` (or of a ``results.jsonl`` file) as a pandas
     DataFrame, one row per run: the case columns, ``status``, ``failure``, ``wall_time``, one
     column per metric (``peak_u`` split into ``peak_u_1``, ``peak_u_2``, ...; a failed run's
-    metrics are missing values) and, for a sweep, one ``point_NAME`` column per swept name (its
-    value, missing where a point does not set it). Needs pandas (``pip install
-    "flatloops[analysis]"``).
+    metrics are missing values), for a sweep one ``point_NAME`` column per swept name (its
+    value, missing where a point does not set it), and one ``param_NAME`` column per controller
+    parameter given with ``--param`` (missing for the controllers that do not declare it).
+    Needs pandas (``pip install "flatloops[analysis]"``).
 
     Raises:
         InvalidParameter: no results there, pandas missing, or a file that is not a results file.
@@ -142,6 +143,7 @@ def load(folder: str | Path):
     for row in read_results(path).rows:
         record = {k: row[k] for k in ROW_KEYS if k != "metrics"}
         record.update({f"point_{name}": value for name, value in row.get("point", {}).items()})
+        record.update({f"param_{name}": value for name, value in row.get("params", {}).items()})
         for name, value in (row["metrics"] or {}).items():
             if isinstance(value, list):
                 record.update({f"{name}_{i + 1}": v for i, v in enumerate(value)})

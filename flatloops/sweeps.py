@@ -1,12 +1,14 @@
 """Sweeps: the suite's rows over a grid (or random samples) of gains and scenario magnitudes.
 
 A *point* is a dict of values by name: the gains ``k1``, ``k2`` (and ``k3``, ``k4`` of longer
-chains), one value for every axis, and the magnitudes of :data:`MAGNITUDES`, each a physical
+chains), one value for every axis, the magnitudes of :data:`MAGNITUDES`, each a physical
 quantity with its unit (a payload mass, a current speed, a noise level as a multiple of the
-``noise`` scenario's, a control rate, a delay). A sweep case is a suite case with scenario
-``sweep`` and its ``point``; :func:`run_point` runs it through :func:`flatloops.case.run_case`
-(the point's magnitudes as :class:`~flatloops.scenarios.Conditions`, its gains as the run's
-gains), and its row is the suite's row plus ``point``.
+``noise`` scenario's, a control rate, a delay), and the controller's own parameters
+(``Controller.parameters``: any other name, e.g. ``bandwidth`` of ``flatness-dob``). A sweep
+case is a suite case with scenario ``sweep`` and its ``point``; :func:`run_point` runs it
+through :func:`flatloops.case.run_case` (the point's magnitudes as
+:class:`~flatloops.scenarios.Conditions`, its gains as the run's gains, its parameters and
+those held fixed as the controller's ``params``), and its row is the suite's row plus ``point``.
 """
 
 from __future__ import annotations
@@ -88,10 +90,16 @@ MAGNITUDES.register("delay", Magnitude("samples", "samples between computing and
 
 
 def check_value(name: str, value: float) -> None:
-    """Refuse a value no run could take (one line naming it and what is allowed)."""
+    """Refuse a value no run could take (one line naming it and what is allowed); any name
+    that is neither a gain nor a magnitude is a controller parameter, checked here for being
+    finite and by its own check when the controller is built."""
     if name in GAINS:
         if not (math.isfinite(value) and value > 0):
             raise InvalidParameter(f"gain {name} = {value:g} is not allowed: gains must be > 0 [1/s]")
+        return
+    if name not in MAGNITUDES:
+        if not math.isfinite(value):
+            raise InvalidParameter(f"parameter {name} = {value:g} is not allowed: it must be finite")
         return
     magnitude = MAGNITUDES.get(name)
     if not math.isfinite(value) or value < 0 or (name in ("rate", "inertia_scale") and value == 0):
@@ -118,7 +126,7 @@ def random_points(ranges: dict[str, tuple[float, float]], samples: int, seed: in
         point = {}
         for name, (lo, hi) in ranges.items():
             value = float(rng.uniform(lo, hi))
-            if name not in GAINS and MAGNITUDES.get(name).whole:
+            if name in MAGNITUDES and MAGNITUDES.get(name).whole:
                 value = float(round(value))
             check_value(name, value)
             point[name] = value
@@ -131,8 +139,10 @@ def point_key(point: dict) -> str:
     return ",".join(f"{name}={point[name]:.12g}" for name in sorted(point))
 
 
-def sweep_cases(systems, controllers, points, trajectories, seeds: int) -> list[dict]:
-    """Every (system, controller, point, trajectory, seed); seeds where the point has noise."""
+def sweep_cases(systems, controllers, points, trajectories, seeds: int, params=None) -> list[dict]:
+    """Every (system, controller, point, trajectory, seed); seeds where the point has noise.
+    ``params``: controller parameters held fixed; each case gets (as ``params``) those its
+    controller declares."""
     from flatloops.controllers import resolve
 
     cases = []
@@ -141,12 +151,14 @@ def sweep_cases(systems, controllers, points, trajectories, seeds: int) -> list[
             spec = resolve(controller)
             if not spec.supports(system):
                 continue
+            own = {k: v for k, v in (params or {}).items() if k in spec.parameters}
             for point in points:
                 noisy = point.get("noise", 0) > 0
                 for trajectory in trajectories:
                     for seed in range(seeds if noisy else 1):
-                        cases.append({"system": system, "controller": spec.label, "scenario": "sweep",
-                                      "trajectory": trajectory, "seed": seed, "point": dict(point)})
+                        case = {"system": system, "controller": spec.label, "scenario": "sweep",
+                                "trajectory": trajectory, "seed": seed, "point": dict(point)}
+                        cases.append(dict(case, params=own) if own else case)
     return cases
 
 
@@ -154,9 +166,17 @@ def conditions_of(system: str, point: dict) -> Conditions:
     """The perturbations of ``point``'s magnitudes on ``system``, composed."""
     out = Conditions()
     for name, value in point.items():
-        if name not in GAINS:
+        if name in MAGNITUDES:
             out = out.merge(MAGNITUDES.get(name).conditions(system, value))
     return out
+
+
+def parameters_of(case: dict) -> dict:
+    """The controller parameters of a sweep case: those held fixed (``case["params"]``) and the
+    point's names that are neither gains nor magnitudes (swept parameters)."""
+    point = case["point"]
+    swept = {name: value for name, value in point.items() if name not in GAINS and name not in MAGNITUDES}
+    return {**case.get("params", {}), **swept}
 
 
 def run_point(case: dict, duration: float | None = None, record_dir: str | Path | None = None) -> dict:
@@ -177,7 +197,7 @@ def point_arguments(case: dict, duration: float | None = None) -> dict:
     return {"system": system, "trajectory": case["trajectory"], "duration": duration, "k1": point.get("k1"),
             "k2": point.get("k2"), "controller": case["controller"], "seed": case["seed"],
             "k_more": more if any(m is not None for m in more) else None,
-            "conditions": conditions_of(system.name, point)}
+            "conditions": conditions_of(system.name, point), "params": parameters_of(case) or None}
 
 
 def point_conditions(case: dict) -> Conditions:

@@ -321,6 +321,20 @@ def test_evaluate_refuses_bad_input_before_running():
         evaluate("flatness", scenarios=["windy"])
 
 
+def test_evaluate_gives_the_controller_its_parameters():
+    from flatloops.case import run_case
+    from flatloops.io import finite_or_none
+
+    (row,) = evaluate("flatness-i", trajectories=[3], duration=2.0, params={"k0": 2.5})
+    assert row["params"] == {"k0": 2.5}
+    assert row["metrics"] == finite_or_none(run_case("arm", 3, 2.0, controller="flatness-i",
+                                                     params={"k0": 2.5}).metrics.as_dict())
+    (default,) = evaluate("flatness-i", trajectories=[3], duration=2.0)
+    assert default["metrics"] != row["metrics"] and "params" not in default
+    (refused,) = evaluate("flatness", trajectories=[3], duration=2.0, params={"k0": 2.5})
+    assert refused["status"] == "error" and "has no parameter 'k0'" in refused["failure"]
+
+
 def test_resolve_labels_a_factory_by_its_name_or_its_qualified_name():
     assert resolve(SuccessiveLoops).label == "flatness"
     assert resolve(BareArray).label == f"{__name__}:BareArray"

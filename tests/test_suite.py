@@ -3,6 +3,7 @@ the reduced CI matrix held to its thresholds."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import signal
 import subprocess
@@ -94,6 +95,12 @@ BAD = [
     (["--trajs", "0-3"], "argument --trajs: '0-3': trajectories are numbered 1-8, low to high"),
     (["--systems", "boat"], "argument --systems: unknown system 'boat'; known: arm, auv, ur5, panda, "
      "flexarm, flexarm-stiff"),
+    (["--controllers", "flatness,smc", "--param", "bandwidth=3"],
+     "no controller given has parameter 'bandwidth' (flatness: none; smc: boundary_layer, switching_gain)"),
+    (["--controllers", "smc", "--param", "boundary_layer=-1"],
+     "controller 'smc': parameter boundary_layer = -1 rad/s or m/s is not allowed: it must be > 0 "
+     "and finite"),
+    (["--param", "k0=x"], "argument --param: 'k0=x': 'x' is not a number"),
 ]
 
 
@@ -240,3 +247,39 @@ def test_on_a_terminal_the_suite_shows_a_bar_with_rate_and_time_left(tmp_path):
     assert proc.returncode == 0, text
     assert "4/4" in text and "run/s" in text and "<" in text  # count, rate, elapsed<left
     assert "[   1/4" not in text  # not the log lines
+
+
+def test_param_reaches_the_controllers_that_declare_it_and_only_them(tmp_path):
+    """``suite --param``: smc's rows are the single runs with that parameter, flatness's the
+    runs without it (it declares none); the manifest keeps it, so resuming with another value
+    is refused; the leaderboard says what ran."""
+    from flatloops.case import run_case
+    from flatloops.io import finite_or_none
+
+    out = tmp_path / "s"
+    argv = ["--systems", "arm", "--controllers", "flatness,smc", "--scenarios", "nominal", "--trajs", "1-4",
+            "--duration", "2", "--jobs", "2"]
+    proc = run_bench("suite", *argv, "--param", "boundary_layer=0.004", "--out", str(out), cwd=tmp_path,
+                     timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    rows = rows_of(out / "results.jsonl")
+    assert len(rows) == 8 and all(r["status"] == "ok" for r in rows)
+    for row in rows:
+        params = {"boundary_layer": 0.004} if row["controller"] == "smc" else None
+        assert row.get("params") == params
+        single = run_case("arm", row["trajectory"], 2.0, controller=row["controller"], params=params)
+        assert row["metrics"] == finite_or_none(single.metrics.as_dict())
+    default = run_case("arm", 3, 2.0, controller="smc")
+    smc3 = next(r for r in rows if r["controller"] == "smc" and r["trajectory"] == 3)
+    assert smc3["metrics"]["effort"] != finite_or_none(default.metrics.as_dict())["effort"]  # it acted
+    assert json.loads((out / "suite.json").read_text())["settings"]["params"] == {"boundary_layer": 0.004}
+    assert "Controller parameters: boundary_layer = 0.004 (smc)." in (out / "leaderboard.md").read_text()
+    if importlib.util.find_spec("pandas"):
+        from flatloops.results import load
+
+        frame = load(out)
+        assert (frame[frame.controller == "smc"].param_boundary_layer == 0.004).all()
+        assert frame[frame.controller == "flatness"].param_boundary_layer.isna().all()
+    again = run_bench("suite", *argv, "--param", "boundary_layer=0.01", "--out", str(out), "--resume",
+                      cwd=tmp_path)
+    assert again.returncode == 2 and "was run with params = " in again.stderr, again.stderr

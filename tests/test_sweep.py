@@ -37,6 +37,49 @@ def test_a_points_gains_are_the_runs_gains():
     assert row["metrics"] == finite_or_none(direct.metrics.as_dict())
 
 
+def test_a_points_parameters_and_the_fixed_ones_are_the_runs_parameters():
+    """A swept parameter (a point's name that is neither gain nor magnitude) and one held fixed
+    (the case's ``params``) reach the controller as ``run_case(params=...)`` gives them."""
+    row = run_point(dict(_case({"bandwidth": 30.0}, controller="flatness-dob")), duration=3.0)
+    direct = run_case("arm", 3, 3.0, controller="flatness-dob", params={"bandwidth": 30.0})
+    default = run_case("arm", 3, 3.0, controller="flatness-dob")
+    assert row["metrics"] == finite_or_none(direct.metrics.as_dict())
+    assert row["metrics"] != finite_or_none(default.metrics.as_dict())  # the parameter acted
+    fixed = dict(_case({"k1": 4.0}, controller="smc"), params={"boundary_layer": 0.01})
+    both = run_case("arm", 3, 3.0, k1=4.0, controller="smc", params={"boundary_layer": 0.01})
+    assert run_point(fixed, duration=3.0)["metrics"] == finite_or_none(both.metrics.as_dict())
+
+
+def test_a_batched_parameter_sweep_is_the_one_run_rows(monkeypatch):
+    """Copies with different parameter values step in one batch (the values stacked as columns)
+    and give the rows of the runs one by one."""
+    from flatloops import batch_rows
+    from flatloops.sweeps import run_points, sweep_cases
+
+    batches = []
+    simulate = batch_rows._simulate
+    monkeypatch.setattr(batch_rows, "_simulate", lambda members, *a: batches.append(len(members))
+                        or simulate(members, *a))
+    points = grid_points({"boundary_layer": [0.002, 0.01, 0.05, 0.2]})
+    cases = sweep_cases(["arm", "auv"], ["smc"], points, [3], 1, {"switching_gain": 4.0})
+    batched = run_points(cases, duration=2.0)
+    assert batches == [4, 4]  # per system, every value in one batch
+    for case, row in zip(cases, batched, strict=True):
+        alone = run_point(case, duration=2.0)
+        assert {k: v for k, v in row.items() if k != "wall_time"} == {
+            k: v for k, v in alone.items() if k != "wall_time"}
+    assert len({row["metrics"]["effort"] for row in batched}) == 8  # every value a different run
+
+
+def test_a_parameter_sweep_reports_its_unit(tmp_path):
+    proc = run_bench("sweep", "--controllers", "flatness-dob", "--grid", "bandwidth=5,40", "--duration", "2",
+                     "--out", str(tmp_path / "s"), cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    report = (tmp_path / "s" / "sweep.md").read_text()
+    assert "#### median rms e13 against bandwidth [rad/s]" in report
+    assert "| arm | flatness-dob | " in report
+
+
 def test_payload_and_current_reach_the_plant():
     light, heavy = (run_point(_case({"payload_mass": m}), duration=3.0) for m in (0.0, 0.3))
     assert heavy["metrics"]["rms_e13"] > 100 * light["metrics"]["rms_e13"]
@@ -65,6 +108,18 @@ BAD = [
     (["--random", "5"], "--random needs at least one --range NAME=LOW:HIGH"),
     (["--random", "5", "--range", "k1=3:1"], "--range 'k1=3:1' is not NAME=LOW:HIGH with LOW < HIGH"),
     ([], "give either --grid NAME=V1,V2,... (a grid) or --random N"),
+    (["--grid", "bandwidth=5,20"], "'bandwidth' cannot be swept; known: k1, k2, k3, k4, payload_mass, "
+     "inertia_scale, current, noise, bias, rate, delay, and the controllers' parameters (flatness: none)"),
+    (["--controllers", "flatness,flatness-dob", "--grid", "bandwidth=5,20"],
+     "parameter 'bandwidth' cannot be swept with 'flatness', which does not declare it"),
+    (["--controllers", "flatness-dob", "--grid", "bandwidth=5,1e4"],
+     "controller 'flatness-dob': parameter bandwidth = 10000 rad/s is not allowed: it must be > 0 and below"),
+    (["--controllers", "flatness-dob", "--random", "3", "--range", "bandwidth=0:5"],
+     "parameter bandwidth = 0 rad/s is not allowed"),
+    (["--controllers", "flatness-dob", "--grid", "bandwidth=5", "--param", "bandwidth=3"],
+     "parameter 'bandwidth' is both swept and held fixed (--param); give it once"),
+    (["--grid", "k1=5", "--param", "boundary_layer=3"],
+     "no controller given has parameter 'boundary_layer' (flatness: none)"),
 ]
 
 

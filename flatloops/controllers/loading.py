@@ -58,6 +58,12 @@ class ControllerSpec:
     def supports(self, system: str) -> bool:
         return self.systems is None or system in self.systems
 
+    @property
+    def parameters(self) -> dict:
+        """The parameters its class declares (``Controller.parameters``; {} for a factory that
+        declares none)."""
+        return dict(getattr(self.factory, "parameters", None) or {})
+
     def build(self, setup):
         """A fresh controller for one run; its construction failing is a one-line error."""
         try:
@@ -76,6 +82,29 @@ class ControllerSpec:
             raise InvalidParameter(f"controller {self.label!r} has no parameter {unknown[0]!r}; "
                                    f"it takes: {', '.join(declared) or 'none'}")
         return controller
+
+
+def check_parameters(specs: list[ControllerSpec], systems: list[str], names) -> None:
+    """Refuse a parameter name that none of ``specs`` declares (one line naming it and what
+    each declares): the suite and sweeps give each controller the parameters it declares."""
+    for name in names:
+        if not any(name in spec.parameters for spec in specs):
+            takes = "; ".join(f"{spec.label}: {', '.join(spec.parameters) or 'none'}" for spec in specs)
+            raise InvalidParameter(f"no controller given has parameter {name!r} ({takes})")
+
+
+def parameter_problem(spec: ControllerSpec, system: str, params: dict) -> str | None:
+    """Why ``params`` (names ``spec`` declares) cannot run on ``system``, or None: each value
+    checked by the parameter's own check on the system's default setup."""
+    from flatloops.controllers.base import Setup
+
+    setup = Setup.of(system, params=params)
+    for name in params:
+        try:
+            spec.parameters[name].value(name, setup)
+        except InvalidParameter as exc:
+            return f"controller {spec.label!r}: {exc}"
+    return None
 
 
 def resolve(spec) -> ControllerSpec:
