@@ -23,7 +23,8 @@ from flatloops.trajectories.base import Reference, Reference4
 
 SYSTEM_NAMES = ("arm", "auv", "ur5", "panda", "flexarm", "flexarm-stiff")
 #: the built-in laws whose step takes columns, by the systems where their model does
-COLUMN_LAWS = ("flatness", "backstepping", "ctc", "pd", "smc", "flatness-i", "flatness-dob", "adaptive")
+COLUMN_LAWS = ("flatness", "backstepping", "ctc", "pd", "smc", "flatness-i", "flatness-dob", "adaptive",
+               "rigid-ctc", "composite", "flat-ff-pd")
 RUN_FIELDS = ("t", "x13_ref", "u", "e13", "e46", "lyapunov")
 
 

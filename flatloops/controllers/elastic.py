@@ -17,7 +17,9 @@ what a practitioner would use instead, each with gains matched to the flatness g
   :math:`u = J\ddot\theta_d + K(\theta_d - q_d) + J(K_3 K_4(\theta_d - \theta) +
   (K_3 + K_4)(\dot\theta_d - \dot\theta))` (the motor's poles at the inner gains).
 
-All three report no virtual control (their metrics for e46 and V are absent).
+All three report no virtual control (their metrics for e46 and V are absent). Their ``step``
+takes columns (:mod:`flatloops.controllers.vectorised`): Pinocchio and the RNEA jets per copy
+(the single run's very calls), the rest elementwise.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from flatloops.columns import matvec, per_copy
 from flatloops.controllers.base import Controller, ControlOutput
 
 FLEX_SYSTEMS = ("flexarm", "flexarm-stiff")
@@ -39,15 +42,25 @@ class _ElasticBaseline(Controller):
         self.gains = setup.gains
         self._pin = (self.model.pin_model, self.model.pin_model.createData())
         self.k, self.j = self.model.stiffness, self.model.rotor_inertia
+        self.k1, self.k2 = self.gains.k1, self.gains.k2
 
     def _rigid_ctc(self, angle, rate, ref, extra_inertia=0.0):
-        k1, k2 = self.gains.k1, self.gains.k2
+        r""":math:`(M + J) a + C \dot q + G` [N m] with the rigid law's acceleration a; for
+        columns (n, copies) Pinocchio per copy and the rest elementwise (``matvec`` per copy)."""
+        k1, k2 = self.k1, self.k2
         a = ref.a - (k1 + k2) * (rate - ref.v) - (k1 * k2) * (angle - ref.p)
         model, data = self._pin
+        extra = np.diag(extra_inertia * np.ones(len(angle)))
+        if angle.ndim == 2:
+            q, dq = np.ascontiguousarray(angle.T), np.ascontiguousarray(rate.T)
+            m = np.array([pin.crba(model, data, c).copy() for c in q])  # (copies, n, n)
+            m = np.triu(m) + np.swapaxes(np.triu(m, 1), -1, -2)
+            bias = np.array([pin.nonLinearEffects(model, data, c, d).copy()
+                             for c, d in zip(q, dq, strict=True)])
+            return matvec(m + extra, a) + bias.T
         m = pin.crba(model, data, angle)
         m = np.triu(m) + np.triu(m, 1).T
-        return (m + np.diag(extra_inertia * np.ones(len(angle)))) @ a + pin.nonLinearEffects(
-            model, data, angle, rate)
+        return (m + extra) @ a + pin.nonLinearEffects(model, data, angle, rate)
 
 
 class RigidComputedTorque(_ElasticBaseline):
@@ -56,12 +69,15 @@ class RigidComputedTorque(_ElasticBaseline):
     name = "rigid-ctc"
     description = "elastic arm: rigid computed torque on the motor side (springs ignored)"
 
+    columns = True  #: step takes columns (flatloops.controllers.vectorised)
+    column_constants = ("k1", "k2")
     GAIN_FRACTION = 0.25
 
     def __init__(self, setup):
         super().__init__(setup)
         fraction = self.GAIN_FRACTION
         self.gains = type(setup.gains)(setup.gains.k1 * fraction, setup.gains.k2 * fraction)
+        self.k1, self.k2 = self.gains.k1, self.gains.k2
 
     def step(self, t, x13, x46, ref):
         n = len(ref.p)
@@ -73,6 +89,9 @@ class Composite(_ElasticBaseline):
 
     name = "composite"
     description = "elastic arm: rigid computed torque on the links plus spring-rate damping (Spong 1987)"
+
+    columns = True  #: step takes columns (flatloops.controllers.vectorised)
+    column_constants = ("k1", "k2", "kv")
 
     def __init__(self, setup):
         super().__init__(setup)
@@ -89,6 +108,9 @@ class FlatFeedforwardPD(_ElasticBaseline):
     name = "flat-ff-pd"
     description = "elastic arm: exact flat feed-forward along the reference plus PD on the motor"
 
+    columns = True  #: step takes columns (flatloops.controllers.vectorised)
+    column_constants = ("k", "j", "kp", "kd")
+
     def __init__(self, setup):
         super().__init__(setup)
         k3, k4 = (self.gains.more + (self.gains.k2, self.gains.k2))[:2]
@@ -97,7 +119,9 @@ class FlatFeedforwardPD(_ElasticBaseline):
     def step(self, t, x13, x46, ref):
         n = len(ref.p)
         p, v, a, j, s = ref
-        tau = self.model.jets.torque(np.array([p, v, a]), np.array([v, a, j]), np.array([a, j, s]))
+        jets = (np.array([p, v, a]), np.array([v, a, j]), np.array([a, j, s]))
+        # columns: the jets along each copy's reference, per copy
+        tau = per_copy(self.model.jets.torque, *jets) if p.ndim == 2 else self.model.jets.torque(*jets)
         theta_d, dtheta_d, ddtheta_d = p + tau[0] / self.k, v + tau[1] / self.k, a + tau[2] / self.k
         u = (self.j * ddtheta_d + self.k * (theta_d - p) + self.kp * (theta_d - x13[n:])
              + self.kd * (dtheta_d - x46[n:]))
