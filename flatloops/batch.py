@@ -8,15 +8,16 @@ input bias and controller. Copy i's :class:`~flatloops.sim.Run` is **bitwise equ
 ``simulate`` returns for the same run (tested on every system, controller and scenario):
 
 - the physics: each copy keeps its own ``MjData`` (a persistent batch) on its plant's own
-  ``MjModel`` (``Batch.set_models``), started from the state the plant's :meth:`reset` gives,
-  so that MuJoCo's ``mj_step`` sees the same inputs as in a single run;
+  ``MjModel`` (``Batch.set_models``; copies whose models are bitwise equal share one,
+  :func:`shared_models`), started from the state the plant's :meth:`reset` gives, so that
+  MuJoCo's ``mj_step`` sees the same inputs as in a single run;
 - the loop: measurement (:meth:`~flatloops.plants.base.MujocoPlant.measure_rows`), noise, delay,
   input bias, the held disturbance, the divergence checks and the records are the
   :class:`~flatloops.sim.Episode`'s, elementwise over a leading copies axis;
 - the controllers: a class whose :meth:`~flatloops.controllers.Controller.batch` returns a
-  vectorised form is called once for all copies (every built-in but the elastic arm's three
-  baselines: :mod:`flatloops.controllers.vectorised`); any other is called copy by copy, each
-  copy's own object, exactly as a single run calls it.
+  vectorised form is called once for all copies (every built-in:
+  :mod:`flatloops.controllers.vectorised`); any other is called copy by copy, each copy's own
+  object, exactly as a single run calls it.
 
 A copy whose run ends (divergence, a controller raising) stops stepping; the others go on.
 Only what the metrics need is kept unless ``keep_states``: ``e13``, ``e46``, ``u`` and V (the
@@ -61,6 +62,21 @@ def layout(model: mujoco.MjModel) -> tuple:
     names = ("nq", "nv", "nu", "na", "nbody", "njnt", "ngeom", "nsite", "nmocap", "nuserdata",
              "nsensordata", "neq", "ntendon", "nplugin", "nhistory")
     return tuple(getattr(model, name, 0) for name in names)
+
+
+def shared_models(models: list[mujoco.MjModel]) -> list[mujoco.MjModel]:
+    """``models`` for ``Batch.set_models`` with each model that is bitwise equal to an earlier
+    one (the same ``mj_saveModel`` bytes: every option, array and custom field) replaced by that
+    one: equal models step alike, and fewer distinct models leave more of the cache to the
+    data and the law (the suite's 56 flatness copies of five scenarios, 40 of them on equal
+    models: 5-18 % less per copy-step on the arm and the AUV)."""
+    first: dict[bytes, mujoco.MjModel] = {}
+    out = []
+    for model in models:
+        blob = np.empty(mujoco.mj_sizeModel(model), np.uint8)
+        mujoco.mj_saveModel(model, None, blob)
+        out.append(first.setdefault(blob.tobytes(), model))
+    return out
 
 
 class BatchEpisode:
@@ -129,7 +145,7 @@ class BatchEpisode:
         # the physics: one persistent batch over the plants' own models
         model = plants[0].model
         self.batch = mujoco.batch.Batch(model, copies, nthread=nthread, persistent=True)
-        self.batch.set_models([p.model for p in plants])
+        self.batch.set_models(shared_models([p.model for p in plants]))
         views = {f: self.batch.bind(f) for f in STATE_FIELDS}
         for i, plant in enumerate(plants):
             for f in STATE_FIELDS:

@@ -292,3 +292,19 @@ def test_a_model_that_can_collide_or_is_limited_keeps_its_constraint_stage():
         assert not constraint_free(mujoco.MjModel.from_xml_string(base.format(c=c, j=j, g=g))), (j, g)
     off = base.format(c="disable", j='limited="false"', g='contype="1" conaffinity="1"')
     assert constraint_free(mujoco.MjModel.from_xml_string(off))  # contacts disabled: no contact
+
+
+def test_copies_on_equal_models_share_one_and_only_those():
+    from flatloops.batch import shared_models
+
+    plants = [_start("auv", "flatness", scenario, 3).case.plant for scenario in
+              ("nominal", "noise", "mismatch", "nominal", "saturation")]
+    try:
+        models = shared_models([p.model for p in plants])
+        assert models[0] is plants[0].model and models[1] is plants[0].model and models[3] is plants[0].model
+        assert models[2] is plants[2].model and models[4] is plants[4].model  # other models: their own
+        plants[3].model.body_mass[1] += 1e-12  # one bit of one mass: no longer the same model
+        assert shared_models([p.model for p in plants])[3] is plants[3].model
+    finally:
+        for p in plants:
+            p.close()
