@@ -193,7 +193,7 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
         f["controllers"] = _registry_costs(system, states, ref, ref_t, repeat)
         f["rollout"] = _rollout_floor(plant, x13, x46, substeps, min(steps, 2000), repeat)
     f["batched"] = _batched(system, min(steps, 2000) / RATE, 1, repeat)
-    f["batched_physics"] = _batched_physics(system, min(steps, 2000), repeat)
+    f["batched_physics"] = _batched_physics(system, min(steps, 2000) / RATE, repeat)
     f["batched_2"] = _batched(system, min(steps, 2000) / RATE, 2, repeat)
     result = run_case(system, TRAJECTORY, duration, RATE)
     with tempfile.TemporaryDirectory() as folder:
@@ -230,42 +230,69 @@ def _rollout_floor(plant, x13, x46, substeps: int, steps: int, repeat: int) -> f
 BATCH_COPIES = 64
 
 
+def _batch_cases(system, duration: float):
+    """BATCH_COPIES ``flatness`` cases (nominal, trajectories 1-8 in turn), started."""
+    from flatloops.case import start_case
+
+    return [start_case(system, 1 + i % 8, duration) for i in range(BATCH_COPIES)]
+
+
+def _run_batch(started, threads: int):
+    from flatloops.batch import simulate_batch
+
+    cases = [s.case for s in started]
+    try:
+        return simulate_batch([c.plant for c in cases], [s.law for s in started],
+                              [c.reference for c in cases], cases[0].t, cases[0].rate,
+                              [c.trajectory.initial_state() for c in cases], nthread=threads)
+    finally:
+        for c in cases:
+            c.plant.close()
+
+
 def _batched(system, duration: float, threads: int, repeat: int) -> float:
     """Per copy and control step [s]: :func:`~flatloops.batch.simulate_batch` of BATCH_COPIES
     ``flatness`` copies (nominal, trajectories 1-8 in turn) on ``threads`` MuJoCo threads."""
-    from flatloops.batch import simulate_batch
-    from flatloops.case import start_case
-
     def once() -> float:
-        started = [start_case(system, 1 + i % 8, duration) for i in range(BATCH_COPIES)]
-        cases = [s.case for s in started]
+        started = _batch_cases(system, duration)
         begun = time.perf_counter()
-        try:
-            simulate_batch([c.plant for c in cases], [s.law for s in started], [c.reference for c in cases],
-                           cases[0].t, cases[0].rate, [c.trajectory.initial_state() for c in cases],
-                           nthread=threads)
-        finally:
-            for c in cases:
-                c.plant.close()
-        return (time.perf_counter() - begun) / (BATCH_COPIES * (len(cases[0].t)))
+        _run_batch(started, threads)
+        return (time.perf_counter() - begun) / (BATCH_COPIES * (len(started[0].case.t)))
 
     return min(once() for _ in range(repeat))
 
 
-def _batched_physics(system, steps: int, repeat: int) -> float:
-    """Per copy and control step [s]: the same BATCH_COPIES plants in one persistent batch on 1
-    thread, stepped with a constant input and no law: the physics share of the batched path."""
+def _batched_physics(system, duration: float, repeat: int) -> float:
+    """Per copy and control step [s]: the physics share of :func:`_batched` on 1 thread: the same
+    plants in one persistent batch (on shared models, as the batched path), started where the
+    batched run started and stepped open loop with the inputs it applied, so that MuJoCo follows
+    the very same motion (a plant left to itself can fall into its joint limits, whose
+    constraints cost more than the motion the suite measures)."""
     import mujoco.batch
 
-    plants = [system.make_plant() for _ in range(BATCH_COPIES)]
+    from flatloops.batch import STATE_FIELDS, shared_models
+
+    runs = _run_batch(_batch_cases(system, duration), 1)
+    inputs = np.stack([r.u for r in runs], axis=1)  # (steps + 1, copies, n)
+    started = _batch_cases(system, duration)
+    plants = [s.case.plant for s in started]
     try:
         substeps = {p.set_timestep_for(1.0 / RATE) for p in plants}.pop()
+        for s in started:
+            s.case.plant.reset(*s.case.trajectory.initial_state())
         batch = mujoco.batch.Batch(plants[0].model, BATCH_COPIES, nthread=1, persistent=True)
-        batch.set_models([p.model for p in plants])
-        batch.forward()
+        batch.set_models(shared_models([p.model for p in plants]))
+        views = {f: batch.bind(f) for f in STATE_FIELDS}
+        initial = {f: np.array([getattr(p.data, f) for p in plants]) for f in STATE_FIELDS}
+        ctrl, act = batch.bind("ctrl"), plants[0].actuator_index
+        steps = len(inputs) - 1
 
         def run():
-            for _ in range(steps):
+            for f in STATE_FIELDS:
+                views[f][:] = initial[f]
+            batch.forward()
+            for k in range(steps):
+                ctrl[:, act] = inputs[k]
                 batch.step(nstep=substeps)
         return _best(repeat, run) / (BATCH_COPIES * steps)
     finally:
