@@ -23,7 +23,7 @@ from bench.executors import EXECUTORS, each
 from bench.leaderboard import leaderboard, ratio_table
 from flatloops.batch_rows import plan
 from flatloops.controllers import CONTROLLERS, resolve
-from flatloops.controllers.loading import check_parameters, parameter_problem
+from flatloops.controllers.loading import check_parameters
 from flatloops.errors import InvalidParameter
 from flatloops.evaluation import case_conditions, case_key, matrix, run_row, run_rows
 from flatloops.io import ensure_writable, write_text
@@ -100,18 +100,6 @@ def suite_settings(args: argparse.Namespace) -> dict:
     return dict(settings, params=args.param) if getattr(args, "param", None) else settings
 
 
-def check_given_parameters(specs, systems, params: dict) -> None:
-    """Refuse, before any run, a parameter no controller declares or a value a controller's
-    check refuses on a system it runs on (one line, exit 2)."""
-    check_parameters(specs, systems, params)
-    for spec in specs:
-        own = {k: v for k, v in params.items() if k in spec.parameters}
-        for system in systems:
-            problem = parameter_problem(spec, system, own) if own and spec.supports(system) else None
-            if problem:
-                raise InvalidParameter(problem)
-
-
 def run_suite(args: argparse.Namespace) -> int:
     out = Path(args.out)
     named = args.controllers is not None  # the default: every built-in, where it applies
@@ -120,7 +108,7 @@ def run_suite(args: argparse.Namespace) -> int:
     for name in args.systems:  # a duration beyond the memory budget is refused before any run
         system = SYSTEMS.get(name)
         check_timing(system.duration if args.duration is None else args.duration, settings["rate"], system.n)
-    check_given_parameters(specs, args.systems, args.param)
+    check_parameters(specs, args.systems, args.param)
     cases = matrix(args.systems, specs, args.scenarios, args.trajs, args.seeds, args.param)
     if not cases:
         raise InvalidParameter("the matrix is empty; give at least one system, controller, scenario "
@@ -136,7 +124,7 @@ def run_suite(args: argparse.Namespace) -> int:
     board = out / LEADERBOARD
     given = ""
     for spec in specs:  # the parameters each controller ran with, if the user gave any
-        own = {k: v for k, v in args.param.items() if k in spec.parameters}
+        own = spec.own_parameters(args.param)
         if own:
             values = ", ".join(f"{k} = {v:g}" for k, v in own.items())
             given += f"Controller parameters: {values} ({spec.label}).\n\n"

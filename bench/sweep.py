@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.suite import check_given_parameters, execute
+from bench.suite import execute
 from flatloops.controllers import CONTROLLERS, resolve
-from flatloops.controllers.loading import parameter_problem
+from flatloops.controllers.loading import check_parameters, parameter_problem
 from flatloops.errors import InvalidParameter
 from flatloops.io import write_text
 from flatloops.sim import DEFAULT_RATE, check_timing
@@ -70,7 +70,7 @@ def check_parameter_values(specs, systems, values: dict[str, list[float]], fixed
         if name in GAINS or name in MAGNITUDES:
             continue
         for spec in specs:
-            own = {k: v for k, v in fixed.items() if k in spec.parameters}
+            own = spec.own_parameters(fixed)
             for system in systems:
                 for value in options if spec.supports(system) else ():
                     problem = parameter_problem(spec, system, {**own, name: value})
@@ -135,7 +135,7 @@ def run_sweep(args: argparse.Namespace) -> int:
                                "NAME=LOW:HIGH (random samples)")
     specs = [resolve(c) for c in args.controllers]
     fixed = getattr(args, "param", None) or {}
-    check_given_parameters(specs, args.systems, fixed)
+    check_parameters(specs, args.systems, fixed)
     if args.random:
         if not args.range:
             raise InvalidParameter("--random needs at least one --range NAME=LOW:HIGH")

@@ -50,7 +50,7 @@ def matrix(systems, controllers, scenarios, trajectories, seeds: int, params=Non
                 if isinstance(controller, ControllerSpec):
                     if not controller.supports(system):
                         continue
-                    own = {k: v for k, v in params.items() if k in controller.parameters}
+                    own = controller.own_parameters(params)
                     controller = controller.label
                 for trajectory in trajectories:
                     for seed in range(seeds if random else 1):

@@ -151,7 +151,7 @@ def sweep_cases(systems, controllers, points, trajectories, seeds: int, params=N
             spec = resolve(controller)
             if not spec.supports(system):
                 continue
-            own = {k: v for k, v in (params or {}).items() if k in spec.parameters}
+            own = spec.own_parameters(params or {})
             for point in points:
                 noisy = point.get("noise", 0) > 0
                 for trajectory in trajectories:

@@ -64,6 +64,11 @@ class ControllerSpec:
         declares none)."""
         return dict(getattr(self.factory, "parameters", None) or {})
 
+    def own_parameters(self, params: dict) -> dict:
+        """Those of ``params`` (name -> value) that it declares."""
+        declared = self.parameters
+        return {name: value for name, value in params.items() if name in declared}
+
     def build(self, setup):
         """A fresh controller for one run; its construction failing is a one-line error."""
         try:
@@ -84,13 +89,20 @@ class ControllerSpec:
         return controller
 
 
-def check_parameters(specs: list[ControllerSpec], systems: list[str], names) -> None:
-    """Refuse a parameter name that none of ``specs`` declares (one line naming it and what
-    each declares): the suite and sweeps give each controller the parameters it declares."""
-    for name in names:
+def check_parameters(specs: list[ControllerSpec], systems: list[str], params: dict) -> None:
+    """Refuse, before any run, a parameter that none of ``specs`` declares (one line naming it
+    and what each declares) or a value a controller's own check refuses on a system it runs on:
+    the suite and sweeps give each controller the parameters it declares."""
+    for name in params:
         if not any(name in spec.parameters for spec in specs):
             takes = "; ".join(f"{spec.label}: {', '.join(spec.parameters) or 'none'}" for spec in specs)
             raise InvalidParameter(f"no controller given has parameter {name!r} ({takes})")
+    for spec in specs:
+        own = spec.own_parameters(params)
+        for system in systems if own else ():
+            problem = parameter_problem(spec, system, own) if spec.supports(system) else None
+            if problem:
+                raise InvalidParameter(problem)
 
 
 def parameter_problem(spec: ControllerSpec, system: str, params: dict) -> str | None:
