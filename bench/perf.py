@@ -32,7 +32,8 @@ fastest of ``--repeat`` timings:
   the ``flatness`` loop on trajectories 1-8, per copy and control step, on 1 thread (what each
   of the suite's worker processes runs) and on 2 (one process on both cores); beside the
   single-run loop and the floor; and the physics share of it: the same 64 plants in one batch on
-  1 thread, stepped with no law (the rest is the law and the loop, in Python).
+  1 thread, stepped with no law, open loop with the inputs the batched run applied (the same
+  motion; the rest is the law and the loop, in Python).
 
 ``--suite`` also runs the default suite (``python -m bench suite``'s matrix, batched, on
 ``--jobs`` processes) in a process of its own in a temporary folder and prints its wall time,
