@@ -17,7 +17,7 @@ import numpy as np
 
 from bench.suite import execute
 from flatloops.controllers import CONTROLLERS, resolve
-from flatloops.controllers.loading import check_parameters, parameter_problem
+from flatloops.controllers.loading import check_parameters, declared_parameters
 from flatloops.errors import InvalidParameter
 from flatloops.io import write_text
 from flatloops.sim import DEFAULT_RATE, check_timing
@@ -52,10 +52,9 @@ def check_names(names, specs) -> None:
             continue
         lacking = [spec.label for spec in specs if name not in spec.parameters]
         if len(lacking) == len(specs):
-            takes = "; ".join(f"{spec.label}: {', '.join(spec.parameters) or 'none'}" for spec in specs)
             raise InvalidParameter(f"{name!r} cannot be swept; known: {', '.join(GAINS)}, "
                                    f"{', '.join(MAGNITUDES.keys())}, and the controllers' parameters "
-                                   f"({takes})")
+                                   f"({declared_parameters(specs)})")
         if lacking:
             verb = "does" if len(lacking) == 1 else "do"
             raise InvalidParameter(f"parameter {name!r} cannot be swept with "
@@ -65,17 +64,11 @@ def check_names(names, specs) -> None:
 
 def check_parameter_values(specs, systems, values: dict[str, list[float]], fixed: dict) -> None:
     """Refuse a swept parameter's value (each grid value, each end of a range) that a
-    controller's own check refuses on a system it runs on."""
+    controller's own check refuses on a system it runs on (with the fixed ones beside it)."""
     for name, options in values.items():
-        if name in GAINS or name in MAGNITUDES:
-            continue
-        for spec in specs:
-            own = spec.own_parameters(fixed)
-            for system in systems:
-                for value in options if spec.supports(system) else ():
-                    problem = parameter_problem(spec, system, {**own, name: value})
-                    if problem:
-                        raise InvalidParameter(problem)
+        if name not in GAINS and name not in MAGNITUDES:
+            for value in options:
+                check_parameters(specs, systems, {**fixed, name: value})
 
 
 def units_of(names, specs) -> dict[str, str]:

@@ -89,14 +89,20 @@ class ControllerSpec:
         return controller
 
 
+def declared_parameters(specs: list[ControllerSpec]) -> str:
+    """``smc: boundary_layer, switching_gain; flatness: none``: what each of ``specs`` declares,
+    for error messages."""
+    return "; ".join(f"{spec.label}: {', '.join(spec.parameters) or 'none'}" for spec in specs)
+
+
 def check_parameters(specs: list[ControllerSpec], systems: list[str], params: dict) -> None:
     """Refuse, before any run, a parameter that none of ``specs`` declares (one line naming it
     and what each declares) or a value a controller's own check refuses on a system it runs on:
     the suite and sweeps give each controller the parameters it declares."""
     for name in params:
         if not any(name in spec.parameters for spec in specs):
-            takes = "; ".join(f"{spec.label}: {', '.join(spec.parameters) or 'none'}" for spec in specs)
-            raise InvalidParameter(f"no controller given has parameter {name!r} ({takes})")
+            raise InvalidParameter(f"no controller given has parameter {name!r} "
+                                   f"({declared_parameters(specs)})")
     for spec in specs:
         own = spec.own_parameters(params)
         for system in systems if own else ():
