@@ -98,8 +98,10 @@ def test_the_flex_arm_runs_the_same_with_either_implementation(library):
     from flatloops.case import run_case
     from flatloops.systems import SYSTEMS
 
-    def metrics():
-        return run_case(SYSTEMS.get("flexarm"), 3, duration=1.0).metrics
+    system = SYSTEMS.get("flexarm")
+
+    def metrics():  # 1 s into the steady part, so that every metric below has a value
+        return run_case(system, 3, duration=system.steady_after + 1.0).metrics
 
     compiled = metrics()
     import flatloops.models.flex_arm as flex_arm
@@ -112,4 +114,6 @@ def test_the_flex_arm_runs_the_same_with_either_implementation(library):
         flex_arm.rnea_jets = original
     assert type(rnea_jets(pin.buildModelFromMJCF(str(asset_path("planar_arm.xml"))))) is CompiledRneaJets
     for key in ("rms_e13", "max_e13", "rms_e46", "effort"):
-        assert getattr(compiled, key) == pytest.approx(getattr(reference, key), rel=1e-9), key
+        value = getattr(reference, key)
+        assert value is not None and value > 0, key  # a comparison of something
+        assert getattr(compiled, key) == pytest.approx(value, rel=1e-9), key

@@ -59,3 +59,23 @@ def test_rerun_is_imported_only_to_record(tmp_path):
             "assert 'rerun' in sys.modules\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
+
+
+def test_the_test_lock_pins_every_dependency_within_its_range():
+    """constraints-test.txt (the README's test command installs with it) pins each runtime and
+    test dependency of pyproject.toml at a version its range admits: a range changed without
+    regenerating the lock fails here."""
+    import tomllib
+    from packaging.requirements import Requirement
+
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
+    pins = {}
+    for line in (REPO / "constraints-test.txt").read_text().splitlines():
+        if line and not line.startswith((" ", "#")):
+            name, _, version = line.partition("==")
+            pins[name.strip().lower().replace("_", "-")] = version.strip()
+    for text in [*project["dependencies"], *project["optional-dependencies"]["test"]]:
+        req = Requirement(text)
+        name = req.name.lower().replace("_", "-")
+        assert name in pins, f"{name} is not in constraints-test.txt: regenerate it (README)"
+        assert req.specifier.contains(pins[name], prereleases=True), (name, pins[name], str(req.specifier))

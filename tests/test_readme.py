@@ -11,7 +11,7 @@ from conftest import REPO, run_bench
 
 README = (REPO / "README.md").read_text()
 MAIN_COMMAND = "pip install . && python -m bench arm --traj 3"
-TEST_COMMAND = 'pip install ".[test]" && pytest'
+TEST_COMMAND = 'pip install -c constraints-test.txt ".[test]" && pytest'
 
 
 def between(marker: str) -> str:
