@@ -452,12 +452,22 @@ def _build_parser() -> tuple[_Parser, Registry]:
     sweep.add_argument("--no-batch", dest="batch", action="store_false",
                        help="run each case alone instead of in MuJoCo batches (same rows but wall_time)")
     commands.register("sweep", _sweep_command)
-    plot = sub.add_parser("plot", help="PNG of the four controllers' tracking errors (needs matplotlib)",
-                          description="Error curves of the four controllers on one trajectory per "
-                                      "system, nominal and perturbed (pip install 'flatloops[plot]').")
+    plot = sub.add_parser("plot", help="PNG of controllers' tracking errors, or of a suite's rows "
+                                       "(needs matplotlib)",
+                          description="Error curves of controllers on one trajectory per system, "
+                                      "nominal and perturbed, or with --results the median rms e13 of "
+                                      "a suite's rows (pip install 'flatloops[plot]').")
     plot.add_argument("--out", type=options.path("--out"), default=Path("docs") / "controllers.png",
                       metavar="PATH",
                       help="PNG to write (default: docs/controllers.png)")
+    plot.add_argument("--controllers", type=options.controller_list, default=None, metavar="A,B",
+                      help="controllers to run and draw, built-in, installed or module:attribute "
+                           "(default: flatness,backstepping,ctc,pd)")
+    plot.add_argument("--duration", type=options.positive("the duration", "[s]"), default=None, metavar="S",
+                      help="simulated time per curve [s] (default: each system's)")
+    plot.add_argument("--results", type=options.path("--results"), default=None, metavar="DIR",
+                      help="draw the rows of a suite or sweep already run (its --out folder) instead: "
+                           "median rms e13 per controller and scenario, one panel per system")
     commands.register("plot", _plot_command)
     perf = sub.add_parser("perf", help="measure the cost of each part of a control step",
                           description="Cost per control step of mj_step, Pinocchio, the controller, "
@@ -510,7 +520,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{name:<6} {system.description}")
             print(f"{'suite':<6} run the controllers x scenarios x trajectories matrix, write a leaderboard")
             print(f"{'sweep':<6} rows over a grid or random samples of gains and scenario magnitudes")
-            print(f"{'plot':<6} PNG of the four controllers' tracking errors (needs matplotlib)")
+            print(f"{'plot':<6} PNG of controllers' tracking errors, or of a suite's rows (needs matplotlib)")
             print(f"{'perf':<6} measure the cost per control step")
             print(f"{'table':<6} Markdown table of the nominal metrics of every trajectory")
             print("check-controller  conformance check of a controller of your own")
