@@ -36,6 +36,7 @@ import mujoco.batch
 import numpy as np
 
 from flatloops.controllers.base import ControlOutput, LoopedBatch, as_output
+from flatloops.controllers.vectorised import ColumnsMismatch
 from flatloops.errors import ControllerFailure, Divergence, InvalidParameter, RunFailure
 from flatloops.plants import callbacks
 from flatloops.plants.base import MujocoPlant
@@ -372,12 +373,12 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
             t_k, x13, x46, ref = episode.observe()
             ended: dict[int, RunFailure] = {}
             no_v: frozenset = frozenset()
-            out = None
+            out = vector_error = None
             if law is not None:
                 try:
                     out = law.step(t_k, x13, x46, ref)
-                except Exception:
-                    out = None  # find the copy that raised, one by one, from the copies' own state
+                except Exception as exc:
+                    out, vector_error = None, exc  # find the copy that raised, one by one
                     _sync(law)
             stepped_alone = out is None
             if counts is not None:
@@ -385,6 +386,8 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
                 counts[key] = counts.get(key, 0) + 1
             if stepped_alone:
                 out, ended, no_v = _one_by_one(episode, controllers, active, t_k, x13, x46, ref)
+                if vector_error is not None and not ended:  # every copy stepped alone: a bug
+                    raise _columns_bug(controllers[0], vector_error, t_k)
             if not episode.apply(out, ended, no_v):
                 break
             if law is not None and stepped_alone:  # the copies' own objects moved on
@@ -399,6 +402,14 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
         _sync(law)
     episode.sync_plants()
     return [episode.run(i) for i in range(copies)]
+
+
+def _columns_bug(controller, exc: Exception, t: float) -> ColumnsMismatch:
+    """The error of a class whose columns step failed where each copy's own step did not."""
+    what = exc if isinstance(exc, ColumnsMismatch) else f"its columns step raised {type(exc).__name__}: {exc}"
+    return ColumnsMismatch(f"controller {type(controller).__name__!r} declares columns = True, but at "
+                           f"t = {t:.4f} s {what}, while each copy's own step did not; make its step "
+                           "elementwise over the copies axis or remove columns = True")
 
 
 def _vectorised(controllers, active):

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from flatloops.batch import batchable, layout, simulate_batch
+from flatloops.controllers.vectorised import ColumnsMismatch
 from flatloops.errors import FlatloopsError
 from flatloops.sim import DEFAULT_RATE
 
@@ -74,6 +75,8 @@ def run_rows(cases: list[dict], duration: float | None, arguments: Arguments,
         if len(members) >= min_copies and batchable(plants):
             try:
                 runs = _simulate(members, threads, record_dir is not None)
+            except ColumnsMismatch:
+                raise  # a columns form that differs from the copies' own steps: never hidden
             except FlatloopsError:
                 runs = None  # a controller refused at t = 0: the one-run path words the rows
         share = (time.perf_counter() - begun) / len(members)

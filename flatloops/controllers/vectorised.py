@@ -33,8 +33,15 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from flatloops.controllers.base import ControlOutput, LoopedBatch
+from flatloops.controllers.base import ControlOutput, LoopedBatch, as_output
+from flatloops.errors import FlatloopsError
 from flatloops.trajectories.base import Reference
+
+
+class ColumnsMismatch(FlatloopsError, TypeError):
+    """A class that declares ``columns = True`` whose step does not work on columns (it raised,
+    or returned the wrong shape, where each copy's own step did not): a bug of its columns form,
+    reported rather than hidden behind the copy-by-copy fallback."""
 
 
 def takes_columns(controllers: Sequence) -> bool:
@@ -106,7 +113,11 @@ class ColumnBatch:
         """Inputs of all copies; arguments and results one row per copy (the batch
         interface of :class:`~flatloops.controllers.base.LoopedBatch`)."""
         out = self.proto.step(t, x13.T, x46.T, type(ref)(*(f.T for f in ref)))
-        u, star, star_dot, v, estimates = out
+        u, star, star_dot, v, estimates = as_output(out)  # a bare array is the input alone
+        copies = x13.shape[0]
+        if u.ndim != 2 or u.shape[1] != copies:
+            raise ColumnsMismatch(f"its columns step returned an input of shape {u.shape}; with "
+                                  f"{copies} copies it must be (n, {copies})")
         if estimates is not None:
             estimates = {name: np.moveaxis(np.asarray(value), -1, 0) for name, value in estimates.items()}
         return ControlOutput(u.T, None if star is None else star.T, None if star_dot is None else star_dot.T,
