@@ -1,8 +1,6 @@
 import signal
 import sys
 
-signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `python -m bench ... | head` ends quietly
-
 # Ctrl-C while the libraries load: nothing was started. The signal is held until the imports
 # are done, since one that lands inside an extension module's initialisation surfaces as an
 # ImportError ("initialization failed") rather than as KeyboardInterrupt.

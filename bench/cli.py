@@ -15,6 +15,7 @@ import uuid
 from pathlib import Path
 
 from bench import options
+from flatloops import debug
 from flatloops.case import DEFAULT_RATE
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.controllers.loading import entry_point_controllers
@@ -84,8 +85,9 @@ def _add_run_options(p: argparse.ArgumentParser, system: System) -> None:
                    help=f"controller: {', '.join(CONTROLLERS.keys())} (default: flatness; their gains "
                         "are matched to the flatness poles -k1, -k2), an installed entry-point name, or "
                         "module:attribute of your own (see the README's 'Bring your own controller')")
-    p.add_argument("--scenario", default=("nominal",), type=options.scenario_names, metavar="A,B",
-                   help=f"scenarios, composed: {', '.join(SCENARIOS.keys())} (default: nominal)")
+    p.add_argument("--scenario", default=("nominal",), type=options.scenario_names, metavar="A+B",
+                   help="the scenario, several composed with + (e.g. mismatch+noise): "
+                        f"{', '.join(SCENARIOS.keys())} (default: nominal)")
     p.add_argument("--seed", type=options.whole("--seed", 0), default=0, metavar="N",
                    help="seed of the random scenarios (noise), a whole number >= 0 (default: 0)")
     p.add_argument("--no-match", action="store_true",
@@ -169,10 +171,12 @@ def metrics_rows(result) -> list[tuple[str, str]]:
         (f"max_e13 ({after}) {unit13}", _steady(m.max_e13)),
         (f"rms_e46 ({after}) {unit46}", _steady(m.rms_e46)),
         (f"max_e46 ({after}) {unit46}", _steady(m.max_e46)),
-        (f"settling_time ({SETTLING_BAND:.0%} band) [s]", _fmt(m.settling_time)),
+        (f"settling_time ({SETTLING_BAND:.0%} band) [s]",
+         "never settled" if m.settled is False else _fmt(m.settling_time)),
     ]
+    peaks = m.peak_u if m.peak_u is not None else [None] * len(sys_.u_labels)
     rows += [(f"peak_u{i + 1} |{lab.split()[0]}| {' '.join(lab.split()[1:])}", _fmt(v))
-             for i, (lab, v) in enumerate(zip(sys_.u_labels, m.peak_u, strict=True))]
+             for i, (lab, v) in enumerate(zip(sys_.u_labels, peaks, strict=True))]
     rows += [
         (f"effort (integral of |u|^2 dt) {sys_.effort_unit}", _fmt(m.effort)),
         ("final_V", _fmt(m.final_V)),
@@ -213,7 +217,9 @@ def _run(args: argparse.Namespace, system: System) -> int:
     changed = {"duration": None if duration == system.duration else duration, "rate": args.rate,
                "k1": k1, "k2": k2, "match": not args.no_match, "params": args.param,
                **{f"k{i + 3}": k for i, k in enumerate(k_more)}}
-    stem = case_name(system.name, number, args.controller, args.scenario, args.seed, changed)
+    spec = resolve(args.controller)
+    label = spec.label  # the one label of this controller (rows, files, thresholds)
+    stem = case_name(system.name, number, label, args.scenario, args.seed, changed)
     out = args.out or Path("runs") / f"{stem}.rrd"
     json_path = args.json or out.with_suffix(".json")
     if not args.no_record and json_path.resolve() == out.resolve():
@@ -222,9 +228,8 @@ def _run(args: argparse.Namespace, system: System) -> int:
     if args.check:  # fail before the run when this case has no thresholds
         from bench.thresholds import thresholds_for
 
-        thresholds_for(system.name, number, args.controller, args.scenario, duration)
+        thresholds_for(system.name, number, label, args.scenario, duration)
     rate_used = scenario_rate or rate
-    spec = resolve(args.controller)
     spec.check_system(system.name)
     if args.param:  # refuse a parameter the controller does not take, or a bad value, now
         from flatloops.controllers import Setup
@@ -240,14 +245,14 @@ def _run(args: argparse.Namespace, system: System) -> int:
     print(f"{system.name} trajectory {number}: simulating {duration:g} s at {rate_used:g} Hz ...",
           file=sys.stderr, flush=True)
     started = time.perf_counter()
-    result = run_case(system, number, duration, rate, k1, k2, args.controller, args.scenario,
+    result = run_case(system, number, duration, rate, k1, k2, spec, args.scenario,
                       args.seed, match=not args.no_match, k_more=k_more, params=args.param)
     wall = time.perf_counter() - started
     rows = metrics_rows(result)
     s = result.settings()
     print(f"{system.name} trajectory {number}: {result.trajectory.purpose}")
-    if (args.controller, args.scenario) != ("flatness", ("nominal",)):
-        print(f"controller {args.controller}, scenario {'+'.join(args.scenario)}, seed {args.seed}")
+    if (label, args.scenario) != ("flatness", ("nominal",)):
+        print(f"controller {label}, scenario {'+'.join(args.scenario)}, seed {args.seed}")
     gains = "".join(f"K{i} = {','.join(f'{k:g}' for k in s[f'k{i}'])}, "
                     for i in range(1, 10) if f"k{i}" in s)
     print(f"control {s['rate']:g} Hz (ZOH), physics {s['integrator']} dt {s['physics_dt'] * 1e3:g} ms "
@@ -256,7 +261,7 @@ def _run(args: argparse.Namespace, system: System) -> int:
     width = max(len(k) for k in [wall_label, *(k for k, _ in rows)])
     for k, v in rows:
         print(f"  {k:<{width}}  {v}")
-    print(f"  {wall_label:<{width}}  {wall:.3f} ({result.run.t[-1] / wall:.1f}x)")
+    print(f"  {wall_label:<{width}}  {wall:.3f} ({result.metrics.duration / wall:.1f}x)")
     run_id = str(uuid.uuid4())
     with deferred_interrupt():  # the recording and its JSON are replaced together, or neither
         if not args.no_record:
@@ -286,7 +291,7 @@ def _run(args: argparse.Namespace, system: System) -> int:
     if args.check:
         from bench.thresholds import violations
 
-        failed = violations(result.metrics, system.name, number, args.controller, args.scenario, duration)
+        failed = violations(result.metrics, system.name, number, label, args.scenario, duration)
         for line in failed:
             print(f"check FAILED: {line}", file=sys.stderr)
         if failed:
@@ -506,7 +511,53 @@ def _build_parser() -> tuple[_Parser, Registry]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    """The command line (``python -m bench`` and the console script ``flatloops-bench``): the
+    exit code. ``--debug`` anywhere on the line shows the full traceback of a controller's
+    error (:mod:`flatloops.debug`); a closed output pipe (``| head``) ends quietly."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--debug" in argv:
+        argv.remove("--debug")
+        os.environ[debug.ENVIRONMENT] = "1"  # the suite's workers inherit it
+    stdout = sys.stdout
+    sys.stdout = _PipeSafe(stdout)
+    try:
+        return _main(argv)
+    finally:
+        sys.stdout = stdout
+
+
+class _PipeSafe:
+    """stdout that outlives its reader: once the pipe is closed (``| head``), what is printed
+    goes to /dev/null, so the command still finishes its work and writes its files, and ends
+    with its own exit code and no BrokenPipeError traceback."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def _closed(self) -> None:
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), self._stream.fileno())
+        except (OSError, ValueError):
+            pass
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._closed()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._closed()
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _main(argv: list[str]) -> int:
     try:
         parser, commands = _build_parser()
         if argv and not argv[0].startswith("-") and argv[0] not in commands:
@@ -534,7 +585,7 @@ def main(argv: list[str] | None = None) -> int:
                 if name not in CONTROLLERS:
                     print(f"  {name:<13} installed: {target.value}")
             print(f"  {'module:attr':<13} a controller of your own (see the README)")
-            print("scenarios (compose with commas):")
+            print("scenarios (compose with +, e.g. mismatch+noise):")
             for name, scenario in SCENARIOS.items():
                 print(f"  {name:<13} {scenario.description}")
             return 0

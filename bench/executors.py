@@ -94,20 +94,37 @@ def run_local(tasks: list[list[dict]], duration, record_dir, jobs: int, on_row: 
     if record_dir is not None:  # each Rerun stream leaks two threads and some memory: recycle workers
         pool_options = {"mp_context": multiprocessing.get_context("spawn"),
                         "max_tasks_per_child": RECORDINGS_PER_WORKER}
-    with ProcessPoolExecutor(jobs, initializer=_worker_start, initargs=(os.getpid(),),
-                             **pool_options) as pool:
+    pool = ProcessPoolExecutor(jobs, initializer=_worker_start, initargs=(os.getpid(),), **pool_options)
+    pending = {}
+    try:
         pending = {pool.submit(work, task, duration, record_dir): task for task in tasks}
-        try:
-            while pending:
-                ready, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in ready:
-                    task = pending.pop(future)
-                    for case, row in zip(task, future.result(), strict=True):
-                        on_row(case, row)
-        except KeyboardInterrupt:
-            for future in pending:
-                future.cancel()
-            raise
+        while pending:
+            ready, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in ready:
+                task = pending.pop(future)
+                for case, row in zip(task, future.result(), strict=True):
+                    on_row(case, row)
+    except KeyboardInterrupt:
+        _stop_now(pool, pending, on_row)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _stop_now(pool: ProcessPoolExecutor, pending: dict, on_row: OnRow) -> None:
+    """Ctrl-C: keep the rows of every task already finished, then end the workers at once
+    (a batch that is still running has no finished run to keep; waiting for it took up to a
+    minute under load)."""
+    for future, task in list(pending.items()):
+        if future.done() and not future.cancelled() and future.exception() is None:
+            for case, row in zip(task, future.result(), strict=True):
+                on_row(case, row)
+    workers = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in workers:
+        if process.is_alive():
+            process.kill()
+    for process in workers:
+        process.join(timeout=5)
 
 
 def run_task(cases: list[dict], duration, record_dir, work=each) -> list[dict]:

@@ -14,8 +14,8 @@ from pathlib import Path
 
 from flatloops.controllers import resolve
 from flatloops.controllers.loading import known_controllers
-from flatloops.errors import InvalidParameter
-from flatloops.scenarios import SCENARIOS
+from flatloops.errors import FlatloopsError, InvalidParameter
+from flatloops.scenarios import parse_scenario, parse_scenario_list
 from flatloops.systems import SYSTEMS
 
 
@@ -92,20 +92,21 @@ def parameter_list(text: str) -> dict[str, float]:
 
 def controller_name(text: str) -> str:
     """A built-in or entry-point name, or ``module:attribute``: resolved (imported) now, so that
-    a bad one fails before any run."""
+    a bad one fails before any run; the text itself is kept (it resolves in any process; rows
+    carry the controller's label, :class:`~flatloops.controllers.ControllerSpec`)."""
     try:
-        return resolve(text).label
+        resolve(text)
     except InvalidParameter as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
-def scenario_names(text: str, sep: str = ",") -> tuple[str, ...]:
-    known = f"known: {', '.join(SCENARIOS.keys())}"
-    names = tuple(_entries(text, "scenario", known, sep))
-    unknown = [x for x in names if x not in SCENARIOS]
-    if unknown:
-        raise argparse.ArgumentTypeError(f"unknown scenario {unknown[0]!r}; {known}")
-    return names
+def scenario_names(text: str) -> tuple[str, ...]:
+    """One scenario, composed with ``+`` (:func:`flatloops.scenarios.parse_scenario`)."""
+    try:
+        return parse_scenario(text)
+    except FlatloopsError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def gain_list(text: str) -> list[float]:
@@ -121,12 +122,24 @@ def gain_list(text: str) -> list[float]:
 
 
 def controller_list(text: str) -> list[str]:
-    return [controller_name(x) for x in _entries(text, "controller", known_controllers())]
+    names = [controller_name(x) for x in _entries(text, "controller", known_controllers())]
+    seen: dict[str, str] = {}
+    for name in names:
+        label = resolve(name).label
+        if label in seen:
+            raise argparse.ArgumentTypeError(f"{seen[label]!r} and {name!r} are the same controller "
+                                             f"(labelled {label!r}); give it once")
+        seen[label] = name
+    return names
 
 
 def scenario_list(text: str) -> list[str]:
-    entries = _entries(text, "scenario", f"known: {', '.join(SCENARIOS.keys())}")
-    return ["+".join(scenario_names(entry, "+")) for entry in entries]
+    """Scenarios listed with ``,``, each composed with ``+``
+    (:func:`flatloops.scenarios.parse_scenario_list`)."""
+    try:
+        return parse_scenario_list(text)
+    except FlatloopsError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def trajectory_range(text: str) -> list[int]:

@@ -100,11 +100,19 @@ def suite_settings(args: argparse.Namespace) -> dict:
     return dict(settings, params=args.param) if getattr(args, "param", None) else settings
 
 
+def matrix_settings(args: argparse.Namespace, specs) -> dict:
+    """The suite's matrix, stored in its manifest beside the settings: ``--resume`` with another
+    matrix is refused naming the axis, so that the leaderboard is always that of one whole
+    matrix (never of whatever rows an earlier, larger or smaller suite left)."""
+    return {"systems": list(args.systems), "controllers": [spec.label for spec in specs],
+            "scenarios": list(args.scenarios), "trajectories": list(args.trajs), "seeds": args.seeds}
+
+
 def run_suite(args: argparse.Namespace) -> int:
     out = Path(args.out)
     named = args.controllers is not None  # the default: every built-in, where it applies
     specs = [resolve(c) for c in (args.controllers if named else CONTROLLERS.keys())]
-    settings = suite_settings(args)
+    settings = {**suite_settings(args), **matrix_settings(args, specs)}
     for name in args.systems:  # a duration beyond the memory budget is refused before any run
         system = SYSTEMS.get(name)
         check_timing(system.duration if args.duration is None else args.duration, settings["rate"], system.n)

@@ -12,6 +12,14 @@ from flatloops.metrics import Metrics
 from flatloops.systems import SYSTEMS
 
 
+def _cell(value) -> str:
+    return "n/a" if value is None else f"{value:.3g}"
+
+
+def _yes_no(value) -> str:
+    return "n/a" if value is None else "yes" if value else "no"
+
+
 def markdown_table(system_name: str, metrics: dict[int, Metrics] | None = None) -> str:
     """The table for ``system_name``; ``metrics`` by trajectory number, or run them here."""
     system = SYSTEMS.get(system_name)
@@ -25,10 +33,11 @@ def markdown_table(system_name: str, metrics: dict[int, Metrics] | None = None) 
     ]
     for number in system.trajectories:
         m = metrics[number] if metrics is not None else run_case(system, number).metrics
-        peaks = " / ".join(f"{p:.3g}" for p in m.peak_u)
+        peaks = " / ".join(_cell(p) for p in m.peak_u) if m.peak_u is not None else "n/a"
+        settling = "never settled" if m.settled is False else _cell(m.settling_time)
         lines.append(
-            f"| {number} | {m.rms_e13:.3g} | {m.max_e13:.3g} | {m.rms_e46:.3g} | {m.settling_time:.3g} "
-            f"| {peaks} | {m.effort:.3g} | {'yes' if m.V_monotone else 'no'} |"
+            f"| {number} | {_cell(m.rms_e13)} | {_cell(m.max_e13)} | {_cell(m.rms_e46)} | {settling} "
+            f"| {peaks} | {_cell(m.effort)} | {_yes_no(m.V_monotone)} |"
         )
     return "\n".join(lines)
 

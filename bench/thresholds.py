@@ -93,7 +93,10 @@ def violations(metrics: Metrics, system: str, trajectory: int, controller: str =
     limits = thresholds_for(system, trajectory, controller, scenarios, duration)
     for name, (lower, upper) in limits.items():
         value = getattr(metrics, name)
-        if value is None:
+        if value is None and name == "settling_time" and metrics.settled is False:
+            out.append(f"{system} trajectory {trajectory}: settling_time has no value: the error never "
+                       f"settled within the run ({metrics.duration:g} s)")
+        elif value is None:
             out.append(f"{system} trajectory {trajectory}: {name} has no value (no steady part: the run "
                        f"reached {metrics.duration:g} s, the steady part starts at "
                        f"{metrics.steady_after:g} s)")

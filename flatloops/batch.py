@@ -35,6 +35,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from flatloops import debug
 from flatloops.controllers.base import ControlOutput, LoopedBatch, as_output
 from flatloops.controllers.vectorised import ColumnsMismatch
 from flatloops.errors import ControllerFailure, Divergence, InvalidParameter, RunFailure
@@ -296,6 +297,8 @@ class BatchEpisode:
         """Rows of the copies whose V + |u|^2 is not below RUNAWAY (the Episode's check, V = 0
         for the rows in ``skip``, which gave none; the exact sum only where cheap bounds do not
         settle it)."""
+        if not u.size:
+            return []  # no copy recorded an input at this instant
         if np.abs(u).max() < _SAFE_U and (v is None or (not skip and v.max() < _SAFE_V)):
             return []  # every copy far below (NaN fails both tests)
         big = ~(np.abs(u).max(axis=1) < _SAFE_U)
@@ -387,6 +390,7 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
             if stepped_alone:
                 out, ended, no_v = _one_by_one(episode, controllers, active, t_k, x13, x46, ref)
                 if vector_error is not None and not ended:  # every copy stepped alone: a bug
+                    debug.show(vector_error, "the columns step raised")
                     raise _columns_bug(controllers[0], vector_error, t_k)
             if not episode.apply(out, ended, no_v):
                 break
@@ -443,6 +447,7 @@ def _one_by_one(episode: BatchEpisode, controllers, active, t_k, x13, x46, ref):
         try:
             o = as_output(controllers[i].step(t_k, x13[j], x46[j], sample(*(f[j] for f in ref))))
         except Exception as exc:
+            debug.show(exc, f"controller {label!r} raised at t = {t_k:.4f} s")
             ended[j] = ControllerFailure(t_k, np.concatenate([episode._true[0][j], episode._true[1][j]]),
                                          f"{label!r} raised {type(exc).__name__}: {exc}")
             continue

@@ -14,10 +14,13 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import numpy as np
+
 from flatloops.controllers import ControllerSpec, resolve
+from flatloops.controllers.loading import case_source
 from flatloops.errors import FlatloopsError, InvalidParameter
 from flatloops.io import file_stem, finite_or_none
-from flatloops.scenarios import compose, is_random
+from flatloops.scenarios import compose, is_random, parse_scenario, parse_scenario_list
 from flatloops.sim import DEFAULT_RATE, check_timing
 from flatloops.systems import SYSTEMS
 
@@ -46,15 +49,15 @@ def matrix(systems, controllers, scenarios, trajectories, seeds: int, params=Non
         for scenario in scenarios:
             random = is_random(scenario, system)
             for controller in controllers:
-                own = {}
+                own, named = {}, {"controller": controller}
                 if isinstance(controller, ControllerSpec):
                     if not controller.supports(system):
                         continue
                     own = controller.own_parameters(params)
-                    controller = controller.label
+                    named = controller.case_fields()
                 for trajectory in trajectories:
                     for seed in range(seeds if random else 1):
-                        case = {"system": system, "controller": controller, "scenario": scenario,
+                        case = {"system": system, **named, "scenario": scenario,
                                 "trajectory": trajectory, "seed": seed}
                         cases.append(dict(case, params=own) if own else case)
     return cases
@@ -70,17 +73,19 @@ def run_row(case: dict, duration: float | None = None, record_dir: str | Path | 
     """
     from flatloops.case import run_case
 
-    spec = resolve(case["controller"] if controller is None else controller)
+    spec = resolve(case_source(case) if controller is None else controller)
     return row_from(case, lambda: run_case(**case_arguments(case, duration, spec)), record_dir)
 
 
 def case_arguments(case: dict, duration: float | None = None, controller=None) -> dict:
     """The keyword arguments of :func:`~flatloops.case.run_case` (and ``start_case``) for a
-    suite case."""
+    suite case (with its ``settings``, if any: gains, rate, matching, as :func:`evaluate` gives)."""
+    settings = case.get("settings", {})
+    given = {k: settings[k] for k in ("k1", "k2", "k_more", "rate", "match") if k in settings}
     return {"system": case["system"], "trajectory": case["trajectory"], "duration": duration,
-            "controller": case["controller"] if controller is None else controller,
+            "controller": case_source(case) if controller is None else controller,
             "scenarios": tuple(case["scenario"].split("+")), "seed": case["seed"],
-            "params": case.get("params")}
+            "params": case.get("params"), **given}
 
 
 def case_conditions(case: dict):
@@ -128,40 +133,134 @@ def result_row(case: dict, result, wall_time: float, record_dir: str | Path | No
 
 
 def evaluate(controller, system: str = "arm", trajectories=None, scenarios=("nominal",), seeds: int = 1,
-             duration: float | None = None, params: dict | None = None) -> list[dict]:
+             duration: float | None = None, params: dict | None = None, k1=None, k2=None, k_more=None,
+             rate: float | None = None, match: bool = True, jobs: int = 1) -> list[dict]:
     """Run ``controller`` the way ``python -m bench suite`` does and return the rows.
+
+    Takes what a single run takes (``python -m bench SYSTEM --traj N ...``), and refuses what
+    the command line refuses, by raising the :class:`~flatloops.errors.InvalidParameter` whose
+    message the command line prints (an unknown system, trajectory, scenario, parameter name,
+    a bad gain, rate or duration), before any run.
 
     Args:
         controller: a built-in or entry-point name, ``module:attribute``, or the factory itself
-            (a :class:`~flatloops.controllers.Controller` subclass); its rows are labelled
-            with its ``name`` (or ``module:qualname``) unless given by a string.
+            (a :class:`~flatloops.controllers.Controller` subclass); rows carry its one label
+            (:class:`~flatloops.controllers.ControllerSpec`), the command line's too.
         system: a system name, or several as a list.
         trajectories: trajectory numbers (default: all of each system's).
-        scenarios: scenario names; ``"a+b"`` composes.
+        scenarios: scenarios, a list or one string: ``","`` lists, ``"+"`` composes
+            (``"nominal,mismatch+noise"`` or ``["nominal", "mismatch+noise"]``: two scenarios).
         seeds: seeds per random scenario (noise): 0..seeds-1.
         duration: simulated time per run [s] (default: each system's).
         params: the controller's own parameters by name (``setup.params``; each row carries
-            them as ``params``).
+            them as ``params``); a name the controller does not declare is refused.
+        k1, k2: flatness gains [1/s], one per axis or one for all (``--k1``, ``--k2``; default:
+            each system's); ``k_more``: gains of stages 3, 4, ... (``--k3``, ...).
+        rate: control rate [Hz] (``--rate``; default 1000, a scenario such as ``slow`` sets its own).
+        match: False hands the gains to backstepping as they are (``--no-match``).
+        jobs: processes to run the cases in (the suite's ``--jobs``); the rows are the same.
 
     Returns:
-        One row per case (see the module docstring), in the suite's order.
+        One row per case (see the module docstring), in the suite's order; rows run with other
+        gains, rate or matching than the defaults carry them as ``settings``.
     """
+    from flatloops.controllers.loading import check_parameters
+
     spec = resolve(controller)
     systems = [system] if isinstance(system, str) else list(system)
-    scenarios = [scenarios] if isinstance(scenarios, str) else list(scenarios)
+    if isinstance(scenarios, str):
+        scenarios = parse_scenario_list(scenarios)
+    else:
+        scenarios = ["+".join(parse_scenario(s)) for s in scenarios]
     if not (isinstance(seeds, int) and seeds >= 1):
         raise InvalidParameter(f"seeds must be a whole number >= 1, got {seeds!r}")
+    if not (isinstance(jobs, int) and jobs >= 1):
+        raise InvalidParameter(f"jobs must be a whole number >= 1, got {jobs!r}")
+    params = dict(params or {})
+    settings = {key: value for key, value in (("k1", k1), ("k2", k2), ("k_more", k_more), ("rate", rate))
+                if value is not None}
+    if not match:
+        settings["match"] = False
+    settings = finite_or_none(_plain(settings))
     plan = []
     for name in systems:
         sys_ = SYSTEMS.get(name)
         spec.check_system(name)
+        check_parameters([spec], [name], params)
+        _check_gains(sys_, settings)
         numbers = sys_.trajectories.keys() if trajectories is None else list(trajectories)
         for number in numbers:
             sys_.trajectories.get(number)  # an unknown number is bad input, not a failed row
         for scenario in scenarios:
             conditions = compose(tuple(scenario.split("+")), name)
-            check_timing(sys_.duration if duration is None else duration, conditions.rate or DEFAULT_RATE,
-                         sys_.n)
-        plan += [dict(case, params=dict(params)) if params else case
-                 for case in matrix([name], [spec], scenarios, numbers, seeds)]
-    return [run_row(case, duration, controller=spec) for case in plan]
+            if rate is not None and conditions.rate is not None:
+                raise InvalidParameter(f"rate {rate:g} conflicts with the scenario {scenario!r}, which "
+                                       f"controls at {conditions.rate:g} Hz; drop one of them")
+            run_rate = conditions.rate or (DEFAULT_RATE if rate is None else rate)
+            check_timing(sys_.duration if duration is None else duration, run_rate, sys_.n)
+        cases = matrix([name], [spec], scenarios, numbers, seeds)
+        plan += [dict(case, params=params) if params else case for case in cases]
+    if settings:
+        plan = [dict(case, settings=settings) for case in plan]
+    return _run_evaluation(plan, duration, spec, jobs)
+
+
+def _plain(settings: dict) -> dict:
+    """Gains as lists of floats (JSON), one value or one per axis as given."""
+    out = {}
+    for key, value in settings.items():
+        if key in ("k1", "k2"):
+            out[key] = [float(v) for v in np.atleast_1d(value)]
+        elif key == "k_more":
+            out[key] = [None if k is None else [float(v) for v in np.atleast_1d(k)] for k in value]
+        else:
+            out[key] = value
+    return out
+
+
+def _check_gains(system, settings: dict) -> None:
+    """Refuse gains of the wrong length or sign for ``system`` (as ``--k1`` does)."""
+    from flatloops.gains import Gains
+
+    more = settings.get("k_more")
+    if more is not None and len(more) != system.stages - 2:
+        raise InvalidParameter(f"k_more has {len(more)} entries; {system.name} has {system.stages} stages, "
+                               f"so {system.stages - 2} (stages 3 and on)")
+    for key in ("k1", "k2"):
+        value = settings.get(key)
+        if value is not None and len(value) not in (1, system.n):
+            raise InvalidParameter(f"{key} has {len(value)} entries; {system.name} needs {system.n} (one per "
+                                   "axis) or 1")
+    Gains.of(settings.get("k1", system.k1), settings.get("k2", system.k2), system.n,
+             *[m if m is not None else d for m, d in zip(more or [None] * len(system.more_gains),
+                                                           system.more_gains, strict=True)])
+
+
+def _evaluation_arguments(spec):
+    def arguments(case: dict, duration: float | None) -> dict:
+        return case_arguments(case, duration, spec)
+
+    return arguments
+
+
+def _evaluation_task(cases: list[dict], duration, spec) -> list[dict]:
+    from flatloops import batch_rows
+
+    return batch_rows.run_rows(cases, duration, _evaluation_arguments(spec))
+
+
+def _run_evaluation(cases: list[dict], duration, spec, jobs: int) -> list[dict]:
+    """The rows of ``cases`` in the suite's batches, on ``jobs`` processes, in order."""
+    from flatloops.batch_rows import plan
+
+    tasks = plan(cases, duration, case_conditions)
+    if jobs == 1 or len(tasks) == 1:
+        rows = [row for task in tasks for row in _evaluation_task(task, duration, spec)]
+    else:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(min(jobs, len(tasks))) as pool:
+            rows = [row for task_rows in pool.map(_evaluation_task, tasks, [duration] * len(tasks),
+                                                  [spec] * len(tasks)) for row in task_rows]
+    order = {case_key(case): i for i, case in enumerate(cases)}
+    return sorted(rows, key=lambda row: order[case_key(row)])

@@ -7,7 +7,11 @@ Definitions (``Run`` samples at the control instants :math:`t_k`, period :math:`
 - ``rms_e13`` [rad], ``rms_e46`` [rad/s]: root mean square over the steady part, over all axes;
 - ``max_e13``, ``max_e46``: largest :math:`|e_i(t_k)|` over the steady part and all axes;
 - ``settling_time`` [s]: the first :math:`t_k` after which :math:`\\|e_{13}\\|_\\infty` stays
-  within :data:`SETTLING_BAND` (2 %) of :math:`\\|e_{13}(0)\\|_\\infty`;
+  within :data:`SETTLING_BAND` (2 %) of :math:`\\|e_{13}(0)\\|_\\infty`, and ``settled``:
+  whether that happened within the run. A run that **never settled** has ``settled`` False and
+  ``settling_time`` None ("never settled" in tables); a metric **not given** (a run with no
+  samples, as when the controller raised at t = 0) has both None ("n/a"): the two are never
+  the same value, in JSON, tables, DataFrames or Gymnasium's ``info``;
 - ``peak_u`` [N m per axis]: :math:`\\max_k |u_i(t_k)|` over the whole run;
 - ``effort`` [N^2 m^2 s]: :math:`\\int |u|^2 dt`, exact under the zero-order hold,
   :math:`\\sum_k |u_k|^2 T` over the applied inputs;
@@ -29,6 +33,9 @@ Definitions (``Run`` samples at the control instants :math:`t_k`, period :math:`
   as in a diverging run): the Lyapunov decrease of Eq. 46, checked on the sampled
   plant; ``V_max_rise``: the largest rise of V between two samples of that stretch, relative to
   V(0) (0 when V only fell).
+
+A run with no samples at all (its controller failed at t = 0) has every metric None but
+``steady_after``, ``duration`` (the time of the failure) and ``status``.
 
 A run with no steady part (shorter than ``steady_after``, or ended before it) has no steady
 metrics: ``rms_e13``, ``max_e13``, ``rms_e46``, ``max_e46`` and ``V_floor`` are None ("no
@@ -60,11 +67,11 @@ class Metrics:
     max_e13: float | None
     rms_e46: float | None
     max_e46: float | None
-    settling_time: float
-    peak_u: tuple[float, ...]
-    effort: float
+    settling_time: float | None
+    peak_u: tuple[float, ...] | None
+    effort: float | None
     tv_u: float | None
-    saturated: float
+    saturated: float | None
     bias_e13: float | None
     final_V: float | None
     V_floor: float | None
@@ -73,22 +80,23 @@ class Metrics:
     steady_after: float
     duration: float
     status: str
+    settled: bool | None = None
 
     def as_dict(self) -> dict:
         d = asdict(self)
-        d["peak_u"] = list(self.peak_u)
+        d["peak_u"] = None if self.peak_u is None else list(self.peak_u)
         return d
 
 
-def settling_time(t: np.ndarray, e13: np.ndarray, band: float = SETTLING_BAND) -> float:
+def settling_time(t: np.ndarray, e13: np.ndarray, band: float = SETTLING_BAND) -> float | None:
     """First time after which :math:`\\|e_{13}\\|_\\infty \\le` band x its initial value [s]
-    (inf when the error never settles within the run)."""
+    (None when the error never settles within the run)."""
     norm = np.abs(e13).max(axis=1)
     outside = np.nonzero(norm > band * norm[0])[0]
     if len(outside) == 0:
         return float(t[0])
     last = outside[-1]
-    return float(t[last + 1]) if last + 1 < len(t) else float("inf")
+    return float(t[last + 1]) if last + 1 < len(t) else None
 
 
 def total_variation(t: np.ndarray, u: np.ndarray) -> float | None:
@@ -108,6 +116,11 @@ def saturated_fraction(u: np.ndarray, limits: np.ndarray | None) -> float:
 
 def compute_metrics(run: Run, steady_after: float = STEADY_AFTER) -> Metrics:
     """The :class:`Metrics` of ``run`` (see the module docstring for each definition)."""
+    duration = float(run.failure.t) if run.failure is not None else float(run.t[-1]) if len(run.t) else 0.0
+    if len(run.t) == 0:  # nothing was sampled: nothing to measure
+        return Metrics(None, None, None, None, None, None, None, None, None, None, None, None, None, None,
+                       float(steady_after), duration, run.status, None)
+    settle = settling_time(run.t, run.e13)
     steady = run.t >= steady_after - 1e-12
     has_steady = bool(steady.any())  # not when the run is shorter, or ended before
     e13, e46 = run.e13[steady], run.e46[steady]
@@ -120,7 +133,7 @@ def compute_metrics(run: Run, steady_after: float = STEADY_AFTER) -> Metrics:
         max_e13=float(np.abs(e13).max()) if has_steady else None,
         rms_e46=float(np.sqrt(np.mean(e46**2))) if has_e46 else None,
         max_e46=float(np.abs(e46).max()) if has_e46 else None,
-        settling_time=settling_time(run.t, run.e13),
+        settling_time=settle,
         peak_u=tuple(float(x) for x in np.abs(run.u).max(axis=0)),
         effort=float(np.sum(applied**2) * run.period),
         tv_u=total_variation(run.t[steady], run.u[steady]) if has_steady else None,
@@ -131,8 +144,9 @@ def compute_metrics(run: Run, steady_after: float = STEADY_AFTER) -> Metrics:
         V_monotone=lyapunov.get("V_monotone"),
         V_max_rise=lyapunov.get("V_max_rise"),
         steady_after=float(steady_after),
-        duration=float(run.failure.t) if run.failure is not None else float(run.t[-1]),
+        duration=duration,
         status=run.status,
+        settled=settle is not None,
     )
 
 

@@ -1,5 +1,5 @@
 """Benchmark scenarios: named, documented, seeded perturbations of the plant or the loop, never
-of the controller's model. Scenarios compose (``mismatch,noise``).
+of the controller's model. Scenarios compose with ``+`` (``mismatch+noise``); ``,`` lists several.
 
 =============  ===================================================================================
 scenario       what changes (arm | AUV)
@@ -190,14 +190,44 @@ SCENARIOS.register("slow", Scenario("slow", "control at 100 Hz with one sample o
                                     _both(Conditions(rate=100.0, delay=1))))
 
 
-def parse_scenarios(text: str) -> tuple[str, ...]:
-    """``"mismatch,noise"`` -> ``("mismatch", "noise")``, every name checked."""
-    names = tuple(x.strip() for x in text.split(",") if x.strip())
-    if not names:
-        raise InvalidParameter(f"no scenario given; known: {', '.join(SCENARIOS.keys())}")
+#: The one scenario syntax, everywhere (command line, ``evaluate``, the environments): ``+``
+#: composes scenarios into one (``mismatch+noise``: both at once), ``,`` lists scenarios to run
+#: one after the other (``nominal,mismatch+noise``: two cases per trajectory), where a list is taken.
+COMPOSE, LIST = "+", ","
+
+
+def _entries(text: str, sep: str, what: str) -> list[str]:
+    parts = [x.strip() for x in text.split(sep)]
+    if not any(parts):
+        raise InvalidParameter(f"no {what} given; known: {', '.join(SCENARIOS.keys())}")
+    if "" in parts:
+        raise InvalidParameter(f"{text!r} has an empty entry; give scenario names separated by {sep!r}")
+    seen = set()
+    for part in parts:
+        if part in seen:
+            raise InvalidParameter(f"{text!r} names {what} {part!r} twice; give each once")
+        seen.add(part)
+    return parts
+
+
+def parse_scenario(text: str) -> tuple[str, ...]:
+    """One (composed) scenario: ``"mismatch+noise"`` -> ``("mismatch", "noise")``, every name
+    checked. A list (``"mismatch,noise"``) is refused where one scenario is meant, naming both
+    spellings."""
+    if LIST in text:
+        raise InvalidParameter(f"scenario {text!r}: a run has one scenario; compose scenarios with "
+                               f"'{COMPOSE}' ({text.replace(LIST, COMPOSE)!r}); ',' lists several scenarios "
+                               "where a list is taken (suite --scenarios, evaluate)")
+    names = tuple(_entries(text, COMPOSE, "scenario"))
     for name in names:
         SCENARIOS.get(name)
     return names
+
+
+def parse_scenario_list(text: str) -> list[str]:
+    """Scenarios to run one after the other: ``"nominal,mismatch+noise"`` -> ``["nominal",
+    "mismatch+noise"]`` (each composed one checked, as :func:`parse_scenario`)."""
+    return [COMPOSE.join(parse_scenario(entry)) for entry in _entries(text, LIST, "scenario")]
 
 
 def is_random(scenario: str, system: str) -> bool:

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flatloops import debug
 from flatloops.controllers.base import ControlOutput, as_output
 from flatloops.errors import ControllerFailure, Divergence, InvalidParameter, RunFailure
 from flatloops.plants.base import MujocoPlant
@@ -263,6 +264,7 @@ class Episode:
     def controller_raised(self, exc: Exception) -> None:
         """End the episode: the controller raised ``exc`` at the current instant."""
         x = np.concatenate(self._true) if self._true is not None else np.full(2 * self.n, np.nan)
+        debug.show(exc, f"controller {self.label!r} raised at t = {self.t[self.k]:.4f} s")
         self._fail(ControllerFailure(self.t[self.k], x, f"{self.label!r} raised {type(exc).__name__}: {exc}"))
 
     def interrupt(self) -> None:

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flatloops.controllers.loading import case_source
 from flatloops.errors import InvalidParameter
 from flatloops.registry import Registry
 from flatloops.scenarios import SCENARIOS, Conditions
@@ -156,7 +157,7 @@ def sweep_cases(systems, controllers, points, trajectories, seeds: int, params=N
                 noisy = point.get("noise", 0) > 0
                 for trajectory in trajectories:
                     for seed in range(seeds if noisy else 1):
-                        case = {"system": system, "controller": spec.label, "scenario": "sweep",
+                        case = {"system": system, **spec.case_fields(), "scenario": "sweep",
                                 "trajectory": trajectory, "seed": seed, "point": dict(point)}
                         cases.append(dict(case, params=own) if own else case)
     return cases
@@ -195,7 +196,7 @@ def point_arguments(case: dict, duration: float | None = None) -> dict:
     system = SYSTEMS.get(case["system"])
     more = [point.get(f"k{i}") for i in range(3, system.stages + 1)]
     return {"system": system, "trajectory": case["trajectory"], "duration": duration, "k1": point.get("k1"),
-            "k2": point.get("k2"), "controller": case["controller"], "seed": case["seed"],
+            "k2": point.get("k2"), "controller": case_source(case), "seed": case["seed"],
             "k_more": more if any(m is not None for m in more) else None,
             "conditions": conditions_of(system.name, point), "params": parameters_of(case) or None}
 

@@ -11,7 +11,11 @@ case twice (trajectory 3, the noise scenario, seed 0) and checks that:
   the same after each ``step`` as before it (the plant is not among its arguments, but a
   controller could still find it through global state);
 - it is deterministic: the second run gives bitwise the same inputs;
-- it finishes the short run without raising.
+- it finishes the short run without raising;
+- the batched path (the suite's and sweeps', :mod:`flatloops.batch`) gives bitwise the inputs of
+  single runs, on :data:`BATCH_COPIES` copies of the short case with different noise seeds: a
+  ``columns = True`` step that is not elementwise over the copies (a norm over the whole array,
+  say) is caught here, by name, instead of giving suite rows that differ from single runs.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from flatloops.sim import Episode
 from flatloops.systems import SYSTEMS
 
 CHECK_TRAJECTORY, CHECK_SCENARIO, CHECK_DURATION = 3, "noise", 0.5
+BATCH_COPIES = 4  #: copies of the batched check (seeds 0..3), the fewest a suite batches
 
 
 @dataclass
@@ -124,4 +129,43 @@ def check_controller(controller, systems=None, duration: float = CHECK_DURATION)
         if not problems and differ:
             report.problems.append(f"{name}: not deterministic: two runs with seed 0 differ first at step "
                                    f"{differ[0]}")
+        if not report.problems:
+            report.problems += _batched_problems(spec, system, duration)
     return report
+
+
+def _batched_problems(spec, system, duration: float) -> list[str]:
+    """The batched path against single runs, copy by copy (module docstring)."""
+    from flatloops.batch import simulate_batch
+    from flatloops.case import run_case, start_case
+
+    seeds = range(BATCH_COPIES)
+    started = [start_case(system, CHECK_TRAJECTORY, duration, controller=spec, scenarios=(CHECK_SCENARIO,),
+                          seed=seed) for seed in seeds]
+    cases = [s.case for s in started]
+    counts: dict = {}
+    try:
+        runs = simulate_batch([c.plant for c in cases], [s.law for s in started],
+                              [c.reference for c in cases], cases[0].t, cases[0].rate,
+                              [c.trajectory.initial_state() for c in cases],
+                              [c.noise for c in cases], cases[0].delay, [s.label for s in started],
+                              [c.input_bias for c in cases], counts=counts)
+    except Exception as exc:
+        return [f"{system.name}: the batched path failed: {type(exc).__name__}: {exc}"]
+    finally:
+        for c in cases:
+            c.plant.close()
+    how = "vectorised" if counts.get("vectorised") else "copy by copy"
+    for seed, run in zip(seeds, runs, strict=True):
+        single = run_case(system, CHECK_TRAJECTORY, duration, controller=spec, scenarios=(CHECK_SCENARIO,),
+                          seed=seed).run
+        for name in ("u", "e13", "e46", "lyapunov"):
+            a, b = getattr(run, name), getattr(single, name)
+            if a.shape != b.shape or not np.array_equal(a, b, equal_nan=True):
+                steps = min(len(a), len(b))
+                first = next((k for k in range(steps)
+                              if not np.array_equal(a[k], b[k], equal_nan=True)), steps)
+                return [f"{system.name}: the batched path ({how}) and single runs differ: copy {seed} (seed "
+                        f"{seed}) {name} first differs at step {first}; a columns = True step must be "
+                        "elementwise over the copies axis"]
+    return []

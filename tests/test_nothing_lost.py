@@ -219,3 +219,37 @@ def test_resume_cuts_off_a_torn_last_line_and_keeps_every_other_byte(tmp_path):
         in again.stderr
     after = results.read_bytes()
     assert after.startswith(b"".join(lines[:2])) and len(read_results(results).rows) == 3
+
+
+def test_ctrl_c_ends_a_suite_of_long_batches_at_once_under_load(tmp_path):
+    """Ctrl-C while both workers are inside long batches, with the cores busy: the suite ends
+    within seconds (it waited for the running batches before: about 80 s under load), keeps the
+    rows of what finished, and leaves no worker behind."""
+    burners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        out = tmp_path / "long"
+        proc = subprocess.Popen([sys.executable, "-m", "bench", "suite", "--systems", "arm", "--controllers",
+                                 "flatness,pd", "--scenarios", "nominal", "--trajs", "1-8", "--duration",
+                                 "60", "--jobs", "2", "--batch-size", "8", "--out", str(out)],
+                                cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.time() + 120
+        while time.time() < deadline and len(_children(proc.pid)) < 2:
+            time.sleep(0.05)
+        workers = _children(proc.pid)
+        time.sleep(3.0)  # well inside the first batches (each takes minutes here)
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+        took = time.monotonic() - sent
+    finally:
+        for burner in burners:
+            burner.kill()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "--resume" in err
+    assert took < 5.0, f"Ctrl-C took {took:.1f} s to end the suite"
+    assert len(workers) >= 2
+    deadline = time.time() + 10
+    while time.time() < deadline and not all(_gone(pid) for pid in workers):
+        time.sleep(0.1)
+    assert [pid for pid in workers if not _gone(pid)] == []
+    assert read_results(out / "results.jsonl").rows == []  # no batch had finished: nothing half-kept

@@ -163,7 +163,6 @@ def test_ci_matrix_meets_its_thresholds(ci_matrix_rows):
     for case, row in ci_matrix_rows:
         assert row["status"] in ("ok", "diverged"), case
         m = dict(row["metrics"])
-        m["settling_time"] = float("inf") if m["settling_time"] is None else m["settling_time"]
         m["peak_u"] = tuple(m["peak_u"])
         failed += violations(Metrics(**m), case["system"], case["trajectory"], case["controller"],
                              tuple(case["scenario"].split("+")), case["duration"])

@@ -42,12 +42,27 @@ class ControllerSpec:
         factory: called with a :class:`~flatloops.controllers.Setup`, once per run.
         description: one line for listings.
         systems: the systems it declares it supports (None: every system).
+        source: the text that resolves it again in another process (a built-in or entry-point
+            name, ``module:attribute``), or None for a factory given as an object.
+
+    The label is one per controller, however it is named: a built-in's registry name, else the
+    class's ``name`` attribute, else ``module:qualname``, so that ``--controller
+    mypkg:MyController``, its entry point and ``evaluate(MyController)`` give rows that join.
     """
 
     label: str
     factory: Callable
     description: str = ""
     systems: tuple[str, ...] | None = None
+    source: str | None = None
+
+    def case_fields(self) -> dict:
+        """What a case names of it: ``controller`` (the label), and ``controller_source`` where
+        the label alone does not resolve it (a class named other than its spec)."""
+        fields = {"controller": self.label}
+        if self.source is not None and self.source != self.label:
+            fields["controller_source"] = self.source
+        return fields
 
     def check_system(self, system: str) -> None:
         """Refuse ``system`` when the controller declares it does not support it."""
@@ -76,6 +91,9 @@ class ControllerSpec:
         except InvalidParameter:
             raise
         except Exception as exc:
+            from flatloops import debug
+
+            debug.show(exc, f"controller {self.label!r} failed to start")
             raise InvalidParameter(
                 f"controller {self.label!r} failed to start: {type(exc).__name__}: {exc}") from None
         if not callable(getattr(controller, "step", None)):
@@ -144,9 +162,9 @@ def _resolve_text(text: str) -> ControllerSpec:
             raise InvalidParameter(
                 f"controller {text!r} is built in and also an entry point of {entry_points[text].value!r}; "
                 "rename the entry point")
-        return _spec_of(CONTROLLERS.get(text), text, text)
+        return _spec_of(CONTROLLERS.get(text), text, text, text)
     if ":" in text:
-        return _spec_of(_import(text), text, text)
+        return _spec_of(_import(text), None, text, text)
     if text in entry_points:
         target = entry_points[text]
         try:
@@ -154,8 +172,13 @@ def _resolve_text(text: str) -> ControllerSpec:
         except Exception as exc:
             raise InvalidParameter(f"controller {text!r}: its entry point {target.value!r} fails to load "
                                    f"({type(exc).__name__}: {exc})") from None
-        return _spec_of(obj, text, text)
+        return _spec_of(obj, None, text, text)
     raise InvalidParameter(f"unknown controller {text!r}; {known_controllers()}")
+
+
+def case_source(case: dict) -> str:
+    """What resolves the controller of a suite or sweep ``case`` (see :meth:`ControllerSpec.case_fields`)."""
+    return case.get("controller_source", case["controller"])
 
 
 def known_controllers() -> str:
@@ -186,7 +209,7 @@ def _import(text: str):
     return obj
 
 
-def _spec_of(obj, label: str | None, shown: str) -> ControllerSpec:
+def _spec_of(obj, label: str | None, shown: str, source: str | None = None) -> ControllerSpec:
     if not callable(obj):
         raise InvalidParameter(f"controller {shown!r} is a {type(obj).__name__}, not a controller; give a "
                                "Controller subclass or a factory(setup)")
@@ -195,9 +218,12 @@ def _spec_of(obj, label: str | None, shown: str) -> ControllerSpec:
                                "step(t, x13, x46, ref) method")
     if label is None:
         label = getattr(obj, "name", "") or f"{obj.__module__}:{obj.__qualname__}"
+        if label in CONTROLLERS and CONTROLLERS.get(label) is not obj:
+            raise InvalidParameter(f"controller {shown!r} is named {label!r}, the name of a built-in "
+                                   "controller; give it another name (its rows would join the built-in's)")
     systems = getattr(obj, "systems", None)
     return ControllerSpec(label, obj, getattr(obj, "description", "") or "", None if systems is None
-                          else tuple(systems))
+                          else tuple(systems), source)
 
 
 @cache

@@ -42,7 +42,7 @@ from flatloops.controllers import ControlOutput, Setup
 from flatloops.errors import InvalidParameter
 from flatloops.gains import Gains
 from flatloops.metrics import compute_metrics
-from flatloops.scenarios import parse_scenarios
+from flatloops.scenarios import parse_scenario
 from flatloops.sim import Episode, Noise
 from flatloops.systems import SYSTEMS
 
@@ -53,8 +53,8 @@ class TrackingEnv(gym.Env):
     Args:
         system: ``arm``, ``auv``, ``ur5`` or ``panda``.
         trajectory: its trajectory number (1-8).
-        scenario: a scenario name, or several (``"mismatch,noise"``, ``"mismatch+noise"`` or a
-            tuple), composed as in the benchmark.
+        scenario: a scenario name, or several composed (``"mismatch+noise"``, or a tuple of
+            names), as in the benchmark (``"mismatch,noise"`` is refused: an episode has one).
         seed: the noise seed of the first episode (the benchmark's ``--seed``); a seed given to
             :meth:`reset` replaces it.
         duration: episode length [s] (default: the system's).
@@ -71,8 +71,9 @@ class TrackingEnv(gym.Env):
             raise InvalidParameter(f"seed must be a whole number >= 0, got {seed!r}")
         if not (np.isfinite(effort_weight) and effort_weight >= 0):
             raise InvalidParameter(f"effort_weight must be finite and >= 0, got {effort_weight!r}")
-        text = scenario if isinstance(scenario, str) else ",".join(scenario)
-        self.scenarios = parse_scenarios(text.replace("+", ","))
+        text = scenario if isinstance(scenario, str) else "+".join(scenario)
+        self.scenarios = parse_scenario(text)  # one scenario, composed with '+'
+
         self.case = prepare_case(self.system, trajectory, duration, rate, self.scenarios, int(seed))
         self.seed, self.effort_weight = int(seed), float(effort_weight)
         n = self.system.n
