@@ -200,6 +200,7 @@ def _summary(result, rows: list[tuple[str, str]]) -> str:
 def _run(args: argparse.Namespace, system: System) -> int:
     from flatloops.case import record_case, run_case
     from flatloops.io import ensure_writable, write_json
+    from flatloops.provenance import provenance
 
     number = _trajectory_number(system, args.traj)
     k1 = _gains_for(system, "--k1", args.k1)
@@ -277,6 +278,7 @@ def _run(args: argparse.Namespace, system: System) -> int:
             "metrics": result.metrics.as_dict(),
             "recording": None if args.no_record else str(out),
             "wall_time": wall,
+            "provenance": provenance(),
         })
     if not args.no_record:
         print(f"recording: {out}  (open with: rerun {out})")

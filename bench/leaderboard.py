@@ -13,11 +13,13 @@ total variation per second: chattering) and ``saturated`` (the fraction of input
 
 from __future__ import annotations
 
+import json
 import math
 from collections import defaultdict
 
 import numpy as np
 
+from flatloops.provenance import describe
 from flatloops.scenarios import SCENARIOS, is_random
 
 
@@ -40,8 +42,15 @@ def _median(rows: list[dict], key: str) -> float:
     return float(np.median(values)) if values else float("nan")
 
 
+def made_with(rows: list[dict]) -> str:
+    """One line naming the versions that made ``rows`` (each distinct set once)."""
+    made = list({json.dumps(r.get("provenance"), sort_keys=True): r.get("provenance") for r in rows}.values())
+    return "Made with " + "; ".join(describe(m) for m in made) + ".\n"
+
+
 def leaderboard(rows: list[dict]) -> str:
-    """Markdown tables, one per (system, scenario), rows ordered by the median error."""
+    """Markdown tables, one per (system, scenario), rows ordered by the median error, after the
+    line that says what made the rows (:func:`made_with`)."""
     groups: dict[tuple[str, str], dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
     for row in rows:
         groups[(row["system"], row["scenario"])][row["controller"]].append(row)
@@ -84,7 +93,7 @@ def leaderboard(rows: list[dict]) -> str:
             seeds = f" x {n_seed} seeds" if n_seed > 1 else " x 1 seed"
             out.append(f"#### {system}, {scenario} ({trajs}" + (f"{seeds})" if random else ")") + "\n")
             out.append("\n".join([head, rule] + [line for _, line in sorted(table)]) + "\n")
-    return "\n".join(out)
+    return made_with(rows) + "\n" + "\n".join(out)
 
 
 #: The scenarios of the ratio table, in its column order.

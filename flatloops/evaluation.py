@@ -5,7 +5,8 @@ A *case* is ``{"system", "controller", "scenario", "trajectory", "seed"}`` (``sc
 composed scenarios with ``+``; ``controller`` is the label of the controller, e.g. ``flatness``
 or ``mypkg.ctrl:MyController``). A *row* is the case plus ``status``, ``metrics`` (the
 :class:`~flatloops.metrics.Metrics` as a dict, non-finite numbers as None; None when the run
-could not start), ``failure`` (the reason, or None) and ``wall_time`` [s]. The command line's
+could not start), ``failure`` (the reason, or None), ``wall_time`` [s] and ``provenance`` (the
+versions that made it, :mod:`flatloops.provenance`). The command line's
 ``suite`` writes these rows to ``results.jsonl``; :func:`evaluate` returns them.
 """
 
@@ -20,6 +21,7 @@ from flatloops.controllers import ControllerSpec, resolve
 from flatloops.controllers.loading import case_source
 from flatloops.errors import FlatloopsError, InvalidParameter
 from flatloops.io import file_stem, finite_or_none
+from flatloops.provenance import provenance
 from flatloops.scenarios import compose, is_random, parse_scenario, parse_scenario_list
 from flatloops.sim import DEFAULT_RATE, check_timing
 from flatloops.systems import SYSTEMS
@@ -117,7 +119,8 @@ def row_from(case: dict, run, record_dir: str | Path | None = None) -> dict:
 
 def error_row(case: dict, exc: Exception, wall_time: float) -> dict:
     """The row of a case that could not start."""
-    return dict(case, status="error", metrics=None, failure=str(exc), wall_time=wall_time)
+    return dict(case, status="error", metrics=None, failure=str(exc), wall_time=wall_time,
+                provenance=provenance())
 
 
 def result_row(case: dict, result, wall_time: float, record_dir: str | Path | None = None) -> dict:
@@ -126,7 +129,8 @@ def result_row(case: dict, result, wall_time: float, record_dir: str | Path | No
     from flatloops.case import record_case
 
     row = dict(case, status=result.run.status, metrics=result.metrics.as_dict(),
-               failure=str(result.run.failure) if result.run.failure else None, wall_time=wall_time)
+               failure=str(result.run.failure) if result.run.failure else None, wall_time=wall_time,
+               provenance=provenance())
     if record_dir is not None:
         record_case(result, Path(record_dir) / (file_stem(case_key(case)) + ".rrd"))
     return finite_or_none(row)

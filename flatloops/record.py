@@ -15,7 +15,8 @@ milliseconds per run. Entity paths, for system ``S`` with ``n`` axes:
 - ``S/scene`` (3D) and ``S/plane`` (seen from above, y up): the plant drawn over time (at most
   :data:`SCENE_HZ` frames per second) with the measured and desired paths of its tool (arm) or
   centre (AUV), as the paper's Figs. 11-18 b;
-- ``S/summary``: the run's settings and metrics as a Markdown table.
+- ``S/summary``: the run's settings and metrics as a Markdown table, and the versions that made
+  it (``S/provenance`` holds them as JSON, :mod:`flatloops.provenance`).
 
 The file is written under a temporary name and renamed when complete, with Ctrl-C held off
 meanwhile, so the named file is always a whole recording.
@@ -23,6 +24,7 @@ meanwhile, so the named file is always a whole recording.
 
 from __future__ import annotations
 
+import json
 import os
 import uuid
 from pathlib import Path
@@ -34,6 +36,7 @@ import rerun.blueprint as rrb
 
 from flatloops.interrupts import deferred_interrupt
 from flatloops.io import temporary_path
+from flatloops.provenance import describe, provenance
 from flatloops.sim import Run
 
 APP_ID = "flatloops"
@@ -140,9 +143,10 @@ def log_run(rec: rr.RecordingStream, system: str, run: Run, labels: dict[str, tu
                         [f"{name}[{i + 1}] estimate"], [MEASURED])
     if scene is not None:
         _log_scene(rec, system, scene)
-    if summary:
-        rec.log(f"{system}/summary", rr.TextDocument(summary, media_type=rr.MediaType.MARKDOWN),
-                static=True)
+    made = f"Made with {describe(provenance())}.\n"  # every recording says what made it
+    summary = f"{summary.rstrip()}\n\n{made}" if summary else made
+    rec.log(f"{system}/summary", rr.TextDocument(summary, media_type=rr.MediaType.MARKDOWN), static=True)
+    rec.log(f"{system}/provenance", rr.TextDocument(json.dumps(provenance())), static=True)
 
 
 def _log_scene(rec: rr.RecordingStream, system: str, scene: Scene) -> None:

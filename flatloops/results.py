@@ -19,6 +19,7 @@ from typing import NamedTuple
 
 from flatloops.errors import InvalidParameter
 from flatloops.io import write_json
+from flatloops.provenance import provenance
 
 RESULTS, MANIFEST = "results.jsonl", "suite.json"
 MANIFEST_FORMAT = "flatloops-suite/1"
@@ -99,7 +100,7 @@ def check_manifest(folder: str | Path, settings: dict, has_rows: bool) -> None:
         if has_rows:
             raise InvalidParameter(f"{Path(folder) / RESULTS} has rows but no {MANIFEST}: the settings they "
                                    "were run with are unknown; choose another --out")
-        write_json(path, {"format": MANIFEST_FORMAT, "settings": settings})
+        write_json(path, {"format": MANIFEST_FORMAT, "settings": settings, "provenance": provenance()})
         return
     try:
         stored = json.loads(path.read_text())
@@ -124,7 +125,8 @@ def load(folder: str | Path):
     column per metric (``peak_u`` split into ``peak_u_1``, ``peak_u_2``, ...; a failed run's
     metrics are missing values), for a sweep one ``point_NAME`` column per swept name (its
     value, missing where a point does not set it), and one ``param_NAME`` column per controller
-    parameter given with ``--param`` (missing for the controllers that do not declare it).
+    parameter given with ``--param`` (missing for the controllers that do not declare it), and
+    one ``made_with_NAME`` column per entry of the row's provenance (``made_with_mujoco``, ...).
     Needs pandas (``pip install "flatloops[analysis]"``).
 
     Raises:
@@ -144,6 +146,7 @@ def load(folder: str | Path):
         record = {k: row[k] for k in ROW_KEYS if k != "metrics"}
         record.update({f"point_{name}": value for name, value in row.get("point", {}).items()})
         record.update({f"param_{name}": value for name, value in row.get("params", {}).items()})
+        record.update({f"made_with_{name}": value for name, value in (row.get("provenance") or {}).items()})
         for name, value in (row["metrics"] or {}).items():
             if isinstance(value, list):
                 record.update({f"{name}_{i + 1}": v for i, v in enumerate(value)})
