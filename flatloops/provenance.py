@@ -4,7 +4,8 @@ libraries that produced it.
 
 ``flatloops`` is the installed version; ``commit`` the git commit of the source tree flatloops
 runs from, where it runs from a git checkout (an editable install), with ``-dirty`` when the
-tree has uncommitted changes, else None (a wheel knows no commit); ``python``, ``mujoco``, ``pin`` and ``numpy`` the versions in use.
+tree has uncommitted changes, else None (a wheel knows no commit); ``python``, ``mujoco``,
+``pin`` and ``numpy`` the versions in use.
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ def _commit() -> str | None:
     source = Path(__file__).resolve().parent.parent
     git = ["git", "-C", str(source)]
     try:
-        top = subprocess.run([*git, "rev-parse", "--show-toplevel"], capture_output=True, text=True, timeout=5)
+        top = subprocess.run([*git, "rev-parse", "--show-toplevel"], capture_output=True, text=True,
+                             timeout=5)
         if top.returncode != 0 or Path(top.stdout.strip()).resolve() != source:
             return None  # not a checkout of flatloops itself
         out = subprocess.run([*git, "describe", "--always", "--dirty", "--abbrev=40"], capture_output=True,

@@ -281,3 +281,35 @@ def test_resume_with_another_matrix_is_refused_naming_the_axis(folder):
         assert again.returncode == 2 and f"with {axis} = " in again.stderr, again.stderr
     same = run_bench(*common, "--controllers", "flatness,pd", "--trajs", "1-2", "--resume", cwd=folder)
     assert same.returncode == 0 and "4 already in" in same.stderr
+
+
+def test_every_result_file_says_what_made_it(folder):
+    import importlib.metadata
+    import platform
+
+    import rerun as rr
+
+    from bench.leaderboard import leaderboard
+
+    truth = {"python": platform.python_version(),
+             **{name: importlib.metadata.version(name) for name in ("mujoco", "pin", "numpy")},
+             "flatloops": importlib.metadata.version("flatloops")}
+    single = run_bench("arm", "--traj", "3", "--duration", "0.5", "--out", "one.rrd", cwd=folder)
+    assert single.returncode == 0, single.stderr
+    made = json.loads((folder / "one.json").read_text())["provenance"]
+    assert {k: made[k] for k in truth} == truth and "commit" in made
+    texts = [c for c in rr.chunk.RrdReader(str(folder / "one.rrd")).stream()
+             if c.entity_path == "/arm/provenance"]
+    assert texts  # the recording carries it (and its summary tab says it in words)
+    suite = run_bench("suite", "--systems", "arm", "--controllers", "pd", "--scenarios", "nominal", "--trajs",
+                      "3", "--duration", "0.5", "--out", "s", cwd=folder)
+    assert suite.returncode == 0, suite.stderr
+    (row,) = _rows(folder / "s" / "results.jsonl")
+    assert row["provenance"] == made
+    assert json.loads((folder / "s" / "suite.json").read_text())["provenance"] == made
+    board = (folder / "s" / "leaderboard.md").read_text()
+    assert f"Made with flatloops {truth['flatloops']}" in board and f"mujoco {truth['mujoco']}" in board
+    assert board.count("Made with") == 1
+    old = dict(row)
+    old.pop("provenance")
+    assert "Made with not recorded" in leaderboard([old]) and leaderboard([row, old]).count("Made with") == 1

@@ -178,16 +178,29 @@ def test_every_ci_case_has_thresholds():
             assert {"rms_e13", "max_e13"} <= set(thresholds_for(*key))
 
 
-def test_ci_matrix_metrics_are_bitwise_those_before_the_controller_interface(ci_matrix_rows):
-    """The built-in controllers, rewritten on the public interface, give exactly the metrics
-    they gave before it (stored from the earlier code in tests/data)."""
-    before = json.loads((Path(__file__).parent / "data" / "ci_matrix_before_interface.json").read_text())
+def test_ci_matrix_metrics_are_bitwise_the_stored_ones_under_their_versions(ci_matrix_rows):
+    """The built-in controllers give the stored metrics of the CI matrix (stored first before the
+    controller interface, whose rewrite they proved bitwise equal, and again under the locked
+    test environment): bitwise under the versions the file names, to 1e-9 relative (round-off of
+    another mujoco, pin, numpy or Python) under any others."""
+    from flatloops.provenance import provenance
+
+    stored = json.loads((Path(__file__).parent / "data" / "ci_matrix_figures.json").read_text())
     fresh = {case_key(row): row["metrics"] for _, row in ci_matrix_rows
              if not row["system"].startswith("flex")}  # the elastic arm came after
-    assert before["rows"].keys() <= fresh.keys()  # (the robust controllers and bias came after)
-    changed = [key for key, metrics in before["rows"].items()
-               if {k: fresh[key][k] for k in metrics} != metrics]  # (and metrics were added)
-    assert changed == []
+    assert stored["rows"].keys() <= fresh.keys()  # (the robust controllers and bias came after)
+    same_versions = all(provenance()[name] == version for name, version in stored["versions"].items())
+    changed = []
+    for key, metrics in stored["rows"].items():
+        mine = {name: fresh[key][name] for name in metrics}  # (metrics were added since)
+        if same_versions:
+            ok = mine == metrics
+        else:
+            ok = all(mine[name] == pytest.approx(value, rel=1e-9) if isinstance(value, (float, list))
+                     else mine[name] == value for name, value in metrics.items())
+        if not ok:
+            changed.append(key)
+    assert changed == [], f"versions {'as stored' if same_versions else 'other than stored'}"
 
 
 def test_results_load_as_a_dataframe_gives_the_leaderboard_medians():
