@@ -125,7 +125,7 @@ def test_top_level_list_shows_systems_commands_controllers_and_scenarios(tmp_pat
 
 def test_a_controller_and_scenario_case_is_named_and_recorded_as_such(tmp_path):
     proc = run_bench("arm", "--traj", "3", "--duration", "2", "--controller", "backstepping",
-                     "--scenario", "mismatch,noise", "--seed", "4", cwd=tmp_path)
+                     "--scenario", "mismatch+noise", "--seed", "4", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "controller backstepping, scenario mismatch+noise, seed 4" in proc.stdout
     stem = tmp_path / "runs" / "arm-traj3-backstepping-mismatch+noise-seed4-d2s"  # settings in the name
@@ -266,7 +266,7 @@ BAD_INPUT = [
      "bench: error: argument --controller: unknown controller 'lqr'; known: flatness, backstepping, ctc, pd, "
      "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, "
      "or module:attribute of your own"),
-    (["arm", "--traj", "3", "--scenario", "nominal,wind"],
+    (["arm", "--traj", "3", "--scenario", "nominal+wind"],
      "bench: error: argument --scenario: unknown scenario 'wind'; known: nominal, mismatch, noise, "
      "disturbance, saturation, bias, slow"),
     (["arm", "--traj", "3", "--seed", "-1"],
