@@ -51,18 +51,27 @@ def _comparable(row: dict) -> dict:
 
 def test_outside_controller_by_module_attribute_by_entry_point_and_by_evaluate_give_the_same_rows(
         example_site, tmp_path):
-    out = tmp_path / "suite"
-    cmd = [sys.executable, "-m", "bench", "suite", "--systems", "arm,auv", "--controllers",
-           "flatness,pid,flatloops_pid:PID", "--scenarios", "nominal,noise", "--trajs", "3", "--seeds", "1",
-           "--duration", "1", "--jobs", "2", "--out", str(out)]
-    proc = subprocess.run(cmd, cwd=tmp_path, env=_env(example_site), capture_output=True, text=True,
-                          timeout=300)
+    def suite(controllers: str, out):
+        cmd = [sys.executable, "-m", "bench", "suite", "--systems", "arm,auv", "--controllers", controllers,
+               "--scenarios", "nominal,noise", "--trajs", "3", "--seeds", "1", "--duration", "1",
+               "--jobs", "2", "--out", str(out)]
+        return subprocess.run(cmd, cwd=tmp_path, env=_env(example_site), capture_output=True, text=True,
+                              timeout=300)
+
+    twice = suite("flatness,pid,flatloops_pid:PID", tmp_path / "twice")  # one controller, one label
+    assert twice.returncode == 2 and "are the same controller (labelled 'pid')" in twice.stderr
+    proc = suite("flatness,pid", tmp_path / "suite")
     assert proc.returncode == 0, proc.stderr
-    rows = _rows(out / "results.jsonl")
+    rows = _rows(tmp_path / "suite" / "results.jsonl")
     by = {(r["controller"], r["system"], r["scenario"]): r for r in rows}
-    assert len(rows) == 3 * 2 * 2
-    board = (out / "leaderboard.md").read_text()
-    assert "| pid |" in board and "| flatloops_pid:PID |" in board and "| flatness |" in board
+    assert len(rows) == 2 * 2 * 2
+    board = (tmp_path / "suite" / "leaderboard.md").read_text()
+    assert "| pid |" in board and "| flatness |" in board
+    proc = suite("flatloops_pid:PID", tmp_path / "module")
+    assert proc.returncode == 0, proc.stderr
+    by_attribute = {(r["system"], r["scenario"]): r for r in _rows(tmp_path / "module" / "results.jsonl")}
+    assert {r["controller"] for r in by_attribute.values()} == {"pid"}  # the class's name labels it
+    assert {r["controller_source"] for r in by_attribute.values()} == {"flatloops_pid:PID"}
     script = textwrap.dedent("""
         import json, sys
         from flatloops import evaluate
@@ -78,7 +87,8 @@ def test_outside_controller_by_module_attribute_by_entry_point_and_by_evaluate_g
     assert len(evaluated) == 4 and {r["controller"] for r in evaluated} == {"pid"}
     for row in evaluated:
         key = (row["system"], row["scenario"])
-        by_name, by_module = by[("pid", *key)], by[("flatloops_pid:PID", *key)]
+        by_name, by_module = by[("pid", *key)], dict(by_attribute[key])
+        by_module.pop("controller_source")  # (what resolves it in a worker: the rest is the same)
         assert _comparable(row) == _comparable(by_name) == _comparable(by_module)
         assert row["status"] == "ok" and row["metrics"]["rms_e46"] is None  # no diagnostics: absent
     # and it is not flatness by another name
