@@ -10,7 +10,7 @@ from flatloops.controllers import Setup, SuccessiveLoops
 from flatloops.errors import InvalidParameter, UnknownName
 from flatloops.loops import Gains
 from flatloops.paths import asset_path
-from flatloops.scenarios import SCENARIOS, compose, parse_scenarios
+from flatloops.scenarios import SCENARIOS, compose, parse_scenario, parse_scenario_list
 from flatloops.sim import Noise, simulate
 from flatloops.systems import SYSTEMS
 
@@ -104,11 +104,12 @@ def test_scenarios_compose_and_refuse_clashes():
     both = compose(("mismatch", "noise", "slow"), "arm")
     assert both.plant_options["payload_mass"] == 0.1 and both.noise_std and both.rate == 100.0
     assert both.random and both.delay == 1
-    assert parse_scenarios("mismatch, noise") == ("mismatch", "noise")
+    assert parse_scenario("mismatch+ noise") == ("mismatch", "noise")
+    assert parse_scenario_list("nominal, mismatch+noise") == ["nominal", "mismatch+noise"]
     with pytest.raises(InvalidParameter, match="set 'ctrl_limits' twice"):
         compose(("saturation", "saturation"), "auv")
     with pytest.raises(UnknownName, match="unknown scenario 'wind'; known: nominal, mismatch"):
-        parse_scenarios("wind")
+        parse_scenario("wind")
 
 
 def test_the_payload_adds_its_closed_form_inertia_at_the_wrist():
