@@ -101,11 +101,14 @@ def suite_settings(args: argparse.Namespace) -> dict:
 
 
 def matrix_settings(args: argparse.Namespace, specs) -> dict:
-    """The suite's matrix, stored in its manifest beside the settings: ``--resume`` with another
-    matrix is refused naming the axis, so that the leaderboard is always that of one whole
-    matrix (never of whatever rows an earlier, larger or smaller suite left)."""
-    return {"systems": list(args.systems), "controllers": [spec.label for spec in specs],
-            "scenarios": list(args.scenarios), "trajectories": list(args.trajs), "seeds": args.seeds}
+    """The suite's (or a sweep's) matrix, stored in its manifest beside the settings:
+    ``--resume`` with another matrix is refused naming the axis, so that the leaderboard is
+    always that of one whole matrix (never of whatever rows an earlier, larger or smaller suite
+    left)."""
+    axes = {"systems": list(args.systems), "controllers": [spec.label for spec in specs]}
+    if getattr(args, "scenarios", None) is not None:  # (a sweep's points stand for its scenarios)
+        axes["scenarios"] = list(args.scenarios)
+    return {**axes, "trajectories": list(args.trajs), "seeds": args.seeds}
 
 
 def run_suite(args: argparse.Namespace) -> int:

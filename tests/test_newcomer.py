@@ -313,3 +313,10 @@ def test_every_result_file_says_what_made_it(folder):
     old = dict(row)
     old.pop("provenance")
     assert "Made with not recorded" in leaderboard([old]) and leaderboard([row, old]).count("Made with") == 1
+
+
+def test_a_sweep_resumes_its_own_matrix_only(folder):
+    common = ["sweep", "--grid", "k1=4,6", "--duration", "0.5", "--out", "w"]
+    assert run_bench(*common, "--trajs", "3", cwd=folder).returncode == 0
+    again = run_bench(*common, "--trajs", "2-3", "--resume", cwd=folder)
+    assert again.returncode == 2 and "with trajectories = " in again.stderr, again.stderr

@@ -55,14 +55,30 @@ those metrics are reported as absent (``null``), never invented.
 A controller may keep internal state (an integrator, an observer, an adaptive estimate): it is
 created fresh for every run, so ``__init__`` is its reset.
 
+Subclassing :class:`Controller` is the documented way, not a requirement: any factory
+``f(setup)`` whose result has ``step(t, x13, x46, ref)`` runs (it declares no parameters and is
+batched copy by copy). ``x13`` and ``x46`` have ``len(setup.system.x13_labels)`` entries: n on
+the rigid systems, 2n on the elastic arms (link angles, then rotor angles; their rates), while
+``ref`` and ``u`` keep n.
+
+Labels. Rows, tables, files and thresholds name a controller by one label: a built-in's name,
+else the class's ``name``, else ``module:qualname``, however it was given (``module:attribute``,
+an entry point, the class to :func:`~flatloops.evaluation.evaluate`). A controller that raises
+is one line with the time (exit code 3); ``FLATLOOPS_DEBUG=1`` or ``--debug`` adds its full
+traceback (:mod:`flatloops.debug`).
+
 Batches. The suite and sweeps step many copies of a system at once (:mod:`flatloops.batch`).
 They ask the controller class for :meth:`Controller.batch` over the copies' controllers; the
 default, :class:`LoopedBatch`, calls each copy's ``step`` in turn, so the per-run ``step`` is
 all a user writes. A class whose ``step`` is written elementwise can say so with ``columns =
 True`` (and name its per-copy values in ``column_constants`` and ``column_state``): it is then
 called once for all copies with states of shape (n, copies) (see
-:mod:`flatloops.controllers.vectorised`; the built-in laws do so). Either way a batch must
-return, bitwise, what the loop over the copies would (tested for every built-in).
+:mod:`flatloops.controllers.vectorised`; the built-in laws do so), and may return a bare array
+of shape (n, copies) or a :class:`ControlOutput`. ``columns`` is read from the class's own body,
+never inherited. Either way a batch must return, bitwise, what the loop over the copies would
+(tested for every built-in): a columns step that raises where each copy's own step does not is
+refused (``ColumnsMismatch``), and :func:`flatloops.testing.check_controller` compares the
+batched path with single runs, which catches a step that is not elementwise.
 """
 
 from __future__ import annotations
