@@ -5,8 +5,10 @@ Each finished run is appended to ``OUT/results.jsonl`` as one complete line (flu
 synced), so an interruption leaves only whole rows (and at most a torn last line, which
 ``--resume`` cuts off with a notice); ``--resume`` skips the rows already there. The suite's
 settings are stored in ``OUT/suite.json``; resuming with other settings is refused, naming the
-setting (see :mod:`flatloops.results`). Workers end when the suite's process dies, even by
-``kill -9``.
+setting (see :mod:`flatloops.results`), and resuming with a matrix that does not contain every
+row already there is refused, naming one (a larger matrix extends the suite), so that the
+leaderboard is always that of one whole matrix. Workers end when the suite's process dies, even
+by ``kill -9``.
 ``OUT/leaderboard.md`` is written (atomically) from all rows at the end, and recordings only
 with ``--record`` (``OUT/recordings/``).
 """
@@ -100,22 +102,11 @@ def suite_settings(args: argparse.Namespace) -> dict:
     return dict(settings, params=args.param) if getattr(args, "param", None) else settings
 
 
-def matrix_settings(args: argparse.Namespace, specs) -> dict:
-    """The suite's (or a sweep's) matrix, stored in its manifest beside the settings:
-    ``--resume`` with another matrix is refused naming the axis, so that the leaderboard is
-    always that of one whole matrix (never of whatever rows an earlier, larger or smaller suite
-    left)."""
-    axes = {"systems": list(args.systems), "controllers": [spec.label for spec in specs]}
-    if getattr(args, "scenarios", None) is not None:  # (a sweep's points stand for its scenarios)
-        axes["scenarios"] = list(args.scenarios)
-    return {**axes, "trajectories": list(args.trajs), "seeds": args.seeds}
-
-
 def run_suite(args: argparse.Namespace) -> int:
     out = Path(args.out)
     named = args.controllers is not None  # the default: every built-in, where it applies
     specs = [resolve(c) for c in (args.controllers if named else CONTROLLERS.keys())]
-    settings = {**suite_settings(args), **matrix_settings(args, specs)}
+    settings = suite_settings(args)
     for name in args.systems:  # a duration beyond the memory budget is refused before any run
         system = SYSTEMS.get(name)
         check_timing(system.duration if args.duration is None else args.duration, settings["rate"], system.n)
@@ -162,6 +153,12 @@ def execute(out: Path, cases: list[dict], settings: dict, args: argparse.Namespa
         print(f"{what}: dropped the torn last line of {results} (an interrupted write); "
               f"{len(found.rows)} whole rows kept", file=sys.stderr)
     done = {case_key(r) for r in found.rows}
+    wanted = {case_key(c) for c in cases}
+    outside = [key for key in done if key not in wanted]
+    if outside:  # the leaderboard is of one whole matrix, never of leftovers of another
+        raise InvalidParameter(f"{results} has {len(outside)} rows outside this {what}'s matrix (e.g. "
+                               f"{outside[0]}); resume with a matrix that contains them (a larger one is "
+                               "fine), or choose another --out")
     todo = [c for c in cases if case_key(c) not in done]
     record_dir = None
     if getattr(args, "record", False):

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.suite import execute, matrix_settings
+from bench.suite import execute
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.controllers.loading import check_parameters, declared_parameters
 from flatloops.errors import InvalidParameter
@@ -153,7 +153,7 @@ def run_sweep(args: argparse.Namespace) -> int:
     if not cases:
         raise InvalidParameter("the sweep is empty: no controller supports the systems given")
     settings = {"duration": args.duration, "rate": DEFAULT_RATE, "k1": None, "k2": None, "match": True,
-                "sweep": spec, **({"params": fixed} if fixed else {}), **matrix_settings(args, specs)}
+                "sweep": spec, **({"params": fixed} if fixed else {})}
     out = Path(args.out)
     rows = execute(out, cases, settings, args, run_point, "sweep", run_points, point_conditions)
     if rows is None:

@@ -174,14 +174,29 @@ class Flaky:
 
 
 class ColumnsThatRaise(IntegralSuccessiveLoops):
-    """flatness-i whose vectorised call raises from 0.25 s on: the batch must go on copy by copy
-    from the copies' own state, which the batch wrote back."""
+    """flatness-i whose vectorised call raises from 0.25 s on, where no copy's own step does: a
+    bug of its columns form, which the batch must report (never hide behind copy-by-copy)."""
 
     columns = True
 
     def step(self, t, x13, x46, ref):
         if x13.ndim == 2 and t >= 0.25:
             raise RuntimeError("no columns today")
+        return super().step(t, x13, x46, ref)
+
+
+class OneCopyRaises(IntegralSuccessiveLoops):
+    """flatness-i of which one copy (``doomed``) raises from 0.25 s on, alone or in columns: the
+    batch must find it copy by copy from the copies' own state, which it wrote back, end it, and
+    go on vectorised with the others."""
+
+    columns = True
+    column_constants = (*IntegralSuccessiveLoops.column_constants, "doomed")
+    doomed = False
+
+    def step(self, t, x13, x46, ref):
+        if t >= 0.25 and np.any(self.doomed):
+            raise RuntimeError("this copy fails")
         return super().step(t, x13, x46, ref)
 
 
@@ -199,12 +214,25 @@ def test_copies_that_fail_end_alone_and_the_others_go_on():
 
 
 def test_a_vectorised_law_that_raises_goes_on_copy_by_copy_from_the_copies_state():
-    started = [_start("auv", ColumnsThatRaise, scenario, 3) for scenario in ("nominal", "bias", "saturation")]
+    scenarios = ("nominal", "bias", "saturation")
+    started = [_start("auv", OneCopyRaises, scenario, 3) for scenario in scenarios]
+    started[1].law.doomed = True
     counts: dict = {}
     runs = _batched(started, counts)
-    assert counts["vectorised"] == 250 and counts["alone"] == 751
-    for scenario, run in zip(("nominal", "bias", "saturation"), runs, strict=True):
-        _assert_same_run(run, _single(_start("auv", IntegralSuccessiveLoops, scenario, 3)), scenario)
+    assert counts == {"vectorised": 250 + 750, "alone": 1}  # one instant copy by copy, then columns
+    assert [r.status for r in runs] == ["ok", "failed", "ok"]
+    for scenario, run in zip(scenarios, runs, strict=True):
+        single = _start("auv", OneCopyRaises, scenario, 3)
+        single.law.doomed = scenario == "bias"
+        _assert_same_run(run, _single(single), scenario)
+
+
+def test_a_columns_step_that_fails_where_no_copy_does_is_refused():
+    from flatloops.controllers.vectorised import ColumnsMismatch
+
+    started = [_start("auv", ColumnsThatRaise, scenario, 3) for scenario in ("nominal", "bias", "saturation")]
+    with pytest.raises(ColumnsMismatch, match="at t = 0.2500 s its columns step raised RuntimeError"):
+        _batched(started)
 
 
 def test_recordings_keep_the_states_and_estimates():

@@ -341,8 +341,8 @@ def test_evaluate_gives_the_controller_its_parameters():
                                                      params={"k0": 2.5}).metrics.as_dict())
     (default,) = evaluate("flatness-i", trajectories=[3], duration=2.0)
     assert default["metrics"] != row["metrics"] and "params" not in default
-    (refused,) = evaluate("flatness", trajectories=[3], duration=2.0, params={"k0": 2.5})
-    assert refused["status"] == "error" and "has no parameter 'k0'" in refused["failure"]
+    with pytest.raises(InvalidParameter, match="no controller given has parameter 'k0'"):  # as the CLI
+        evaluate("flatness", trajectories=[3], duration=2.0, params={"k0": 2.5})
 
 
 def test_resolve_labels_a_factory_by_its_name_or_its_qualified_name():

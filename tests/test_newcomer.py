@@ -271,16 +271,19 @@ def test_plot_draws_any_controller_and_a_suite_with_an_outside_one(folder):
     assert bad.returncode == 2 and "no results.jsonl" in bad.stderr
 
 
-def test_resume_with_another_matrix_is_refused_naming_the_axis(folder):
+def test_resume_with_a_matrix_that_leaves_out_rows_is_refused_and_a_larger_one_extends(folder):
     common = ["suite", "--systems", "arm", "--scenarios", "nominal", "--duration", "0.5", "--out", "s"]
     first = run_bench(*common, "--controllers", "flatness,pd", "--trajs", "1-2", cwd=folder)
     assert first.returncode == 0, first.stderr
-    for extra, axis in ((["--controllers", "flatness", "--trajs", "1-2"], "controllers"),
-                        (["--controllers", "flatness,pd", "--trajs", "1"], "trajectories")):
+    for extra in (["--controllers", "flatness", "--trajs", "1-2"],
+                  ["--controllers", "flatness,pd", "--trajs", "1"]):
         again = run_bench(*common, *extra, "--resume", cwd=folder)
-        assert again.returncode == 2 and f"with {axis} = " in again.stderr, again.stderr
-    same = run_bench(*common, "--controllers", "flatness,pd", "--trajs", "1-2", "--resume", cwd=folder)
-    assert same.returncode == 0 and "4 already in" in same.stderr
+        assert again.returncode == 2, again.stderr
+        assert "rows outside this suite's matrix (e.g. arm/" in again.stderr
+    larger = run_bench(*common, "--controllers", "flatness,pd", "--trajs", "1-3", "--resume", cwd=folder)
+    assert larger.returncode == 0 and "4 already in" in larger.stderr
+    board = (folder / "s" / "leaderboard.md").read_text()
+    assert board.count("(3 trajectories)") == 1  # the leaderboard of the whole, larger matrix
 
 
 def test_every_result_file_says_what_made_it(folder):
@@ -318,5 +321,6 @@ def test_every_result_file_says_what_made_it(folder):
 def test_a_sweep_resumes_its_own_matrix_only(folder):
     common = ["sweep", "--grid", "k1=4,6", "--duration", "0.5", "--out", "w"]
     assert run_bench(*common, "--trajs", "3", cwd=folder).returncode == 0
-    again = run_bench(*common, "--trajs", "2-3", "--resume", cwd=folder)
-    assert again.returncode == 2 and "with trajectories = " in again.stderr, again.stderr
+    assert run_bench(*common, "--trajs", "2-3", "--resume", cwd=folder).returncode == 0  # extends it
+    again = run_bench(*common, "--trajs", "2", "--resume", cwd=folder)
+    assert again.returncode == 2 and "rows outside this sweep's matrix" in again.stderr, again.stderr

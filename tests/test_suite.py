@@ -20,7 +20,7 @@ from bench.suite import parse_trajectories
 from bench.thresholds import ci_cases, expected_status, thresholds_for, violations
 from conftest import run_bench
 from flatloops.errors import InvalidParameter
-from flatloops.evaluation import case_key, matrix, run_row
+from flatloops.evaluation import case_key, matrix, run_rows
 from flatloops.metrics import Metrics
 
 SMALL = ["--systems", "arm", "--controllers", "flatness,backstepping,ctc,pd", "--scenarios", "nominal",
@@ -141,14 +141,26 @@ def test_cvar_and_leaderboard_on_known_rows():
     assert lines[1] == "| a | 2 | 1 | 6 | 10 | 0/2 | 2 | 1 | 3 |"  # mean 2, std 1, CVaR 3
 
 
-def _run(case):
-    return case, run_row({k: v for k, v in case.items() if k != "duration"}, case["duration"], None)
+def _run_task(task):
+    cases, duration = task
+    return run_rows(cases, duration)
 
 
 @pytest.fixture(scope="module")
 def ci_matrix_rows():
+    """Every CI case and its row, on the suite's batched path (rows bitwise those of single runs
+    but for wall_time, tested in test_batch.py): 3x quicker than one run at a time."""
+    from flatloops.batch_rows import plan
+    from flatloops.evaluation import case_conditions
+
+    cases = ci_cases()
+    tasks = []
+    for duration in sorted({c["duration"] for c in cases}):
+        mine = [{k: v for k, v in c.items() if k != "duration"} for c in cases if c["duration"] == duration]
+        tasks += [(task, duration) for task in plan(mine, duration, case_conditions)]
     with ProcessPoolExecutor(2) as pool:
-        return list(pool.map(_run, ci_cases()))
+        rows = {case_key(row): row for task_rows in pool.map(_run_task, tasks) for row in task_rows}
+    return [(case, rows[case_key(case)]) for case in cases]
 
 
 def test_ci_matrix_covers_every_controller_and_scenario(ci_matrix_rows):

@@ -62,8 +62,9 @@ the rigid systems, 2n on the elastic arms (link angles, then rotor angles; their
 ``ref`` and ``u`` keep n.
 
 Labels. Rows, tables, files and thresholds name a controller by one label: a built-in's name,
-else the class's ``name``, else ``module:qualname``, however it was given (``module:attribute``,
-an entry point, the class to :func:`~flatloops.evaluation.evaluate`). A controller that raises
+else the ``name`` set in the class's own body (never inherited), else ``module:qualname``,
+however it was given (``module:attribute``, an entry point, the class to
+:func:`~flatloops.evaluation.evaluate`). A controller that raises
 is one line with the time (exit code 3); ``FLATLOOPS_DEBUG=1`` or ``--debug`` adds its full
 traceback (:mod:`flatloops.debug`).
 
@@ -252,7 +253,7 @@ class Controller:
     ``step`` method works too.
 
     Attributes:
-        name: short label used in tables when the controller is given by class.
+        name: its label in rows and tables (read from the class's own body, never inherited).
         description: one line for ``python -m bench --list``.
         systems: names of the systems it supports (None: every system).
     """

@@ -46,8 +46,9 @@ class ControllerSpec:
             name, ``module:attribute``), or None for a factory given as an object.
 
     The label is one per controller, however it is named: a built-in's registry name, else the
-    class's ``name`` attribute, else ``module:qualname``, so that ``--controller
-    mypkg:MyController``, its entry point and ``evaluate(MyController)`` give rows that join.
+    ``name`` the class sets in its own body (never an inherited one), else ``module:qualname``,
+    so that ``--controller mypkg:MyController``, its entry point and ``evaluate(MyController)``
+    give rows that join.
     """
 
     label: str
@@ -176,6 +177,15 @@ def _resolve_text(text: str) -> ControllerSpec:
     raise InvalidParameter(f"unknown controller {text!r}; {known_controllers()}")
 
 
+def own_name(obj) -> str:
+    """The ``name`` a class sets in its own body ('' when it only inherits one: a subclass of a
+    built-in is another controller, and must not label its rows as that built-in's); for any
+    other factory its ``name`` attribute, if any."""
+    if isinstance(obj, type):
+        return obj.__dict__.get("name", "") or ""
+    return getattr(obj, "name", "") or ""
+
+
 def case_source(case: dict) -> str:
     """What resolves the controller of a suite or sweep ``case`` (see :meth:`ControllerSpec.case_fields`)."""
     return case.get("controller_source", case["controller"])
@@ -217,7 +227,7 @@ def _spec_of(obj, label: str | None, shown: str, source: str | None = None) -> C
         raise InvalidParameter(f"controller {shown!r} is the class {obj.__name__}, which has no "
                                "step(t, x13, x46, ref) method")
     if label is None:
-        label = getattr(obj, "name", "") or f"{obj.__module__}:{obj.__qualname__}"
+        label = own_name(obj) or f"{obj.__module__}:{obj.__qualname__}"
         if label in CONTROLLERS and CONTROLLERS.get(label) is not obj:
             raise InvalidParameter(f"controller {shown!r} is named {label!r}, the name of a built-in "
                                    "controller; give it another name (its rows would join the built-in's)")
