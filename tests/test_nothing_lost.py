@@ -128,8 +128,11 @@ def test_ctrl_c_at_any_moment_leaves_a_recording_and_json_of_the_same_run(tmp_pa
         original = flatloops.sim.Episode.apply
 
         def apply(self, out):
-            if self.k == 300:
-                _interrupt_self()
+            if self.k == 300:  # what SIGINT's default handler raises, raised where it lands:
+                # a signal sent from here is handled at the interpreter's next check, which can
+                # fall inside a finaliser the garbage collector runs, where Python ignores the
+                # exception (seen once in a few full runs): then nothing was interrupted at all
+                raise KeyboardInterrupt
             return original(self, out)
 
         monkeypatch.setattr(flatloops.sim.Episode, "apply", apply)
