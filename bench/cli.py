@@ -92,6 +92,8 @@ def _add_run_options(p: argparse.ArgumentParser, system: System) -> None:
                    help="seed of the random scenarios (noise), a whole number >= 0 (default: 0)")
     p.add_argument("--no-match", action="store_true",
                    help="give backstepping K1, K2 as they are instead of matching its poles")
+    p.add_argument("--debug", action="store_true",
+                   help="print the full traceback of a controller's error (as FLATLOOPS_DEBUG=1 does)")
     p.add_argument("--param", type=options.parameter_list, default={}, metavar="NAME=V,...",
                    help="the controller's own parameters, e.g. boundary_layer=0.1 for smc, k0 for "
                         "flatness-i, bandwidth for flatness-dob, adaptation_gain for adaptive "
@@ -365,6 +367,9 @@ def _build_parser() -> tuple[_Parser, Registry]:
     )
     parser.add_argument("--list", dest="list_systems", action="store_true",
                         help="list the systems and commands and exit")
+    parser.add_argument("--debug", action="store_true",
+                        help="anywhere on the line: print the full traceback of a controller's error "
+                             "(as FLATLOOPS_DEBUG=1 does; the suite's workers too)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     commands: Registry = Registry("system or command")
     for name, system in SYSTEMS.items():
