@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.leaderboard import made_with
 from bench.suite import execute
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.controllers.loading import check_parameters, declared_parameters
@@ -160,7 +161,7 @@ def run_sweep(args: argparse.Namespace) -> int:
         return 130
     swept = list(spec.get("grid") or spec["ranges"])
     units = units_of(swept, specs)
-    write_text(out / REPORT, "# flatloops sweep\n\n" + report(rows, swept, units))
+    write_text(out / REPORT, "# flatloops sweep\n\n" + made_with(rows) + "\n" + report(rows, swept, units))
     print(f"results: {out / 'results.jsonl'}\nreport: {out / REPORT}")
     if args.parquet:
         from flatloops.results import write_parquet

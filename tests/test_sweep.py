@@ -77,6 +77,7 @@ def test_a_parameter_sweep_reports_its_unit(tmp_path):
     assert proc.returncode == 0, proc.stderr
     report = (tmp_path / "s" / "sweep.md").read_text()
     assert "#### median rms e13 against bandwidth [rad/s]" in report
+    assert report.count("Made with flatloops ") == 1  # what made its rows, once
     assert "| arm | flatness-dob | " in report
 
 
