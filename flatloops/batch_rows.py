@@ -91,13 +91,21 @@ def run_rows(cases: list[dict], duration: float | None, arguments: Arguments,
 
 
 def _simulate(members, threads: int, keep_states: bool):
-    first = members[0][1].case
-    cases = [s.case for _, s, _ in members]
-    return simulate_batch([c.plant for c in cases], [s.law for _, s, _ in members],
-                          [c.reference for c in cases],
+    return simulate_started([s for _, s, _ in members], threads, keep_states)
+
+
+def simulate_started(started: list, threads: int = 1, keep_states: bool = False,
+                     counts: dict | None = None):
+    """:func:`~flatloops.batch.simulate_batch` of cases started by
+    :func:`~flatloops.case.start_case` (alike: one system and controller class, the same
+    instants and delay): their runs, in order."""
+    cases = [s.case for s in started]
+    first = cases[0]
+    return simulate_batch([c.plant for c in cases], [s.law for s in started], [c.reference for c in cases],
                           first.t, first.rate, [c.trajectory.initial_state() for c in cases],
-                          [c.noise for c in cases], first.delay, [s.label for _, s, _ in members],
-                          [c.input_bias for c in cases], nthread=threads, keep_states=keep_states)
+                          [c.noise for c in cases], first.delay, [s.label for s in started],
+                          [c.input_bias for c in cases], nthread=threads, keep_states=keep_states,
+                          counts=counts)
 
 
 def _alone(case: dict, duration, arguments: Arguments, record_dir) -> dict:

@@ -230,27 +230,17 @@ def _check_gains(system, settings: dict) -> None:
     if more is not None and len(more) != system.stages - 2:
         raise InvalidParameter(f"k_more has {len(more)} entries; {system.name} has {system.stages} stages, "
                                f"so {system.stages - 2} (stages 3 and on)")
-    for key in ("k1", "k2"):
-        value = settings.get(key)
-        if value is not None and len(value) not in (1, system.n):
-            raise InvalidParameter(f"{key} has {len(value)} entries; {system.name} needs {system.n} (one per "
-                                   "axis) or 1")
     Gains.of(settings.get("k1", system.k1), settings.get("k2", system.k2), system.n,
              *[m if m is not None else d for m, d in zip(more or [None] * len(system.more_gains),
                                                            system.more_gains, strict=True)])
 
 
-def _evaluation_arguments(spec):
-    def arguments(case: dict, duration: float | None) -> dict:
-        return case_arguments(case, duration, spec)
-
-    return arguments
-
-
 def _evaluation_task(cases: list[dict], duration, spec) -> list[dict]:
+    from functools import partial
+
     from flatloops import batch_rows
 
-    return batch_rows.run_rows(cases, duration, _evaluation_arguments(spec))
+    return batch_rows.run_rows(cases, duration, partial(case_arguments, controller=spec))
 
 
 def _run_evaluation(cases: list[dict], duration, spec, jobs: int) -> list[dict]:

@@ -136,7 +136,7 @@ def check_controller(controller, systems=None, duration: float = CHECK_DURATION)
 
 def _batched_problems(spec, system, duration: float) -> list[str]:
     """The batched path against single runs, copy by copy (module docstring)."""
-    from flatloops.batch import simulate_batch
+    from flatloops.batch_rows import simulate_started
     from flatloops.case import run_case, start_case
 
     seeds = range(BATCH_COPIES)
@@ -145,11 +145,7 @@ def _batched_problems(spec, system, duration: float) -> list[str]:
     cases = [s.case for s in started]
     counts: dict = {}
     try:
-        runs = simulate_batch([c.plant for c in cases], [s.law for s in started],
-                              [c.reference for c in cases], cases[0].t, cases[0].rate,
-                              [c.trajectory.initial_state() for c in cases],
-                              [c.noise for c in cases], cases[0].delay, [s.label for s in started],
-                              [c.input_bias for c in cases], counts=counts)
+        runs = simulate_started(started, counts=counts)
     except Exception as exc:
         return [f"{system.name}: the batched path failed: {type(exc).__name__}: {exc}"]
     finally:

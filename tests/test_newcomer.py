@@ -147,7 +147,7 @@ def test_evaluate_takes_what_a_single_run_takes_and_refuses_what_the_cli_refuses
     assert [(r["trajectory"], r["scenario"], r["seed"], r["metrics"]) for r in two] == \
         [(r["trajectory"], r["scenario"], r["seed"], r["metrics"]) for r in one]
     for bad, message in [({"params": {"k0": 1.0}}, "no controller given has parameter 'k0'"),
-                         ({"k1": [1, 2]}, "k1 has 2 entries"), ({"k2": -1}, "k2"), ({"rate": 0}, "rate"),
+                         ({"k1": [1, 2]}, "k1 needs 3 entries"), ({"k2": -1}, "k2"), ({"rate": 0}, "rate"),
                          ({"jobs": 0}, "jobs"), ({"scenarios": "slow", "rate": 500}, "conflicts"),
                          ({"scenarios": "mismatch noise"}, "unknown scenario")]:
         with pytest.raises(FlatloopsError, match=message):
@@ -157,18 +157,14 @@ def test_evaluate_takes_what_a_single_run_takes_and_refuses_what_the_cli_refuses
 def test_a_bare_array_columns_law_is_vectorised_and_a_non_elementwise_one_is_caught(folder):
     from authored import NotElementwise, PDPlus
 
-    from flatloops.batch import simulate_batch
+    from flatloops.batch_rows import simulate_started
     from flatloops.case import run_case, start_case
     from flatloops.controllers.vectorised import ColumnsMismatch
 
     def batch(cls, trajectories):
-        started = [start_case("arm", n, 0.5, controller=cls) for n in trajectories]
         counts: dict = {}
-        cases = [s.case for s in started]
-        runs = simulate_batch([c.plant for c in cases], [s.law for s in started],
-                              [c.reference for c in cases], cases[0].t, cases[0].rate,
-                              [c.trajectory.initial_state() for c in cases],
-                              counts=counts)
+        runs = simulate_started([start_case("arm", n, 0.5, controller=cls) for n in trajectories],
+                                counts=counts)
         return runs, counts
 
     runs, counts = batch(PDPlus, [1, 2, 3, 4])
