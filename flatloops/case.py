@@ -21,6 +21,7 @@ from flatloops.scenarios import Conditions, compose
 from flatloops.sim import DEFAULT_RATE, Noise, Run, control_times, simulate
 from flatloops.systems import SYSTEMS, System
 from flatloops.trajectories.base import Reference, Trajectory
+from flatloops.trajectories.preview import Preview
 
 
 @dataclass
@@ -170,8 +171,9 @@ class PreparedCase:
         actuators' limits as this run's plant has them)."""
         ref = self.reference
         info = system_info(self.system, self.rate, self.plant.input_limits())
+        preview = Preview(self.trajectory.sample, self.t, ref, float(self.t[-1]))
         return Setup(info, self.system.make_model(), gains, type(ref)(*(f[0] for f in ref)), match,
-                     MappingProxyType(dict(params or {})))
+                     MappingProxyType(dict(params or {})), preview)
 
 
 def prepare_case(system: System, trajectory: int, duration: float | None = None,

@@ -33,6 +33,9 @@ At the start of a run (``__init__``), a controller is given (:class:`Setup`):
   unless the user gave others), and ``setup.match``: whether the user asked for gains matched
   to the flatness poles (``--no-match`` turns it off);
 - ``setup.reference_start``: the reference at t = 0 (a :class:`Reference` of vectors);
+- ``setup.reference``: the whole reference, for controllers that plan: ``setup.reference(t)``
+  at any t in ``[0, setup.reference.duration]`` (a time or an array of times), analytic and
+  bitwise the ``ref`` that ``step`` receives at each control instant;
 - ``setup.params``: the controller's own parameters as the user gave them (``--param``); a
   controller declares what it takes in ``parameters`` (:class:`Parameter`) and reads each with
   :meth:`Controller.param`, which applies the default and the check.
@@ -95,6 +98,7 @@ from flatloops.errors import InvalidParameter
 from flatloops.gains import Gains
 from flatloops.models.base import TriangularModel
 from flatloops.trajectories.base import Reference
+from flatloops.trajectories.preview import Preview, constant
 
 
 @dataclass(frozen=True)
@@ -134,6 +138,11 @@ class Setup:
         params: the controller's own parameters as the user gave them (``--param NAME=VALUE``),
             by name; a controller declares what it takes in :attr:`Controller.parameters` and
             reads them with :meth:`Controller.param`.
+        reference: the whole reference of the run, for controllers that plan:
+            ``reference(t)`` at any ``t`` in ``[0, reference.duration]`` [s] (a number or an
+            array of times), analytic, bitwise the sample ``step`` receives at each control
+            instant (:class:`~flatloops.trajectories.preview.Preview`). Outside a run (a setup
+            made with :meth:`of` or :meth:`for_model`) it holds ``reference_start`` for all time.
     """
 
     system: SystemInfo
@@ -142,6 +151,11 @@ class Setup:
     reference_start: Reference
     match: bool = True
     params: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
+    reference: Preview | None = None
+
+    def __post_init__(self):
+        if self.reference is None:
+            object.__setattr__(self, "reference", constant(self.reference_start))
 
     @classmethod
     def of(cls, system, model: TriangularModel | None = None, gains: Gains | None = None,
