@@ -26,22 +26,45 @@ def arm_xml() -> Path:
     return asset_path("planar_arm.xml")
 
 
+def nominal_results(system: str) -> dict:
+    """The eight trajectories of ``system`` at the defaults, as :func:`run_case` gives them:
+    stepped together on the batched path, whose runs are bitwise the single runs (states
+    included; test_batch.py holds it), about 3x quicker; one by one where the plants cannot batch
+    (a Python hydrodynamics callback, when the C kernel is unavailable)."""
+    from flatloops.batch import batchable
+    from flatloops.batch_rows import simulate_started
+    from flatloops.case import start_case
+
+    numbers = list(SYSTEMS.get(system).trajectories)
+    started = [start_case(system, n) for n in numbers]
+    if not batchable([s.case.plant for s in started]):
+        for s in started:
+            s.case.plant.close()
+        return {n: run_case(system, n) for n in numbers}
+    runs = simulate_started(started, keep_states=True)
+    results = {}
+    for n, s, run in zip(numbers, started, runs, strict=True):
+        with s.case.plant:
+            results[n] = s.finish(run)
+    return results
+
+
 @pytest.fixture(scope="session")
 def nominal_arm_runs():
     """All eight arm trajectories at the defaults, run once for the session."""
-    return {n: run_case("arm", n) for n in SYSTEMS.get("arm").trajectories}
+    return nominal_results("arm")
 
 
 @pytest.fixture(scope="session")
 def nominal_auv_runs():
     """All eight AUV trajectories at the defaults, run once for the session."""
-    return {n: run_case("auv", n) for n in SYSTEMS.get("auv").trajectories}
+    return nominal_results("auv")
 
 
 @pytest.fixture(scope="session")
 def nominal_robot_runs():
     """All eight trajectories of UR5 and Panda at the defaults, run once for the session."""
-    return {(name, n): run_case(name, n) for name in ("ur5", "panda") for n in range(1, 9)}
+    return {(name, n): result for name in ("ur5", "panda") for n, result in nominal_results(name).items()}
 
 
 def run_bench(*args: str, cwd: Path, timeout: float = 120,
