@@ -15,6 +15,7 @@ from pathlib import Path
 from flatloops.controllers import resolve
 from flatloops.controllers.loading import known_controllers
 from flatloops.errors import FlatloopsError, InvalidParameter
+from flatloops.registry import split_names
 from flatloops.scenarios import parse_scenario, parse_scenario_list
 from flatloops.systems import SYSTEMS
 
@@ -57,19 +58,11 @@ def whole(name: str, minimum: int):
 
 
 def _entries(text: str, what: str, known: str, sep: str = ",") -> list[str]:
-    """The entries of a list, refusing none at all, an empty entry and a duplicate."""
-    parts = [x.strip() for x in text.split(sep)]
-    if not any(parts):
-        raise argparse.ArgumentTypeError(f"no {what} given; {known}")
-    if "" in parts:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} has an empty entry; give {what} names separated by {sep!r}")
-    seen = set()
-    for part in parts:
-        if part in seen:
-            raise argparse.ArgumentTypeError(f"{text!r} names {what} {part!r} twice; give each once")
-        seen.add(part)
-    return parts
+    """:func:`flatloops.registry.split_names`, its refusal as argparse's."""
+    try:
+        return split_names(text, what, known, sep)
+    except InvalidParameter as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def parameter_list(text: str) -> dict[str, float]:
@@ -90,14 +83,19 @@ def parameter_list(text: str) -> dict[str, float]:
     return out
 
 
+def _spec(text: str):
+    """``resolve(text)``, its refusal as argparse's."""
+    try:
+        return resolve(text)
+    except InvalidParameter as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def controller_name(text: str) -> str:
     """A built-in or entry-point name, or ``module:attribute``: resolved (imported) now, so that
     a bad one fails before any run; the text itself is kept (it resolves in any process; rows
     carry the controller's label, :class:`~flatloops.controllers.ControllerSpec`)."""
-    try:
-        resolve(text)
-    except InvalidParameter as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+    _spec(text)
     return text
 
 
@@ -122,10 +120,10 @@ def gain_list(text: str) -> list[float]:
 
 
 def controller_list(text: str) -> list[str]:
-    names = [controller_name(x) for x in _entries(text, "controller", known_controllers())]
+    names = _entries(text, "controller", known_controllers())
     seen: dict[str, str] = {}
     for name in names:
-        label = resolve(name).label
+        label = _spec(name).label
         if label in seen:
             raise argparse.ArgumentTypeError(f"{seen[label]!r} and {name!r} are the same controller "
                                              f"(labelled {label!r}); give it once")

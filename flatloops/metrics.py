@@ -49,7 +49,7 @@ None (``null`` in JSON, ``n/a`` in tables).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
@@ -118,8 +118,9 @@ def compute_metrics(run: Run, steady_after: float = STEADY_AFTER) -> Metrics:
     """The :class:`Metrics` of ``run`` (see the module docstring for each definition)."""
     duration = float(run.failure.t) if run.failure is not None else float(run.t[-1]) if len(run.t) else 0.0
     if len(run.t) == 0:  # nothing was sampled: nothing to measure
-        return Metrics(None, None, None, None, None, None, None, None, None, None, None, None, None, None,
-                       float(steady_after), duration, run.status, None)
+        nothing = dict.fromkeys(f.name for f in fields(Metrics))
+        return Metrics(**{**nothing, "steady_after": float(steady_after), "duration": duration,
+                          "status": run.status})
     settle = settling_time(run.t, run.e13)
     steady = run.t >= steady_after - 1e-12
     has_steady = bool(steady.any())  # not when the run is shorter, or ended before

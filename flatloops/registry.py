@@ -5,10 +5,27 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from typing import Generic, TypeVar
 
-from flatloops.errors import DuplicateName, UnknownName
+from flatloops.errors import DuplicateName, InvalidParameter, UnknownName
 
 T = TypeVar("T")
 K = TypeVar("K", str, int)
+
+
+def split_names(text: str, what: str, known: str, sep: str = ",") -> list[str]:
+    """The entries of a list of names (``"a,b"``), refusing none at all, an empty entry and a
+    duplicate, never dropping or merging one silently (``known``: what is allowed, for the
+    message)."""
+    parts = [x.strip() for x in text.split(sep)]
+    if not any(parts):
+        raise InvalidParameter(f"no {what} given; {known}")
+    if "" in parts:
+        raise InvalidParameter(f"{text!r} has an empty entry; give {what} names separated by {sep!r}")
+    seen = set()
+    for part in parts:
+        if part in seen:
+            raise InvalidParameter(f"{text!r} names {what} {part!r} twice; give each once")
+        seen.add(part)
+    return parts
 
 
 class Registry(Generic[K, T]):

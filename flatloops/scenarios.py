@@ -46,7 +46,7 @@ import numpy as np
 from flatloops.auv_parameters import BLUEROV2_HEAVY, AUVParameters
 from flatloops.errors import InvalidParameter
 from flatloops.plants.hydrodynamics import Sinusoids
-from flatloops.registry import Registry
+from flatloops.registry import Registry, split_names
 
 AUV_RIGID_MASS, AUV_RIGID_IZZ = 13.5, 0.37  # the hull of assets/auv.xml [kg], [kg m^2]
 
@@ -196,20 +196,6 @@ SCENARIOS.register("slow", Scenario("slow", "control at 100 Hz with one sample o
 COMPOSE, LIST = "+", ","
 
 
-def _entries(text: str, sep: str, what: str) -> list[str]:
-    parts = [x.strip() for x in text.split(sep)]
-    if not any(parts):
-        raise InvalidParameter(f"no {what} given; known: {', '.join(SCENARIOS.keys())}")
-    if "" in parts:
-        raise InvalidParameter(f"{text!r} has an empty entry; give scenario names separated by {sep!r}")
-    seen = set()
-    for part in parts:
-        if part in seen:
-            raise InvalidParameter(f"{text!r} names {what} {part!r} twice; give each once")
-        seen.add(part)
-    return parts
-
-
 def parse_scenario(text: str) -> tuple[str, ...]:
     """One (composed) scenario: ``"mismatch+noise"`` -> ``("mismatch", "noise")``, every name
     checked. A list (``"mismatch,noise"``) is refused where one scenario is meant, naming both
@@ -218,7 +204,7 @@ def parse_scenario(text: str) -> tuple[str, ...]:
         raise InvalidParameter(f"scenario {text!r}: a run has one scenario; compose scenarios with "
                                f"'{COMPOSE}' ({text.replace(LIST, COMPOSE)!r}); ',' lists several scenarios "
                                "where a list is taken (suite --scenarios, evaluate)")
-    names = tuple(_entries(text, COMPOSE, "scenario"))
+    names = tuple(split_names(text, "scenario", _known(), COMPOSE))
     for name in names:
         SCENARIOS.get(name)
     return names
@@ -227,7 +213,11 @@ def parse_scenario(text: str) -> tuple[str, ...]:
 def parse_scenario_list(text: str) -> list[str]:
     """Scenarios to run one after the other: ``"nominal,mismatch+noise"`` -> ``["nominal",
     "mismatch+noise"]`` (each composed one checked, as :func:`parse_scenario`)."""
-    return [COMPOSE.join(parse_scenario(entry)) for entry in _entries(text, LIST, "scenario")]
+    return [COMPOSE.join(parse_scenario(entry)) for entry in split_names(text, "scenario", _known(), LIST)]
+
+
+def _known() -> str:
+    return f"known: {', '.join(SCENARIOS.keys())}"
 
 
 def is_random(scenario: str, system: str) -> bool:
