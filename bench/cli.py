@@ -17,6 +17,8 @@ from pathlib import Path
 from bench import options
 from flatloops import debug
 from flatloops.case import DEFAULT_RATE
+from flatloops.compute_time import step_times
+from flatloops.compute_time import summary as compute_summary
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.controllers.loading import entry_point_controllers
 from flatloops.errors import FlatloopsError, InvalidParameter
@@ -143,7 +145,7 @@ def case_name(system: str, number: int, controller: str, scenarios: tuple[str, .
     if settings.get("match") is False:
         name += "-nomatch"
     for key, value in sorted((settings.get("params") or {}).items()):
-        name += f"-{file_stem(key)}{value:g}"
+        name += f"-{file_stem(key)}" + (file_stem(value) if isinstance(value, str) else f"{value:g}")
     return name
 
 
@@ -260,11 +262,14 @@ def _run(args: argparse.Namespace, system: System) -> int:
                     for i in range(1, 10) if f"k{i}" in s)
     print(f"control {s['rate']:g} Hz (ZOH), physics {s['integrator']} dt {s['physics_dt'] * 1e3:g} ms "
           f"x{s['substeps']}, {gains}status {result.run.status}")
-    wall_label = "wall time [s] (real-time factor)"
-    width = max(len(k) for k in [wall_label, *(k for k, _ in rows)])
+    wall_label, step_label = "wall time [s] (real-time factor)", "controller step [us] (median/p99/max)"
+    width = max(len(k) for k in [wall_label, step_label, *(k for k, _ in rows)])
     for k, v in rows:
         print(f"  {k:<{width}}  {v}")
     print(f"  {wall_label:<{width}}  {wall:.3f} ({result.metrics.duration / wall:.1f}x)")
+    compute = compute_summary(result.run.compute, result.run.period)
+    if compute is not None and compute["wall_median"] is not None:
+        print(f"  {step_label:<{width}}  {step_times(compute)}")
     run_id = str(uuid.uuid4())
     with deferred_interrupt():  # the recording and its JSON are replaced together, or neither
         if not args.no_record:
@@ -280,6 +285,7 @@ def _run(args: argparse.Namespace, system: System) -> int:
             "metrics": result.metrics.as_dict(),
             "recording": None if args.no_record else str(out),
             "wall_time": wall,
+            "compute": compute_summary(result.run.compute, result.run.period),
             "provenance": provenance(),
         })
     if not args.no_record:

@@ -9,6 +9,12 @@ standard deviation of ``rms_e13`` and its CVaR at 0.5 (the mean of the worse hal
 Rows that carry them (suites run since the robust controllers came) add the medians of
 ``bias_e13`` (the steady-state error a constant disturbance leaves), ``tv_u`` (the input's
 total variation per second: chattering) and ``saturated`` (the fraction of inputs at a limit).
+
+Rows that carry the controller's compute time (:mod:`flatloops.compute_time`) add its median
+wall time per step over the runs, with the worst run's 99th percentile, in microseconds (``*``:
+amortised, the share of one vectorised call for all copies of a batch), and ``real time``:
+``yes`` when every run's 99th percentile is within its control period on the machine that ran
+the suite, else the fraction of runs that kept up.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from collections import defaultdict
 
 import numpy as np
 
+from flatloops.compute_time import real_time
 from flatloops.provenance import describe
 from flatloops.scenarios import SCENARIOS, is_random
 
@@ -56,6 +63,7 @@ def leaderboard(rows: list[dict]) -> str:
         groups[(row["system"], row["scenario"])][row["controller"]].append(row)
     out = []
     extra = any(_EXTRA[0] in (row["metrics"] or {}) for row in rows)  # rows of a recent suite
+    timed = any(row.get("compute") for row in rows)  # rows that carry compute times
     for system in sorted({s for s, _ in groups}):
         scenarios = [sc for (sy, sc) in groups if sy == system]
         for scenario in sorted(set(scenarios), key=lambda s: list(SCENARIOS.keys()).index(s.split("+")[0])):
@@ -68,6 +76,9 @@ def leaderboard(rows: list[dict]) -> str:
             if random:
                 head += " mean rms e13 | std | CVaR 0.5 |"
                 rule += "---|---|---|"
+            if timed:
+                head += " step [us] median (p99) | real time |"
+                rule += "---|---|"
             table = []
             for controller, runs in groups[(system, scenario)].items():
                 ok = [r for r in runs if r["status"] == "ok"]
@@ -86,6 +97,8 @@ def leaderboard(rows: list[dict]) -> str:
                     line += (f" {_fmt(float(rms.mean()) if len(rms) else float('nan'))} "
                              f"| {_fmt(float(rms.std()) if len(rms) else float('nan'))} "
                              f"| {_fmt(cvar(rms) if len(rms) else float('nan'))} |")
+                if timed:
+                    line += compute_cells(runs)
                 table.append((median, line))
             n_traj = len({r["trajectory"] for runs in groups[(system, scenario)].values() for r in runs})
             n_seed = len({r["seed"] for runs in groups[(system, scenario)].values() for r in runs})
@@ -93,7 +106,29 @@ def leaderboard(rows: list[dict]) -> str:
             seeds = f" x {n_seed} seeds" if n_seed > 1 else " x 1 seed"
             out.append(f"#### {system}, {scenario} ({trajs}" + (f"{seeds})" if random else ")") + "\n")
             out.append("\n".join([head, rule] + [line for _, line in sorted(table)]) + "\n")
-    return made_with(rows) + "\n" + "\n".join(out)
+    note = TIMING_NOTE if timed else ""
+    return made_with(rows) + note + "\n" + "\n".join(out)
+
+
+#: what the compute columns mean, under the "Made with" line of a leaderboard that has them
+TIMING_NOTE = ("Step: the controller's wall time per control step on the machine that ran the suite "
+               "(median over runs, worst run's p99 in brackets; * amortised: a vectorised law's share of "
+               "one call for all copies of a batch, less than a single run's step); real time: every run's "
+               "p99 within its control period.\n")
+
+
+def compute_cells(runs: list[dict]) -> str:
+    """The two compute-time cells of a leaderboard line (module docstring)."""
+    computes = [r["compute"] for r in runs
+                if r.get("compute") and r["compute"].get("wall_median") is not None]
+    if not computes:
+        return " n/a | n/a |"
+    median = float(np.median([c["wall_median"] for c in computes])) * 1e6
+    worst = max(c["wall_p99"] for c in computes) * 1e6
+    mark = "*" if any(c.get("amortised") for c in computes) else ""
+    kept = [real_time(c) for c in computes]
+    feasible = "yes" if all(kept) else "no" if not any(kept) else f"{sum(kept)}/{len(kept)}"
+    return f" {median:.3g}{mark} ({worst:.3g}) | {feasible} |"
 
 
 #: The scenarios of the ratio table, in its column order.

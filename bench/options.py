@@ -65,9 +65,10 @@ def _entries(text: str, what: str, known: str, sep: str = ",") -> list[str]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
-def parameter_list(text: str) -> dict[str, float]:
+def parameter_list(text: str) -> dict[str, float | str]:
     """``NAME=VALUE,NAME=VALUE`` -> ``{NAME: VALUE}`` (controller parameters; each name once,
-    each value a number). Whether the controller takes them is checked when it is built."""
+    each value a number, or a word for a parameter that takes one, e.g. ``solver=ipopt``).
+    Whether the controller takes them, and such values, is checked when it is built."""
     out = {}
     for entry in _entries(text, "parameter", "give NAME=VALUE, e.g. boundary_layer=0.1"):
         name, sep, value = entry.partition("=")
@@ -76,10 +77,13 @@ def parameter_list(text: str) -> dict[str, float]:
             raise argparse.ArgumentTypeError(f"{entry!r} is not NAME=VALUE (e.g. boundary_layer=0.1)")
         if name in out:
             raise argparse.ArgumentTypeError(f"{text!r} sets parameter {name!r} twice; give each once")
+        value = value.strip()
+        if not value:
+            raise argparse.ArgumentTypeError(f"{entry!r} gives no value (e.g. boundary_layer=0.1)")
         try:
             out[name] = float(value)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{entry!r}: {value.strip()!r} is not a number") from None
+            out[name] = value  # a word: the controller's parameter says whether it takes one
     return out
 
 

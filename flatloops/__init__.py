@@ -1,6 +1,6 @@
 """flatloops: flatness-based control in successive loops, benchmarked with MuJoCo in the loop."""
 
-from flatloops.controllers import Controller, ControlOutput, Setup, SuccessiveLoops, SystemInfo
+from flatloops.controllers import Controller, ControlOutput, Setup, SolverReport, SuccessiveLoops, SystemInfo
 from flatloops.errors import (
     ControllerFailure,
     Divergence,
@@ -31,6 +31,7 @@ __all__ = [
     "Run",
     "RunFailure",
     "Setup",
+    "SolverReport",
     "SuccessiveLoops",
     "System",
     "SystemInfo",

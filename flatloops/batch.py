@@ -31,11 +31,14 @@ callers run the others one by one.
 
 from __future__ import annotations
 
+import time
+
 import mujoco
 import mujoco.batch
 import numpy as np
 
 from flatloops import debug
+from flatloops.compute_time import ComputeLog
 from flatloops.controllers.base import ControlOutput, LoopedBatch, as_output
 from flatloops.controllers.vectorised import ColumnsMismatch
 from flatloops.errors import ControllerFailure, Divergence, InvalidParameter, RunFailure
@@ -140,6 +143,7 @@ class BatchEpisode:
             self.x46_star, self.x46_star_dot = (np.full((copies, size, n), np.nan) for _ in range(2))
             self.estimates: list[dict] = [{} for _ in range(copies)]
         self.samples = np.zeros(copies, int)  #: samples recorded per copy
+        self.compute = ComputeLog(size, copies)  #: the step times (:mod:`flatloops.compute_time`)
         self.status = ["ok"] * copies
         self.failures: list[RunFailure | None] = [None] * copies
         self.active = np.arange(copies)  #: the copies still running
@@ -345,6 +349,7 @@ class BatchEpisode:
             status=self.status[i], failure=self.failures[i],
             estimates={name: v[s] for name, v in self.estimates[i].items()} if kept else {},
             u_limits=plant.input_limits(), input_bias=self.bias[i].copy() if self._biased[i] else None,
+            compute=self.compute.of(i, int(self.samples[i])),
         )
 
     def sync_plants(self) -> None:
@@ -370,6 +375,7 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
     episode = BatchEpisode(plants, references, t, rate, n, initial_states, noises, delay, labels,
                            input_biases, nthread, keep_states)
     law = _vectorised(controllers, episode.active)
+    log = episode.compute
     try:
         while True:
             active = episode.active
@@ -378,11 +384,20 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
             no_v: frozenset = frozenset()
             out = vector_error = None
             if law is not None:
+                k = episode.k
+                w0 = time.perf_counter()
+                c0 = time.thread_time()
                 try:
                     out = law.step(t_k, x13, x46, ref)
                 except Exception as exc:
                     out, vector_error = None, exc  # find the copy that raised, one by one
                     _sync(law)
+                else:  # one call for every active copy: each is given its share
+                    c1 = time.thread_time()
+                    w1 = time.perf_counter()
+                    log.wall[active, k] = (w1 - w0) / len(active)
+                    log.cpu[active, k] = (c1 - c0) / len(active)
+                    log.amortised[active] = True
             stepped_alone = out is None
             if counts is not None:
                 key = "alone" if stepped_alone else "vectorised"
@@ -442,10 +457,19 @@ def _one_by_one(episode: BatchEpisode, controllers, active, t_k, x13, x46, ref):
     estimates = None
     ended: dict[int, RunFailure] = {}
     sample = type(ref)
+    log, k = episode.compute, episode.k
+    wall, cpu = time.perf_counter, time.thread_time
     for j, i in enumerate(active):
         label = episode.labels[i]
         try:
-            o = as_output(controllers[i].step(t_k, x13[j], x46[j], sample(*(f[j] for f in ref))))
+            given = sample(*(f[j] for f in ref))
+            w0 = wall()
+            c0 = cpu()
+            o = controllers[i].step(t_k, x13[j], x46[j], given)
+            c1 = cpu()
+            log.wall[i, k] = wall() - w0
+            log.cpu[i, k] = c1 - c0
+            o = as_output(o)
         except Exception as exc:
             debug.show(exc, f"controller {label!r} raised at t = {t_k:.4f} s")
             ended[j] = ControllerFailure(t_k, np.concatenate([episode._true[0][j], episode._true[1][j]]),
@@ -468,6 +492,8 @@ def _one_by_one(episode: BatchEpisode, controllers, active, t_k, x13, x46, ref):
             lyap[j], has_v = o.lyapunov, True
         else:
             no_v.add(j)
+        if o.solver is not None:
+            log.solved(k, o.solver, i)
         if o.estimates is not None and episode.keep_states:
             estimates = estimates or {}
             for name, value in o.estimates.items():

@@ -5,8 +5,11 @@ A *case* is ``{"system", "controller", "scenario", "trajectory", "seed"}`` (``sc
 composed scenarios with ``+``; ``controller`` is the label of the controller, e.g. ``flatness``
 or ``mypkg.ctrl:MyController``). A *row* is the case plus ``status``, ``metrics`` (the
 :class:`~flatloops.metrics.Metrics` as a dict, non-finite numbers as None; None when the run
-could not start), ``failure`` (the reason, or None), ``wall_time`` [s] and ``provenance`` (the
-versions that made it, :mod:`flatloops.provenance`). The command line's
+could not start), ``failure`` (the reason, or None), ``wall_time`` [s], ``compute`` (what the
+controller's steps cost, :func:`flatloops.compute_time.summary`; None when no step ran) and
+``provenance`` (the versions that made it, :mod:`flatloops.provenance`). ``wall_time`` and
+``compute`` are measurements of the machine (:data:`~flatloops.compute_time.TIMING_FIELDS`);
+every other field of a row is the same, bitwise, however and wherever the case is run. The command line's
 ``suite`` writes these rows to ``results.jsonl``; :func:`evaluate` returns them.
 """
 
@@ -17,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flatloops.compute_time import summary as compute_summary
 from flatloops.controllers import ControllerSpec, resolve
 from flatloops.controllers.loading import case_source
 from flatloops.errors import FlatloopsError, InvalidParameter
@@ -120,7 +124,7 @@ def row_from(case: dict, run, record_dir: str | Path | None = None) -> dict:
 def error_row(case: dict, exc: Exception, wall_time: float) -> dict:
     """The row of a case that could not start."""
     return dict(case, status="error", metrics=None, failure=str(exc), wall_time=wall_time,
-                provenance=provenance())
+                compute=None, provenance=provenance())
 
 
 def result_row(case: dict, result, wall_time: float, record_dir: str | Path | None = None) -> dict:
@@ -130,7 +134,7 @@ def result_row(case: dict, result, wall_time: float, record_dir: str | Path | No
 
     row = dict(case, status=result.run.status, metrics=result.metrics.as_dict(),
                failure=str(result.run.failure) if result.run.failure else None, wall_time=wall_time,
-               provenance=provenance())
+               compute=compute_summary(result.run.compute, result.run.period), provenance=provenance())
     if record_dir is not None:
         record_case(result, Path(record_dir) / (file_stem(case_key(case)) + ".rrd"))
     return finite_or_none(row)

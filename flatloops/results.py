@@ -126,7 +126,10 @@ def load(folder: str | Path):
     metrics are missing values), for a sweep one ``point_NAME`` column per swept name (its
     value, missing where a point does not set it), and one ``param_NAME`` column per controller
     parameter given with ``--param`` (missing for the controllers that do not declare it), and
-    one ``made_with_NAME`` column per entry of the row's provenance (``made_with_mujoco``, ...).
+    one ``made_with_NAME`` column per entry of the row's provenance (``made_with_mujoco``, ...),
+    and the controller's compute time per step as ``compute_NAME`` columns (seconds:
+    ``compute_wall_median``, ``compute_cpu_p99``, ..., ``compute_over_period``,
+    ``compute_amortised``, ``compute_solver_iterations_median``, ...; missing for rows before them).
     Needs pandas (``pip install "flatloops[analysis]"``).
 
     Raises:
@@ -147,6 +150,7 @@ def load(folder: str | Path):
         record.update({f"point_{name}": value for name, value in row.get("point", {}).items()})
         record.update({f"param_{name}": value for name, value in row.get("params", {}).items()})
         record.update({f"made_with_{name}": value for name, value in (row.get("provenance") or {}).items()})
+        record.update(compute_columns(row.get("compute")))
         for name, value in (row["metrics"] or {}).items():
             if isinstance(value, list):
                 record.update({f"{name}_{i + 1}": v for i, v in enumerate(value)})
@@ -154,6 +158,19 @@ def load(folder: str | Path):
                 record[name] = value
         records.append(record)
     return pd.DataFrame.from_records(records)
+
+
+def compute_columns(compute: dict | None) -> dict:
+    """A row's ``compute`` (:func:`flatloops.compute_time.summary`) as flat ``compute_NAME``
+    columns; the solver's status counts as ``compute_solver_status`` (a JSON text)."""
+    out = {}
+    for name, value in (compute or {}).items():
+        if name == "solver":
+            for key, v in value.items():
+                out[f"compute_solver_{key}"] = json.dumps(v, sort_keys=True) if isinstance(v, dict) else v
+        else:
+            out[f"compute_{name}"] = value
+    return out
 
 
 def write_parquet(folder: str | Path, path: str | Path | None = None) -> Path:

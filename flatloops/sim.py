@@ -14,12 +14,14 @@ resetting unstable physics), the controller raising, and Ctrl-C end it early, an
 from __future__ import annotations
 
 import math
+import time
 from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from flatloops import debug
+from flatloops.compute_time import ComputeLog, StepTimes
 from flatloops.controllers.base import ControlOutput, as_output
 from flatloops.errors import ControllerFailure, Divergence, InvalidParameter, RunFailure
 from flatloops.plants.base import MujocoPlant
@@ -65,6 +67,9 @@ class Run:
     u_limits: np.ndarray | None = None
     #: the scenario's constant input disturbance (added to every applied input), or None
     input_bias: np.ndarray | None = None
+    #: the time of each call of the controller's step (:mod:`flatloops.compute_time`), or None
+    #: where the runner did not call it (an environment's agent)
+    compute: StepTimes | None = None
 
     @property
     def period(self) -> float:
@@ -191,6 +196,8 @@ class Episode:
         self.estimates: dict[str, np.ndarray] = {}
         self._true = self._seen = None
         self._observed = 0
+        self.compute = ComputeLog(size)  #: the step times, filled by whoever calls the law
+        self.timed = False  #: whether any step was timed (:meth:`run` then gives the times)
 
     def observe(self) -> tuple[float, np.ndarray, np.ndarray, Reference]:
         """What the controller is given at the current instant: ``(t, x13, x46, ref)``,
@@ -230,6 +237,8 @@ class Episode:
             self.lyapunov[k] = v
         if out.estimates is not None:
             self._store_estimates(k, out.estimates)
+        if out.solver is not None:
+            self.compute.solved(k, out.solver)
         self.k = k + 1
         if not ((0.0 if v is None else v) + float(u @ u) < RUNAWAY):
             return self._fail(Divergence(self.t[k], np.concatenate([xk, dxk]), _why(v, u)))
@@ -294,6 +303,7 @@ class Episode:
             physics_dt=self.plant.timestep, integrator=self.plant.integrator, status=self.status,
             failure=self.failure, estimates={name: v[s] for name, v in self.estimates.items()},
             u_limits=self.plant.input_limits(), input_bias=self.input_bias,
+            compute=self.compute.single(self.k) if self.timed else None,
         )
 
 
@@ -335,14 +345,23 @@ def simulate(
     episode = Episode(plant, ref, t, rate, n, x0, noise, delay,
                       label or getattr(controller, "name", "") or type(controller).__name__, input_bias)
     step, observe, apply = controller.step, episode.observe, episode.apply
+    wall, cpu = time.perf_counter, time.thread_time  # read nested: CPU <= wall
+    wall_of, cpu_of = episode.compute.wall, episode.compute.cpu
+    episode.timed = True
     try:
         while True:
             obs = observe()
+            k = episode.k
+            w0 = wall()
+            c0 = cpu()
             try:
                 out = step(*obs)
             except Exception as exc:
                 episode.controller_raised(exc)
                 break
+            c1 = cpu()
+            wall_of[k] = wall() - w0
+            cpu_of[k] = c1 - c0
             if not apply(out):
                 break
     except KeyboardInterrupt:

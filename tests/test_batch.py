@@ -10,6 +10,7 @@ import pytest
 from flatloops.batch import batchable, layout, simulate_batch
 from flatloops.batch_rows import copies_per_task, plan, run_rows
 from flatloops.case import start_case
+from flatloops.compute_time import without_timing
 from flatloops.controllers import CONTROLLERS, ControlOutput, Setup, SuccessiveLoops, resolve
 from flatloops.controllers.base import LoopedBatch
 from flatloops.controllers.integral import IntegralSuccessiveLoops
@@ -254,7 +255,7 @@ def test_python_callbacks_are_not_batched_and_the_rows_are_the_same():
         for s in started:
             s.case.plant.close()
         rows = run_rows(cases, 1.0, case_arguments, min_copies=2)
-    strip = lambda r: {k: v for k, v in r.items() if k != "wall_time"}  # noqa: E731
+    strip = without_timing
     assert [strip(r) for r in rows] == [strip(run_row(c, 1.0)) for c in cases]
 
 
@@ -263,7 +264,7 @@ def test_rows_of_a_batch_are_the_rows_of_single_runs_including_errors():
     cases.append({"system": "arm", "controller": "flatness", "scenario": "nominal", "trajectory": 9,
                   "seed": 0})
     rows = run_rows(cases, 3.5, case_arguments, min_copies=2)
-    strip = lambda r: {k: v for k, v in r.items() if k != "wall_time"}  # noqa: E731
+    strip = without_timing
     assert [strip(r) for r in rows] == [strip(run_row(c, 3.5)) for c in cases]
     assert rows[-1]["status"] == "error" and "9" in rows[-1]["failure"]
     assert all(r["wall_time"] > 0 for r in rows)

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from conftest import REPO, run_bench
+from flatloops.compute_time import without_timing
 from flatloops.controllers import Controller, ControlOutput, LoopedBatch, Setup, SuccessiveLoops, resolve
 from flatloops.errors import InvalidParameter
 from flatloops.evaluation import evaluate
@@ -46,7 +47,7 @@ def _rows(path: Path) -> list[dict]:
 
 
 def _comparable(row: dict) -> dict:
-    return {k: v for k, v in row.items() if k not in ("controller", "wall_time")}
+    return {k: v for k, v in without_timing(row).items() if k != "controller"}
 
 
 def test_outside_controller_by_module_attribute_by_entry_point_and_by_evaluate_give_the_same_rows(

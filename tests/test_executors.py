@@ -9,6 +9,7 @@ import os
 import pytest
 
 from conftest import run_bench
+from flatloops.compute_time import without_timing
 
 pytest.importorskip("ray")
 
@@ -18,8 +19,7 @@ MATRIX = ["--systems", "arm", "--controllers", "flatness,pd", "--scenarios", "no
 
 def _rows(folder) -> dict:
     rows = [json.loads(line) for line in (folder / "results.jsonl").read_text().splitlines()]
-    keyed = {(r["controller"], r["scenario"], r["trajectory"], r["seed"]): {k: v for k, v in r.items()
-                                                                         if k != "wall_time"} for r in rows}
+    keyed = {(r["controller"], r["scenario"], r["trajectory"], r["seed"]): without_timing(r) for r in rows}
     assert len(keyed) == len(rows)  # no case twice
     return keyed
 

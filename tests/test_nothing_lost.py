@@ -19,6 +19,7 @@ import rerun as rr
 
 from bench.cli import main
 from conftest import run_bench
+from flatloops.compute_time import without_timing
 from flatloops.evaluation import case_key
 from flatloops.io import remove_stale_temporaries, temporary_path
 from flatloops.results import read_results
@@ -54,7 +55,7 @@ def _gone(pid: int) -> bool:
 
 
 def _comparable(rows: list[dict]) -> dict[str, dict]:
-    return {case_key(r): {k: v for k, v in r.items() if k != "wall_time"} for r in rows}
+    return {case_key(r): without_timing(r) for r in rows}
 
 
 @pytest.fixture(scope="module")

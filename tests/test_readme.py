@@ -41,7 +41,7 @@ def test_example_output_is_what_the_command_prints(tmp_path):
     printed = proc.stdout.strip().splitlines()
     assert len(printed) == len(shown)
     for got, want in zip(printed, shown, strict=True):
-        if want.lstrip().startswith("wall time"):
+        if want.lstrip().startswith(("wall time", "controller step")):
             continue  # machine dependent
         if want.startswith("  "):
             label_w, value_w = want[:45].strip(), want[45:].strip()

@@ -100,7 +100,8 @@ BAD = [
     (["--controllers", "smc", "--param", "boundary_layer=-1"],
      "controller 'smc': parameter boundary_layer = -1 rad/s or m/s is not allowed: it must be > 0 "
      "and finite"),
-    (["--param", "k0=x"], "argument --param: 'k0=x': 'x' is not a number"),
+    (["--controllers", "smc", "--param", "boundary_layer=x"],
+     "controller 'smc': parameter boundary_layer = 'x' is not allowed: it must be a number [rad/s or m/s]"),
 ]
 
 

@@ -10,6 +10,7 @@ import pytest
 
 from conftest import run_bench
 from flatloops.case import run_case
+from flatloops.compute_time import without_timing
 from flatloops.io import finite_or_none
 from flatloops.sweeps import grid_points, random_points, run_point
 
@@ -66,8 +67,7 @@ def test_a_batched_parameter_sweep_is_the_one_run_rows(monkeypatch):
     assert batches == [4, 4]  # per system, every value in one batch
     for case, row in zip(cases, batched, strict=True):
         alone = run_point(case, duration=2.0)
-        assert {k: v for k, v in row.items() if k != "wall_time"} == {
-            k: v for k, v in alone.items() if k != "wall_time"}
+        assert without_timing(row) == without_timing(alone)
     assert len({row["metrics"]["effort"] for row in batched}) == 8  # every value a different run
 
 
@@ -133,8 +133,7 @@ def test_bad_sweeps_are_one_line_and_exit_2(tmp_path, argv, fragment):
 
 def _rows(folder):
     lines = (folder / "results.jsonl").read_text().splitlines()
-    return {(r["controller"], json.dumps(r["point"], sort_keys=True)): {k: v for k, v in r.items()
-                                                                       if k != "wall_time"}
+    return {(r["controller"], json.dumps(r["point"], sort_keys=True)): without_timing(r)
             for r in map(json.loads, lines)}
 
 

@@ -26,6 +26,7 @@ registered by an installed package under the entry-point group ``flatloops.contr
 
 from __future__ import annotations
 
+from flatloops.compute_time import SolverReport
 from flatloops.controllers.adaptive import SlotineLi
 from flatloops.controllers.backstepping import Backstepping, matched_gains
 from flatloops.controllers.base import (
@@ -75,6 +76,7 @@ __all__ = [
     "Setup",
     "SlidingMode",
     "SlotineLi",
+    "SolverReport",
     "SuccessiveLoops",
     "SystemInfo",
     "as_output",

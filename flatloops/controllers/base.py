@@ -55,6 +55,11 @@ parameters) that go into the recording. The runner records them and the
 metrics that need them (``rms_e46``, ``V_floor``, ...) are computed from them; without them
 those metrics are reported as absent (``null``), never invented.
 
+Compute time. The runner times every call of ``step`` (CPU and wall); each row's ``compute``
+says what the law cost per step and whether it kept up with its rate
+(:mod:`flatloops.compute_time`). A controller that solves an optimisation problem may report
+each solve's iterations and status in ``ControlOutput.solver``.
+
 A controller may keep internal state (an integrator, an observer, an adaptive estimate): it is
 created fresh for every run, so ``__init__`` is its reset.
 
@@ -94,6 +99,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from flatloops.compute_time import SolverReport
 from flatloops.errors import InvalidParameter
 from flatloops.gains import Gains
 from flatloops.models.base import TriangularModel
@@ -217,6 +223,9 @@ class ControlOutput(NamedTuple):
         estimates: the controller's internal estimates by name (a disturbance, parameters),
             arrays of a fixed shape per name, or None; they go into the recording beside the
             truth the scenario injected, where it has one.
+        solver: how this step's optimisation went, for controllers that solve one (a
+            :class:`~flatloops.compute_time.SolverReport`: iterations, status), or None; the
+            row's ``compute`` counts them.
     """
 
     u: np.ndarray
@@ -224,6 +233,7 @@ class ControlOutput(NamedTuple):
     x46_star_dot: np.ndarray | None = None
     lyapunov: float | None = None
     estimates: dict[str, np.ndarray] | None = None
+    solver: SolverReport | None = None
 
 
 @dataclass(frozen=True)
@@ -236,24 +246,42 @@ class Parameter:
         default: its value when the user gives none: a number, or a function of the
             :class:`Setup` (defaults that follow the gains or the control period).
         check: a function of ``(value, setup)`` that returns None when the value is allowed,
-            else what is allowed (a short phrase, e.g. ``"> 0"``). Default: > 0 and finite.
+            else what is allowed (a short phrase, e.g. ``"> 0"``). Default: > 0 and finite
+            (for a word: one of ``choices``).
+        choices: for a parameter whose value is a word (a solver's name), the words it may
+            take on some system (its ``check`` narrows them per system); empty for a number.
     """
 
     unit: str
     description: str
-    default: float | Callable[[Setup], float]
+    default: float | str | Callable[[Setup], float | str]
     check: Callable[[float, Setup], str | None] | None = None
+    choices: tuple[str, ...] = ()
 
-    def value(self, name: str, setup: Setup) -> float:
-        """The run's value of this parameter (the user's, else the default), checked."""
+    def value(self, name: str, setup: Setup, checked: bool = True) -> float | str:
+        """The run's value of this parameter (the user's, else the default), checked unless
+        ``checked`` is False: a number, or a word for a parameter with ``choices``."""
         given = setup.params.get(name)
-        value = float(self.default(setup) if given is None and callable(self.default)
-                      else self.default if given is None else given)
-        problem = (self.check or _positive)(value, setup)
+        raw = self.default(setup) if given is None and callable(self.default) else (
+            self.default if given is None else given)
+        if self.choices:
+            value = str(raw)
+            shown = repr(value)
+            problem = (self.check or self._one_of)(value, setup) if checked else None
+        else:
+            try:
+                value = float(raw)
+            except (TypeError, ValueError):
+                raise InvalidParameter(f"parameter {name} = {raw!r} is not allowed: it must be a number "
+                                       f"[{self.unit}]") from None
+            shown = f"{value:g} {self.unit}".rstrip()
+            problem = (self.check or _positive)(value, setup) if checked else None
         if problem is not None:
-            raise InvalidParameter(f"parameter {name} = {value:g} {self.unit} is not allowed: "
-                                   f"it must be {problem}")
+            raise InvalidParameter(f"parameter {name} = {shown} is not allowed: it must be {problem}")
         return value
+
+    def _one_of(self, value: str, setup: Setup) -> str | None:
+        return None if value in self.choices else f"one of {', '.join(self.choices)}"
 
 
 def _positive(value: float, setup: Setup) -> str | None:

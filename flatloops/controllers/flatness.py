@@ -56,4 +56,4 @@ class SuccessiveLoops(Controller):
     def step(self, t, x13, x46, ref):
         u, virtual, _, v = successive_loops(self.model, self.stage_gains, x13, x46, ref)
         star = virtual[0]  # the jet of x46*
-        return _output(ControlOutput, (u, star[0], star[1], v, None))
+        return _output(ControlOutput, (u, star[0], star[1], v, None, None))

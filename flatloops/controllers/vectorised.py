@@ -113,7 +113,8 @@ class ColumnBatch:
         """Inputs of all copies; arguments and results one row per copy (the batch
         interface of :class:`~flatloops.controllers.base.LoopedBatch`)."""
         out = self.proto.step(t, x13.T, x46.T, type(ref)(*(f.T for f in ref)))
-        u, star, star_dot, v, estimates = as_output(out)  # a bare array is the input alone
+        out = as_output(out)  # a bare array is the input alone
+        u, star, star_dot, v, estimates = out.u, out.x46_star, out.x46_star_dot, out.lyapunov, out.estimates
         copies = x13.shape[0]
         if u.ndim != 2 or u.shape[1] != copies:
             raise ColumnsMismatch(f"its columns step returned an input of shape {u.shape}; with "
