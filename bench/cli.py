@@ -593,7 +593,8 @@ def _main(argv: list[str]) -> int:
             for name, entry in CONTROLLERS.items():
                 print(f"  {name:<13} {entry.description}")
                 for key, param in getattr(entry, "parameters", {}).items():
-                    print(f"  {'':<13}   --param {key}=... [{param.unit}]: {param.description}")
+                    unit = f" [{param.unit}]" if param.unit else ""
+                    print(f"  {'':<13}   --param {key}=...{unit}: {param.description}")
             for name, target in entry_point_controllers().items():
                 if name not in CONTROLLERS:
                     print(f"  {name:<13} installed: {target.value}")

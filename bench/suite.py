@@ -36,6 +36,11 @@ from flatloops.systems import SYSTEMS
 LEADERBOARD = "leaderboard.md"
 
 
+def default_controllers() -> list[str]:
+    """The built-ins the suite runs when no ``--controllers`` are named (``in_default_suite``)."""
+    return [name for name in CONTROLLERS.keys() if getattr(CONTROLLERS.get(name), "in_default_suite", True)]
+
+
 def parse_trajectories(text: str) -> list[int]:
     """``"1-8"``, ``"3"``, ``"1,3,5-6"`` -> sorted numbers in 1..8; a number given twice (also
     through overlapping ranges) is refused."""
@@ -105,7 +110,7 @@ def suite_settings(args: argparse.Namespace) -> dict:
 def run_suite(args: argparse.Namespace) -> int:
     out = Path(args.out)
     named = args.controllers is not None  # the default: every built-in, where it applies
-    specs = [resolve(c) for c in (args.controllers if named else CONTROLLERS.keys())]
+    specs = [resolve(c) for c in (args.controllers if named else default_controllers())]
     settings = suite_settings(args)
     for name in args.systems:  # a duration beyond the memory budget is refused before any run
         system = SYSTEMS.get(name)

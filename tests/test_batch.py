@@ -71,7 +71,11 @@ def _ci_cases(system):
     for controller in CONTROLLERS.keys():
         if not resolve(controller).supports(system):
             continue
-        for scenario in ("nominal", "mismatch", "noise", "disturbance", "saturation", "bias", "slow"):
+        # MPC (copy by copy, a solver per copy: ~50x the others' cost) on a plant scenario, the
+        # random one and the other rate; the copy-by-copy path is every other case's too
+        scenarios = (("mismatch", "noise", "slow") if controller == "mpc" else
+                     ("nominal", "mismatch", "noise", "disturbance", "saturation", "bias", "slow"))
+        for scenario in scenarios:
             seeds = (0, 1) if scenario == "noise" else (0,)
             trajectories = (3, 5) if scenario in ("mismatch", "slow") else (3,)
             out += [(controller, scenario, tr, seed) for tr in trajectories for seed in seeds]

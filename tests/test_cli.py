@@ -266,7 +266,7 @@ BAD_INPUT = [
     (["auv", "--traj", "9"], "bench: error: --traj 9 does not exist; auv has trajectories 1-8"),
     (["arm", "--traj", "3", "--controller", "lqr"],
      "bench: error: argument --controller: unknown controller 'lqr'; known: flatness, backstepping, ctc, pd, "
-     "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, "
+     "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, mpc, "
      "or module:attribute of your own"),
     (["arm", "--traj", "3", "--scenario", "nominal+wind"],
      "bench: error: argument --scenario: unknown scenario 'wind'; known: nominal, mismatch, noise, "

@@ -79,3 +79,13 @@ def test_the_test_lock_pins_every_dependency_within_its_range():
         name = req.name.lower().replace("_", "-")
         assert name in pins, f"{name} is not in constraints-test.txt: regenerate it (README)"
         assert req.specifier.contains(pins[name], prereleases=True), (name, pins[name], str(req.specifier))
+
+
+def test_the_test_extra_holds_the_mpc_extra_as_pinned():
+    """CI runs the MPC baselines: the test extra names every requirement of the mpc extra, with the
+    same pins (pin 4.0.0: see pyproject.toml)."""
+    import tomllib
+
+    extras = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    assert set(extras["mpc"]) <= set(extras["test"])
+    assert "pin==4.0.0" in extras["mpc"]

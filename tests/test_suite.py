@@ -81,14 +81,14 @@ def test_an_existing_results_file_needs_resume(tmp_path):
 BAD = [
     (["--controllers", "lqr"],
      "argument --controllers: unknown controller 'lqr'; known: flatness, backstepping, ctc, pd, "
-     "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, "
+     "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, mpc, "
      "or module:attribute of your own"),
     (["--scenarios", "nominal,wind"],
      "argument --scenarios: unknown scenario 'wind'; known: nominal, mismatch, noise, disturbance, "
      "saturation, bias, slow"),
     (["--controllers", ","],
      "argument --controllers: no controller given; known: flatness, backstepping, ctc, pd, "
-     "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, "
+     "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, mpc, "
      "or module:attribute of your own"),
     (["--jobs", "0"], "argument --jobs: 0 is not allowed; --jobs takes 1 or more"),
     (["--trajs", "1-x"], "argument --trajs: '1-x' is not a range like 1-8, 3 or 1,3,5-6"),
@@ -166,9 +166,9 @@ def ci_matrix_rows():
 
 def test_ci_matrix_covers_every_controller_and_scenario(ci_matrix_rows):
     seen = {(c["system"], c["controller"], c["scenario"]) for c, _ in ci_matrix_rows}
-    # rigid systems x their controllers (arm, ur5, panda 8; the AUV 7: no adaptive) x 7 scenarios,
-    # then the elastic ones (5 of their own and 2 robust ones)
-    assert len(seen) == (8 + 7 + 8 + 8) * 7 + 2 * 7 * 7
+    # rigid systems x their controllers (arm, ur5, panda 9; the AUV 8: no adaptive) x 7 scenarios,
+    # then the elastic ones (5 of their own and 2 robust ones; no mpc)
+    assert len(seen) == (9 + 8 + 9 + 9) * 7 + 2 * 7 * 7
 
 
 def test_ci_matrix_meets_its_thresholds(ci_matrix_rows):
@@ -180,6 +180,12 @@ def test_ci_matrix_meets_its_thresholds(ci_matrix_rows):
         failed += violations(Metrics(**m), case["system"], case["trajectory"], case["controller"],
                              tuple(case["scenario"].split("+")), case["duration"])
     assert failed == []
+
+
+def test_auv_nmpc_tracks_trajectory_3_below_1e_5_m(ci_matrix_rows):
+    """The AUV's MPC on its CI row (trajectory 3, 20 s: the steady part t >= 15 s)."""
+    (row,) = [r for c, r in ci_matrix_rows if case_key(c) == "auv/mpc/nominal/3/0"]
+    assert row["status"] == "ok" and row["metrics"]["rms_e13"] < 1e-5
 
 
 def test_every_ci_case_has_thresholds():

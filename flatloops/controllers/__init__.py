@@ -45,12 +45,13 @@ from flatloops.controllers.elastic import Composite, FlatFeedforwardPD, RigidCom
 from flatloops.controllers.flatness import SuccessiveLoops
 from flatloops.controllers.integral import IntegralSuccessiveLoops
 from flatloops.controllers.loading import CONTROLLERS, ENTRY_POINT_GROUP, ControllerSpec, resolve
+from flatloops.controllers.mpc import MPC
 from flatloops.controllers.pd import PD
 from flatloops.controllers.sliding_mode import SlidingMode
 
 for _cls in (SuccessiveLoops, Backstepping, ComputedTorque, PD, IntegralSuccessiveLoops,
              DisturbanceObserverLoops, SlidingMode, SlotineLi, RigidComputedTorque, Composite,
-             FlatFeedforwardPD):
+             FlatFeedforwardPD, MPC):
     CONTROLLERS.register(_cls.name, _cls)
 
 
@@ -71,6 +72,7 @@ __all__ = [
     "ControllerSpec",
     "DisturbanceObserverLoops",
     "IntegralSuccessiveLoops",
+    "MPC",
     "LoopedBatch",
     "Parameter",
     "Setup",

@@ -272,8 +272,9 @@ class Parameter:
             try:
                 value = float(raw)
             except (TypeError, ValueError):
-                raise InvalidParameter(f"parameter {name} = {raw!r} is not allowed: it must be a number "
-                                       f"[{self.unit}]") from None
+                unit = f" [{self.unit}]" if self.unit else ""
+                raise InvalidParameter(f"parameter {name} = {raw!r} is not allowed: it must be a "
+                                       f"number{unit}") from None
             shown = f"{value:g} {self.unit}".rstrip()
             problem = (self.check or _positive)(value, setup) if checked else None
         if problem is not None:
@@ -303,6 +304,9 @@ class Controller:
     name: str = ""
     description: str = ""
     systems: tuple[str, ...] | None = None
+    #: whether ``python -m bench suite`` runs it when no ``--controllers`` are named (the MPC
+    #: baselines have a suite of their own, docs/suite-mpc, so the default one stays quick)
+    in_default_suite: bool = True
     parameters: Mapping[str, Parameter] = MappingProxyType({})  #: what ``--param`` may set
     #: whether this class's ``step`` also takes columns (states of shape (n, copies)), which
     #: batches it in one call (:mod:`flatloops.controllers.vectorised`); read from the class's
