@@ -24,6 +24,8 @@ never the plant's (a test holds :meth:`CasadiPlanner.dynamics` to the model to 1
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 try:
@@ -55,67 +57,19 @@ class CasadiPlanner:
         weights: ``(q, P)`` of :func:`~flatloops.controllers.mpc.matched_weights`, (3, 2), (3, 2, 2).
         u_limits: (3,) [N, N, N m], ``inf`` where unlimited.
         solver: ``qrqp`` (SQP with CasADi's active-set QP) or ``ipopt``.
+
+    The problem's CasADi functions depend on these values only, and hold no state of a run (the
+    warm start is the planner's): planners of equal problems share them (:func:`_problem`), which
+    saves about 1 s and 45 MB a run after the first in a process.
     """
 
     def __init__(self, params, knots: int, spacing: float, iterations: int, weights, u_limits: np.ndarray,
                  solver: str = "qrqp"):
         self.knots, self.iterations = knots, iterations
-        q, p_terminal = weights
-        xs, us = casadi.SX.sym("x", 6), casadi.SX.sym("u", 3)
-        rate = _rates(params, xs, us)
-        self._rate = casadi.Function("rate", [xs, us], [rate])
-        k1 = self._rate(xs, us)
-        k2 = self._rate(xs + 0.5 * spacing * k1, us)
-        k3 = self._rate(xs + 0.5 * spacing * k2, us)
-        k4 = self._rate(xs + spacing * k3, us)
-        step = casadi.Function("F", [xs, us], [xs + spacing / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)])
-
-        def world(x, u):  # the flat output's rate and acceleration
-            psi, body = x[2], x[3:6]
-            c, s = casadi.cos(psi), casadi.sin(psi)
-            rot = casadi.vertcat(casadi.horzcat(c, -s, 0), casadi.horzcat(s, c, 0), casadi.horzcat(0, 0, 1))
-            rates = self._rate(x, u)[3:6]
-            turn = casadi.vertcat(-x[5] * x[4], x[5] * x[3], 0)
-            return rot @ body, rot @ (rates + turn)
-
-        X = casadi.SX.sym("X", 6, knots + 1)
-        U = casadi.SX.sym("U", 3, knots)
-        x0 = casadi.SX.sym("x0", 6)
-        ref = casadi.SX.sym("ref", 9, knots)  # p, v, a at the knots' starts
-        ref_end = casadi.SX.sym("ref_end", 6)
-        cost, gaps = 0, [X[:, 0] - x0]
-        for i in range(knots):
-            rate_y, acc_y = world(X[:, i], U[:, i])
-            e, de, dde = X[0:3, i] - ref[0:3, i], rate_y - ref[3:6, i], acc_y - ref[6:9, i]
-            cost += spacing * 0.5 * (casadi.sumsqr(np.sqrt(q[:, 0]) * e)
-                                     + casadi.sumsqr(np.sqrt(q[:, 1]) * de) + casadi.sumsqr(dde))
-            gaps.append(X[:, i + 1] - step(X[:, i], U[:, i]))
-        rate_end, _ = world(X[:, knots], casadi.DM.zeros(3))
-        e, de = X[0:3, knots] - ref_end[0:3], rate_end - ref_end[3:6]
-        for a in range(3):
-            pair = casadi.vertcat(e[a], de[a])
-            cost += 0.5 * casadi.mtimes([pair.T, p_terminal[a], pair])
-        w = casadi.vertcat(casadi.vec(X), casadi.vec(U))
-        nlp = {"x": w, "p": casadi.vertcat(x0, casadi.vec(ref), ref_end), "f": cost,
-               "g": casadi.vertcat(*gaps)}
-        quiet = {"print_time": False, "error_on_fail": False}
-        if solver == "ipopt":
-            options = {**quiet, "ipopt": {"print_level": 0, "max_iter": iterations, "sb": "yes",
-                                          "warm_start_init_point": "yes"}}
-            self._cold_options = {**quiet, "ipopt": {"print_level": 0, "sb": "yes"}}
-        else:
-            options = {**quiet, "qpsol": "qrqp", "max_iter": iterations, "print_header": False,
-                       "print_iteration": False, "print_status": False,
-                       "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
-                                         "error_on_fail": False}}
-            self._cold_options = dict(options, max_iter=COLD_ITERATIONS)
-        plugin = "ipopt" if solver == "ipopt" else "sqpmethod"
-        self.solver = casadi.nlpsol("nmpc", plugin, nlp, options)
-        self._cold = casadi.nlpsol("nmpc_cold", plugin, nlp, self._cold_options)
-        limited = np.where(np.isfinite(u_limits), u_limits, casadi.inf)
-        nx = 6 * (knots + 1)
-        self._lbw = np.concatenate([np.full(nx, -casadi.inf), np.tile(-limited, knots)])
-        self._ubw = np.concatenate([np.full(nx, casadi.inf), np.tile(limited, knots)])
+        q, p_terminal = (np.asarray(w, float) for w in weights)
+        key = (params, knots, float(spacing), int(iterations), tuple(q.ravel()), tuple(p_terminal.ravel()),
+               tuple(np.asarray(u_limits, float)), solver)
+        self._rate, self.solver, self._cold, self._lbw, self._ubw = _problem(*key)
         self._ng = 6 * (knots + 1)
         self._warm = None
 
@@ -149,6 +103,70 @@ class CasadiPlanner:
         stats = solver.stats()
         us = np.clip(w[m:].reshape(n, 3), self._lbw[m:m + 3], self._ubw[m:m + 3])
         return us, w[:m].reshape(n + 1, 6), None, int(stats.get("iter_count", 0)), bool(stats.get("success"))
+
+
+@functools.lru_cache(maxsize=16)
+def _problem(params, knots: int, spacing: float, iterations: int, q: tuple, p_terminal: tuple,
+             u_limits: tuple, solver: str):
+    """The CasADi functions of one NMPC problem: the model's rate, the warm and the cold solver,
+    and the bounds of the decision variables (see :class:`CasadiPlanner`)."""
+    q, p_terminal = np.reshape(q, (3, 2)), np.reshape(p_terminal, (3, 2, 2))
+    u_limits = np.asarray(u_limits, float)
+    xs, us = casadi.SX.sym("x", 6), casadi.SX.sym("u", 3)
+    rate_of = casadi.Function("rate", [xs, us], [_rates(params, xs, us)])
+    k1 = rate_of(xs, us)
+    k2 = rate_of(xs + 0.5 * spacing * k1, us)
+    k3 = rate_of(xs + 0.5 * spacing * k2, us)
+    k4 = rate_of(xs + spacing * k3, us)
+    step = casadi.Function("F", [xs, us], [xs + spacing / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)])
+
+    def world(x, u):  # the flat output's rate and acceleration
+        psi, body = x[2], x[3:6]
+        c, s = casadi.cos(psi), casadi.sin(psi)
+        rot = casadi.vertcat(casadi.horzcat(c, -s, 0), casadi.horzcat(s, c, 0), casadi.horzcat(0, 0, 1))
+        rates = rate_of(x, u)[3:6]
+        turn = casadi.vertcat(-x[5] * x[4], x[5] * x[3], 0)
+        return rot @ body, rot @ (rates + turn)
+
+    X = casadi.SX.sym("X", 6, knots + 1)
+    U = casadi.SX.sym("U", 3, knots)
+    x0 = casadi.SX.sym("x0", 6)
+    ref = casadi.SX.sym("ref", 9, knots)  # p, v, a at the knots' starts
+    ref_end = casadi.SX.sym("ref_end", 6)
+    cost, gaps = 0, [X[:, 0] - x0]
+    for i in range(knots):
+        rate_y, acc_y = world(X[:, i], U[:, i])
+        e, de, dde = X[0:3, i] - ref[0:3, i], rate_y - ref[3:6, i], acc_y - ref[6:9, i]
+        cost += spacing * 0.5 * (casadi.sumsqr(np.sqrt(q[:, 0]) * e)
+                                 + casadi.sumsqr(np.sqrt(q[:, 1]) * de) + casadi.sumsqr(dde))
+        gaps.append(X[:, i + 1] - step(X[:, i], U[:, i]))
+    rate_end, _ = world(X[:, knots], casadi.DM.zeros(3))
+    e, de = X[0:3, knots] - ref_end[0:3], rate_end - ref_end[3:6]
+    for a in range(3):
+        pair = casadi.vertcat(e[a], de[a])
+        cost += 0.5 * casadi.mtimes([pair.T, p_terminal[a], pair])
+    w = casadi.vertcat(casadi.vec(X), casadi.vec(U))
+    nlp = {"x": w, "p": casadi.vertcat(x0, casadi.vec(ref), ref_end), "f": cost,
+           "g": casadi.vertcat(*gaps)}
+    quiet = {"print_time": False, "error_on_fail": False}
+    if solver == "ipopt":
+        options = {**quiet, "ipopt": {"print_level": 0, "max_iter": iterations, "sb": "yes",
+                                      "warm_start_init_point": "yes"}}
+        cold_options = {**quiet, "ipopt": {"print_level": 0, "sb": "yes"}}
+    else:
+        options = {**quiet, "qpsol": "qrqp", "max_iter": iterations, "print_header": False,
+                   "print_iteration": False, "print_status": False,
+                   "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
+                                     "error_on_fail": False}}
+        cold_options = dict(options, max_iter=COLD_ITERATIONS)
+    plugin = "ipopt" if solver == "ipopt" else "sqpmethod"
+    warm = casadi.nlpsol("nmpc", plugin, nlp, options)
+    cold = casadi.nlpsol("nmpc_cold", plugin, nlp, cold_options)
+    limited = np.where(np.isfinite(u_limits), u_limits, casadi.inf)
+    nx = 6 * (knots + 1)
+    lbw = np.concatenate([np.full(nx, -casadi.inf), np.tile(-limited, knots)])
+    ubw = np.concatenate([np.full(nx, casadi.inf), np.tile(limited, knots)])
+    return rate_of, warm, cold, lbw, ubw
 
 
 def planner(setup, knots: int, spacing: float, iterations: int, solver: str) -> CasadiPlanner:
