@@ -176,3 +176,41 @@ def ratio_table(rows: list[dict], baseline: str = "flatness") -> str:
                     cells.append(f"{mine / base:.3g}")
             lines.append(f"| {system} | {controller} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def compute_table(rows: list[dict]) -> str:
+    """Markdown: per system and controller (over every scenario at one control rate), what a
+    control step cost on the machine that ran the rows: the median over runs of the median
+    wall time per step, the worst run's p99 and maximum, the median first step (a planner's
+    cold start), the median fraction of steps over the control period, solver iterations per
+    solve where reported, and whether every run kept up (:func:`real_time`). Empty when no row
+    carries compute times."""
+    groups: dict[tuple, list[dict]] = defaultdict(list)
+    for row in rows:
+        compute = row.get("compute")
+        if compute and compute.get("wall_median") is not None:
+            groups[(row["system"], row["controller"], compute["period"])].append(compute)
+    if not groups:
+        return ""
+    lines = ["| system | controller | rate [Hz] | runs | step median [us] | worst p99 [us] | worst max [us] "
+             "| first step [us] | over the period | solver iterations | real time |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for (system, controller, period), computes in sorted(
+            groups.items(), key=lambda item: (item[0][0], _registry_order(item[0][1]), -item[0][2])):
+        def us(key, f, computes=computes):
+            return f([c[key] for c in computes]) * 1e6
+        mark = "*" if any(c.get("amortised") for c in computes) else ""
+        solved = [c["solver"] for c in computes if c.get("solver")]
+        iterations = ""
+        if solved:
+            total = sum(s["iterations_total"] for s in solved)
+            solves = sum(sum(s["status"].values()) for s in solved)
+            iterations = f"{total / solves:.3g} per solve" if solves else ""
+        kept = [real_time(c) for c in computes]
+        feasible = "yes" if all(kept) else "no" if not any(kept) else f"{sum(kept)}/{len(kept)}"
+        lines.append(f"| {system} | {controller} | {1 / period:g} | {len(computes)} "
+                     f"| {us('wall_median', np.median):.3g}{mark} | {us('wall_p99', max):.3g} "
+                     f"| {us('wall_max', max):.3g} | {us('first_wall', np.median):.3g} "
+                     f"| {100 * float(np.median([c['over_period'] for c in computes])):.2g} % "
+                     f"| {iterations} | {feasible} |")
+    return "\n".join(lines) + "\n"

@@ -22,7 +22,7 @@ from functools import partial
 from pathlib import Path
 
 from bench.executors import EXECUTORS, each
-from bench.leaderboard import leaderboard, ratio_table
+from bench.leaderboard import compute_table, leaderboard, ratio_table
 from flatloops.batch_rows import plan
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.controllers.loading import check_parameters
@@ -129,16 +129,24 @@ def run_suite(args: argparse.Namespace) -> int:
     if rows is None:
         return 130
     board = out / LEADERBOARD
-    given = ""
-    for spec in specs:  # the parameters each controller ran with, if the user gave any
-        own = spec.own_parameters(args.param)
-        if own:
-            values = ", ".join(f"{k} = {v:g}" for k, v in own.items())
-            given += f"Controller parameters: {values} ({spec.label}).\n\n"
-    write_text(board, "# flatloops leaderboard\n\n" + given + "#### median rms e13 relative to flatness "
-               "(below 1: better)\n\n" + ratio_table(rows) + "\n" + leaderboard(rows))
+    write_text(board, board_text(rows, specs, args.param))
     print(f"results: {out / RESULTS}\nleaderboard: {board}")
     return 0
+
+
+def board_text(rows: list[dict], specs=(), params: dict | None = None) -> str:
+    """``leaderboard.md`` of a suite's rows: the parameters each controller ran with (if the user
+    gave any), the ratio table, the compute-time table (rows that carry it) and the leaderboard."""
+    given = ""
+    for spec in specs:
+        own = spec.own_parameters(params or {})
+        if own:
+            values = ", ".join(f"{k} = {v}" if isinstance(v, str) else f"{k} = {v:g}" for k, v in own.items())
+            given += f"Controller parameters: {values} ({spec.label}).\n\n"
+    compute = compute_table(rows)
+    compute = f"#### compute time per control step\n\n{compute}\n" if compute else ""
+    return ("# flatloops leaderboard\n\n" + given + "#### median rms e13 relative to flatness "
+            "(below 1: better)\n\n" + ratio_table(rows) + "\n" + compute + leaderboard(rows))
 
 
 def execute(out: Path, cases: list[dict], settings: dict, args: argparse.Namespace, work,

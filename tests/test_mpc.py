@@ -200,3 +200,18 @@ def test_ipopt_solves_the_same_nmpc_problem():
     assert ipopt.run.status == "ok"
     # the cold solves converge to one optimum: the first inputs agree
     np.testing.assert_allclose(ipopt.run.u[0], qrqp.run.u[0], rtol=1e-4, atol=1e-3)
+
+
+def test_mpc_runs_through_the_command_line_and_evaluate_with_the_rows_of_run_case(tmp_path):
+    proc = run_bench("arm", "--traj", "3", "--controller", "mpc", "--duration", "0.5", "--no-record",
+                     cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "controller mpc" in proc.stdout and "controller step [us]" in proc.stdout
+    from flatloops.compute_time import without_timing
+    from flatloops.evaluation import evaluate, run_row
+
+    (row,) = evaluate("mpc", "arm", trajectories=[3], duration=0.5)
+    alone = run_row({"system": "arm", "controller": "mpc", "scenario": "nominal", "trajectory": 3, "seed": 0},
+                    duration=0.5)
+    assert without_timing(row) == without_timing(alone)
+    assert row["compute"]["solver"]["status"] == {"converged": 1, "max_iter": 50}  # 100 Hz over 0.5 s

@@ -1,0 +1,59 @@
+"""Rewrite what the README and the committed suites show from the committed rows.
+
+    python docs/update_readme.py
+
+After regenerating a committed suite (``python -m bench suite ... --out docs/suite...``) or
+changing how tables are made: each suite's ``leaderboard.md`` is rewritten from its rows
+(``bench.suite.board_text``, what the suite itself writes), and every generated block of the
+README (``<!-- NAME -->`` ... ``<!-- /NAME -->``) from the rows it shows. tests/test_readme.py
+fails whenever one of them is not what the code makes of the rows.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from bench.leaderboard import compute_table, leaderboard, ratio_table  # noqa: E402
+from bench.suite import board_text, read_rows  # noqa: E402
+
+SUITES = {name: REPO / "docs" / name for name in ("suite", "suite-robots", "suite-flex", "suite-mpc")}
+
+
+def _rows(*names: str) -> list[dict]:
+    return [row for name in names for row in read_rows(SUITES[name] / "results.jsonl")]
+
+
+#: README block -> how it is made
+BLOCKS = {
+    "leaderboard": lambda: leaderboard(_rows("suite")),
+    "leaderboard:robots": lambda: leaderboard(_rows("suite-robots")),
+    "leaderboard:flex": lambda: leaderboard(_rows("suite-flex")),
+    "leaderboard:mpc": lambda: leaderboard(_rows("suite-mpc")),
+    "ratios": lambda: ratio_table(_rows("suite", "suite-robots", "suite-flex")),
+    "ratios:mpc": lambda: ratio_table(_rows("suite-mpc")),
+    "compute": lambda: compute_table(_rows("suite", "suite-robots", "suite-flex")),
+    "compute:mpc": lambda: compute_table(_rows("suite-mpc")),
+}
+
+
+def main() -> None:
+    for folder in SUITES.values():
+        (folder / "leaderboard.md").write_text(board_text(read_rows(folder / "results.jsonl")))
+    readme = REPO / "README.md"
+    text = readme.read_text()
+    for name, make in BLOCKS.items():
+        pattern = re.compile(rf"(<!-- {re.escape(name)} -->\n)(.*?)(<!-- /{re.escape(name)} -->)", re.S)
+        if not pattern.search(text):
+            raise SystemExit(f"README has no {name} block")
+        body = make().strip()
+        text = pattern.sub(lambda m, body=body: m.group(1) + body + "\n" + m.group(3), text)
+    readme.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
