@@ -78,30 +78,34 @@ SUITE = REPO / "docs" / "suite" / "results.jsonl"
 
 SUITE_ROBOTS = REPO / "docs" / "suite-robots" / "results.jsonl"
 SUITE_FLEX = REPO / "docs" / "suite-flex" / "results.jsonl"
+SUITE_MPC = REPO / "docs" / "suite-mpc" / "results.jsonl"
 
 
 @pytest.mark.parametrize("marker, results, size", [("leaderboard", SUITE, 1080),
                                                    ("leaderboard:robots", SUITE_ROBOTS, 1152),
-                                                   ("leaderboard:flex", SUITE_FLEX, 1008)])
+                                                   ("leaderboard:flex", SUITE_FLEX, 1008),
+                                                   ("leaderboard:mpc", SUITE_MPC, 864)])
 def test_readme_leaderboard_is_the_suites_leaderboard_of_the_committed_rows(marker, results, size):
     from bench.leaderboard import leaderboard
-    from bench.suite import read_rows
+    from bench.suite import board_text, read_rows
 
     rows = read_rows(results)
     assert len(rows) == size  # the matrix, complete
+    assert all(row["compute"]["steps"] > 0 for row in rows)  # every row says what it cost
     assert between(marker).strip() == leaderboard(rows).strip()
-    board = (results.parent / "leaderboard.md").read_text()
-    assert board.strip().endswith(leaderboard(rows).strip())
+    assert (results.parent / "leaderboard.md").read_text() == board_text(rows)  # what the suite writes
 
 
-def test_readme_ratio_table_is_that_of_the_committed_rows():
-    from bench.leaderboard import ratio_table
+@pytest.mark.parametrize("marker, suites", [("ratios", (SUITE, SUITE_ROBOTS, SUITE_FLEX)),
+                                            ("ratios:mpc", (SUITE_MPC,))])
+def test_readme_ratio_and_compute_tables_are_those_of_the_committed_rows(marker, suites):
+    from bench.leaderboard import compute_table, ratio_table
     from bench.suite import read_rows
 
-    rows = [r for path in (SUITE, SUITE_ROBOTS, SUITE_FLEX) for r in read_rows(path)]
-    assert between("ratios").strip() == ratio_table(rows).strip()
-    for path in (SUITE, SUITE_ROBOTS, SUITE_FLEX):  # and each suite's leaderboard.md holds its own
-        assert ratio_table(read_rows(path)).strip() in (path.parent / "leaderboard.md").read_text()
+    rows = [r for path in suites for r in read_rows(path)]
+    assert between(marker).strip() == ratio_table(rows).strip()
+    compute = marker.replace("ratios", "compute")
+    assert between(compute).strip() == compute_table(rows).strip()
 
 
 @pytest.mark.parametrize("key", ["arm/flatness/mismatch/3/0", "arm/pd/noise/2/1", "arm/ctc/slow/7/0",
@@ -109,15 +113,15 @@ def test_readme_ratio_table_is_that_of_the_committed_rows():
                                  "panda/flatness/mismatch/4/0", "flexarm/flatness/nominal/3/0",
                                  "flexarm-stiff/flat-ff-pd/noise/5/1", "arm/adaptive/mismatch/4/0",
                                  "auv/flatness-dob/bias/3/0", "ur5/smc/noise/6/2",
-                                 "flexarm-stiff/flatness-i/disturbance/2/0"])
+                                 "flexarm-stiff/flatness-i/disturbance/2/0", "arm/mpc/noise/5/2"])
 def test_committed_suite_rows_are_current(key):
     """Rerun a few committed rows: the same metrics as the code gives now (to 1e-9 relative, so
     that another CPU's last-bit differences in vectorised math do not count as stale)."""
     from bench.suite import read_rows
     from flatloops.evaluation import case_key, run_row
 
-    results = (SUITE if key.startswith(("arm", "auv")) else SUITE_FLEX if key.startswith("flexarm")
-               else SUITE_ROBOTS)
+    results = (SUITE_MPC if "/mpc/" in key else SUITE if key.startswith(("arm", "auv"))
+               else SUITE_FLEX if key.startswith("flexarm") else SUITE_ROBOTS)
     (row,) = [r for r in read_rows(results) if case_key(r) == key]
     case = {k: row[k] for k in ("system", "controller", "scenario", "trajectory", "seed")}
     fresh = run_row(case, None, None)["metrics"]
