@@ -33,7 +33,8 @@ a multiple of the control period that divides the solve period), ``iterations``,
 system: the manipulators 100 Hz, 10 ms RK4 knots, 0.25 s, Riccati feedback, ``box-fddp``; the
 AUV 20 Hz, 50 ms knots, 3 s, no feedback (the SQP gives no gains), ``qrqp``.
 
-Each step reports its solve (iterations, ``converged`` or ``max_iter``) in
+Each step reports its solve (iterations and a status: ``converged``, ``max_iter`` (the expected
+end of a solve of one iteration) or the solver's own word for any other end) in
 ``ControlOutput.solver`` at the solve instants; the row's ``compute`` counts them.
 """
 
@@ -242,10 +243,10 @@ class MPC(Controller):
         report = None
         since = k % self.solve_every
         if since == 0:  # a solve instant
-            us, xs, gains, iterations, converged = self.planner.solve(
+            us, xs, gains, iterations, status = self.planner.solve(
                 x, self.references(t), self.solve_every // self.knot_steps)
             self._plan = (us, xs, gains)
-            report = SolverReport(int(iterations), "converged" if converged else "max_iter")
+            report = SolverReport(int(iterations), status)
         us, xs, gains = self._plan
         j, within = divmod(since, self.knot_steps)
         u = np.array(us[j], dtype=float)
@@ -283,7 +284,3 @@ def _horizon_default(setup: Setup) -> float:
     knot = _given(setup, "knot")
     return max(1, round(_kind(setup).horizon / knot)) * knot
 
-
-def planners() -> dict[str, PlannerKind]:
-    """The systems MPC runs on and their planners."""
-    return dict(PLANNERS.items())

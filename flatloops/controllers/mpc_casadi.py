@@ -81,7 +81,8 @@ class CasadiPlanner:
     def solve(self, x0: np.ndarray, references, shift: int):
         """Solve from ``x0`` for the references at the knots' starts and the horizon's end
         (:meth:`~flatloops.controllers.mpc.MPC.references`), warm-started from the last plan moved
-        on by ``shift`` knots. Returns ``(us, xs, gains, iterations, converged)``; no gains."""
+        on by ``shift`` knots. Returns ``(us, xs, gains, iterations, status)`` (no gains; the
+        status ``converged``, ``max_iter`` or CasADi's own word, lower case)."""
         _, (p, v, a), (p_end, v_end) = references
         n, m = self.knots, 6 * (self.knots + 1)
         params = np.concatenate([x0, np.concatenate([p, v, a], axis=1).ravel(), p_end, v_end])
@@ -102,7 +103,10 @@ class CasadiPlanner:
         self._warm = (w, np.asarray(out["lam_x"], float).ravel(), np.asarray(out["lam_g"], float).ravel())
         stats = solver.stats()
         us = np.clip(w[m:].reshape(n, 3), self._lbw[m:m + 3], self._ubw[m:m + 3])
-        return us, w[:m].reshape(n + 1, 6), None, int(stats.get("iter_count", 0)), bool(stats.get("success"))
+        word = str(stats.get("return_status", "unknown"))
+        status = ("converged" if stats.get("success") else "max_iter" if "Maximum_Iter" in word
+                  else word.lower())
+        return us, w[:m].reshape(n + 1, 6), None, int(stats.get("iter_count", 0)), status
 
 
 @functools.lru_cache(maxsize=16)

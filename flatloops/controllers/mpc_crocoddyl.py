@@ -144,7 +144,8 @@ class CrocoddylPlanner:
     def solve(self, x0: np.ndarray, references, shift: int):
         """Solve from ``x0`` for the references of :meth:`~flatloops.controllers.mpc.MPC.references`
         (at the knots' midpoints, (N, n) each, and the horizon's end); warm-started from the last
-        plan moved on by ``shift`` knots. Returns ``(us, xs, gains, iterations, converged)``."""
+        plan moved on by ``shift`` knots. Returns ``(us, xs, gains, iterations, status)``, the
+        status ``converged``, ``max_iter`` or ``stopped`` (no step could be taken)."""
         (p, v, a), _, (p_end, v_end) = references
         for i in range(self.knots):
             self._x_costs[i].reference = np.concatenate([p[i], v[i]])
@@ -162,7 +163,8 @@ class CrocoddylPlanner:
             iterations = self.iterations
         converged = self.solver.solve(xs, us, iterations, False)
         self._warm = (self.solver.xs, self.solver.us)
-        return self.solver.us, self.solver.xs, self.solver.K, self.solver.iter, converged
+        status = "converged" if converged else "max_iter" if self.solver.iter >= iterations else "stopped"
+        return self.solver.us, self.solver.xs, self.solver.K, self.solver.iter, status
 
 
 def planner(setup, knots: int, spacing: float, iterations: int, solver: str) -> CrocoddylPlanner:
