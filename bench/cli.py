@@ -62,8 +62,14 @@ def _add_run_options(p: argparse.ArgumentParser, system: System) -> None:
                    metavar="S", help=f"simulated time [s] (default: {system.duration:g})")
     p.add_argument("--rate", type=options.positive("the control rate", "[Hz]"), default=None, metavar="HZ",
                    help=f"control rate [Hz], zero-order hold between samples (default: {DEFAULT_RATE:g}); "
-                        "physics steps at the largest dt <= 1 ms that divides the period (RK4); not with "
-                        "a scenario that sets the rate (slow)")
+                        "physics steps at the largest dt <= --physics-dt that divides the period (RK4); "
+                        "not with a scenario that sets the rate (slow)")
+    p.add_argument("--physics-dt", type=options.positive("the physics step", "[s]"), default=None,
+                   metavar="S",
+                   help=f"the largest physics step [s], to check convergence (default: "
+                        f"{system.physics_dt:g}; "
+                        "chosen so that halving it moves the nominal error by < 1 %%; python -m bench "
+                        "convergence)")
     gains_metavar = ",".join(["K"] * n)
     p.add_argument("--k1", type=options.gain_list, metavar=gains_metavar,
                    help=f"stage-1 gains K1 [1/s], {n} comma-separated values or one for all "
@@ -127,7 +133,7 @@ def case_name(system: str, number: int, controller: str, scenarios: tuple[str, .
               settings: dict | None = None) -> str:
     """File stem of a case: ``arm-traj3`` for the defaults, else with controller, scenarios,
     seed, and every setting that differs from its default (``settings``: ``duration`` [s],
-    ``rate`` [Hz], ``k1``, ``k2``, ``match``; None where default), so that runs with other
+    ``rate`` [Hz], ``physics_dt`` [s], ``k1``, ``k2``, ``match``; None where default), so that runs with other
     settings never overwrite each other's files: ``arm-traj3-d2s-500hz-k1_3_3_3``."""
     name = f"{system}-traj{number}"
     if (controller, tuple(scenarios)) != ("flatness", ("nominal",)):
@@ -137,6 +143,8 @@ def case_name(system: str, number: int, controller: str, scenarios: tuple[str, .
     settings = settings or {}
     if settings.get("duration") is not None:
         name += f"-d{settings['duration']:g}s"
+    if settings.get("physics_dt") is not None:
+        name += f"-dt{settings['physics_dt'] * 1e3:g}ms"
     if settings.get("rate") is not None:
         name += f"-{settings['rate']:g}hz"
     for gain in sorted(k for k in settings if k.startswith("k") and k[1:].isdigit()):
@@ -220,6 +228,7 @@ def _run(args: argparse.Namespace, system: System) -> int:
     duration = system.duration if args.duration is None else args.duration
     rate = args.rate or DEFAULT_RATE
     changed = {"duration": None if duration == system.duration else duration, "rate": args.rate,
+               "physics_dt": args.physics_dt,
                "k1": k1, "k2": k2, "match": not args.no_match, "params": args.param,
                **{f"k{i + 3}": k for i, k in enumerate(k_more)}}
     spec = resolve(args.controller)
@@ -251,7 +260,8 @@ def _run(args: argparse.Namespace, system: System) -> int:
           file=sys.stderr, flush=True)
     started = time.perf_counter()
     result = run_case(system, number, duration, rate, k1, k2, spec, args.scenario,
-                      args.seed, match=not args.no_match, k_more=k_more, params=args.param)
+                      args.seed, match=not args.no_match, k_more=k_more, params=args.param,
+                      physics_dt=args.physics_dt)
     wall = time.perf_counter() - started
     rows = metrics_rows(result)
     s = result.settings()
@@ -323,6 +333,12 @@ def _perf_command(args: argparse.Namespace) -> int:
     from bench.perf import main as perf_main
 
     return perf_main(args)
+
+
+def _convergence_command(args: argparse.Namespace) -> int:
+    from bench.convergence import main as convergence_main
+
+    return convergence_main(args)
 
 
 def _plot_command(args: argparse.Namespace) -> int:
@@ -511,6 +527,20 @@ def _build_parser() -> tuple[_Parser, Registry]:
     table.add_argument("--systems", type=options.system_list, default=SYSTEMS.keys(), metavar="A,B",
                        help=f"comma-separated systems (default: {','.join(SYSTEMS.keys())})")
     commands.register("table", _table_command)
+    convergence = sub.add_parser(
+        "convergence", help="each system's nominal error at its physics step, half and a quarter of it",
+        description="Run flatness's nominal case of every trajectory at each system's physics step h, "
+                    "h/2 and h/4 and print the Markdown table of rms_e13 and its changes (the README's "
+                    "Physics step table). --check: exit 1 where halving h moves rms_e13 by 1 % or more.")
+    convergence.add_argument("--systems", type=options.system_list, default=SYSTEMS.keys(), metavar="A,B",
+                             help=f"comma-separated systems (default: {','.join(SYSTEMS.keys())})")
+    convergence.add_argument("--trajs", type=options.trajectory_range, default=None, metavar="1-8",
+                             help="trajectories (default: all)")
+    convergence.add_argument("--jobs", type=options.whole("--jobs", 1), default=os.cpu_count() or 1,
+                             metavar="N", help="processes (default: the cores)")
+    convergence.add_argument("--check", action="store_true",
+                             help="exit 1 when a system's default step is not converged")
+    commands.register("convergence", _convergence_command)
     check = sub.add_parser("check-controller", help="conformance check of a controller of your own",
                            description="Run a short noisy case twice on each system the controller "
                                        "declares: shapes, finiteness, determinism, and that it never "
@@ -587,6 +617,7 @@ def _main(argv: list[str]) -> int:
             print(f"{'plot':<6} PNG of controllers' tracking errors, or of a suite's rows (needs matplotlib)")
             print(f"{'perf':<6} measure the cost per control step")
             print(f"{'table':<6} Markdown table of the nominal metrics of every trajectory")
+            print("convergence  each system's nominal error at its physics step, half and a quarter of it")
             print("check-controller  conformance check of a controller of your own")
             print()
             print("controllers:")

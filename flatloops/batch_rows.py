@@ -66,7 +66,7 @@ def run_rows(cases: list[dict], duration: float | None, arguments: Arguments,
         else:
             alike.append(c.reference)
         key = (started.system.name, type(started.law), len(c.t), float(c.t[-1]), c.rate, c.delay,
-               layout(c.plant.model), started.label)
+               c.plant.max_physics_dt, layout(c.plant.model), started.label)
         groups[key].append((i, started, time.perf_counter() - begun))
     for members in groups.values():
         plants = [s.case.plant for _, s, _ in members]

@@ -6,6 +6,7 @@ user runs.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -72,6 +73,7 @@ def run_case(
     k_more=None,
     params=None,
     conditions: Conditions | None = None,
+    physics_dt: float | None = None,
 ) -> CaseResult:
     """Simulate trajectory ``trajectory`` of ``system`` and compute its metrics.
 
@@ -91,11 +93,13 @@ def run_case(
             against what it declares (:attr:`~flatloops.controllers.Controller.parameters`).
         conditions: perturbations beyond the named scenarios (a sweep's magnitudes,
             :mod:`flatloops.sweeps`), composed with them.
+        physics_dt: the largest physics step [s] (shortened to divide the control period);
+            default: the system's (:attr:`~flatloops.systems.System.physics_dt`).
 
     The plant is closed (its callbacks removed) when the run is over; it can still draw.
     """
     started = start_case(system, trajectory, duration, rate, k1, k2, controller, scenarios, seed, match,
-                         k_more, params, conditions)
+                         k_more, params, conditions, physics_dt)
     case = started.case
     with case.plant as plant:
         run = simulate(plant, started.law, case.trajectory, case.duration, case.rate, noise=case.noise,
@@ -130,7 +134,7 @@ class StartedCase:
 def start_case(system: str | System, trajectory: int, duration: float | None = None,
                rate: float = DEFAULT_RATE, k1=None, k2=None, controller="flatness", scenarios=("nominal",),
                seed: int = 0, match: bool = True, k_more=None, params=None,
-               conditions: Conditions | None = None) -> StartedCase:
+               conditions: Conditions | None = None, physics_dt: float | None = None) -> StartedCase:
     """Everything :func:`run_case` does before the run (same arguments): the plant is open
     (close it when done)."""
     sys_ = SYSTEMS.get(system) if isinstance(system, str) else system
@@ -139,7 +143,7 @@ def start_case(system: str | System, trajectory: int, duration: float | None = N
     more = sys_.more_gains if k_more is None else [m if m is not None else d
                                                     for m, d in zip(k_more, sys_.more_gains, strict=True)]
     gains = Gains.of(sys_.k1 if k1 is None else k1, sys_.k2 if k2 is None else k2, sys_.n, *more)
-    case = prepare_case(sys_, trajectory, duration, rate, scenarios, seed, conditions)
+    case = prepare_case(sys_, trajectory, duration, rate, scenarios, seed, conditions, physics_dt)
     try:
         law = spec.build(case.setup(gains, match, params))
     except BaseException:
@@ -178,7 +182,7 @@ class PreparedCase:
 
 def prepare_case(system: System, trajectory: int, duration: float | None = None,
                  rate: float = DEFAULT_RATE, scenarios=("nominal",), seed: int = 0,
-                 conditions: Conditions | None = None) -> PreparedCase:
+                 conditions: Conditions | None = None, physics_dt: float | None = None) -> PreparedCase:
     """Validate a case and build its plant and reference (see :func:`run_case` for the
     arguments); a reference that leaves the joint limits is refused here."""
     traj_cls = system.trajectories.get(trajectory)
@@ -188,7 +192,7 @@ def prepare_case(system: System, trajectory: int, duration: float | None = None,
     rate = conditions.rate or rate
     noise = Noise(*conditions.noise_std, seed=seed) if conditions.noise_std else None
     t = control_times(duration, rate, system.n)
-    plant = system.make_plant(**conditions.plant_options)
+    plant = system.plant(check_physics_dt(physics_dt), **conditions.plant_options)
     try:
         traj = system.make_trajectory(traj_cls, plant)
         reference = traj.sample(t)  # once: the limit check and the run share it
@@ -200,6 +204,15 @@ def prepare_case(system: System, trajectory: int, duration: float | None = None,
     bias = None if conditions.input_bias is None else np.array(conditions.input_bias, float)
     return PreparedCase(system, traj, plant, t, reference, duration, rate, noise, conditions.noise_std,
                         conditions.delay, bias)
+
+
+def check_physics_dt(physics_dt: float | None) -> float | None:
+    """``physics_dt`` [s], refused unless None (the system's) or finite and > 0."""
+    if physics_dt is not None and not (isinstance(physics_dt, (int, float)) and math.isfinite(physics_dt)
+                                       and physics_dt > 0):
+        raise InvalidParameter(f"physics step {physics_dt!r} s is not allowed: it must be a finite number "
+                               "> 0 s (the largest step; it is shortened to divide the control period)")
+    return physics_dt
 
 
 def check_joint_limits(number: int, t: np.ndarray, p: np.ndarray, lower, upper, names) -> None:

@@ -16,7 +16,7 @@ from flatloops.models.pinocchio_arm import PinocchioArm
 from flatloops.paths import asset_path
 from flatloops.plants.arm import ASSET, ArmPlant
 from flatloops.plants.auv import AUVPlant
-from flatloops.plants.base import MujocoPlant
+from flatloops.plants.base import MAX_PHYSICS_DT, MujocoPlant
 from flatloops.plants.flex_arm import ROTOR_INERTIA, SOFT, STIFF, FlexArmPlant
 from flatloops.plants.serial import SerialArmPlant, SerialArmSpec
 from flatloops.registry import Registry
@@ -50,6 +50,9 @@ class System:
         u_limits: the nominal plant's input limits (MuJoCo's ctrlrange), None when unlimited.
         env_name: the name in the Gymnasium id ``flatloops/<env_name>-v0``.
         more_gains: default gains of stages 3, 4, ... [1/s] (empty for two stages).
+        physics_dt: the largest physics step of its runs [s], chosen so that halving it moves
+            flatness's nominal rms_e13 by less than 1 % on every trajectory (``python -m bench
+            convergence`` measures it; the README's Physics step table).
     """
 
     name: str
@@ -72,6 +75,14 @@ class System:
     u_limits: tuple[float, ...] | None = None  #: nominal input limits [N m or N]; None: unlimited
     env_name: str = ""  #: Gymnasium id ``flatloops/<env_name>-v0``
     more_gains: tuple[tuple[float, ...], ...] = ()  #: default K3, K4, ... for chains of more stages
+    physics_dt: float = MAX_PHYSICS_DT  #: the largest physics step of its runs [s]
+
+    def plant(self, physics_dt: float | None = None, **options) -> MujocoPlant:
+        """A fresh plant (``make_plant(**options)``) whose runs step at most ``physics_dt`` [s]
+        (default: the system's :attr:`physics_dt`)."""
+        plant = self.make_plant(**options)
+        plant.max_physics_dt = self.physics_dt if physics_dt is None else physics_dt
+        return plant
 
     def trajectory(self, number: int, plant: MujocoPlant) -> Trajectory:
         return self.make_trajectory(self.trajectories.get(number), plant)
@@ -174,7 +185,8 @@ SYSTEMS.register("panda", _robot(
     JOINT_SPACE_TRAJECTORIES))
 
 
-def _flex_arm(name: str, env_name: str, stiffness: float, setting: str, gains: tuple[float, ...]) -> System:
+def _flex_arm(name: str, env_name: str, stiffness: float, setting: str, gains: tuple[float, ...],
+              physics_dt: float = MAX_PHYSICS_DT) -> System:
     return System(
         name=name,
         description=f"3-link planar arm with elastic joints (Spong's model, 4 stages), {setting} springs "
@@ -196,6 +208,7 @@ def _flex_arm(name: str, env_name: str, stiffness: float, setting: str, gains: t
         duration=10.0,
         steady_after=3.0,
         env_name=env_name,
+        physics_dt=physics_dt,
     )
 
 
@@ -203,5 +216,7 @@ def _flex_arm(name: str, env_name: str, stiffness: float, setting: str, gains: t
 # reaches the links through M^-1 K (stiffer springs need faster inner loops: 10x smaller errors
 # for 2-4x the peak torque of the start transient; measured in the README).
 SYSTEMS.register("flexarm", _flex_arm("flexarm", "FlexArm", SOFT, "soft", (20.0, 20.0, 60.0, 120.0)))
+# The stiff springs' rotor mode (about 112 Hz) is damped by RK4 at 1 ms (h w = 0.7): halving the
+# 1-ms step moved flatness's rms_e13 by 3.5 %, halving 0.5 ms by 0.2 % (the README's table).
 SYSTEMS.register("flexarm-stiff", _flex_arm("flexarm-stiff", "FlexArmStiff", STIFF, "stiff",
-                                            (20.0, 40.0, 200.0, 600.0)))
+                                            (20.0, 40.0, 200.0, 600.0), physics_dt=5e-4))

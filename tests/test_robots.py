@@ -140,7 +140,7 @@ def test_unknown_robot_lists_the_known_ones(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.strip() == ("bench: error: unknown system or command 'ur10'; known: arm, auv, ur5, "
                                    "panda, flexarm, flexarm-stiff, suite, sweep, plot, perf, table, "
-                                   "check-controller")
+                                   "convergence, check-controller")
 
 
 def test_a_reference_leaving_the_limits_is_refused_naming_the_joint():

@@ -122,10 +122,14 @@ class MujocoPlant:
     def integrator(self) -> str:
         return mujoco.mjtIntegrator(self.model.opt.integrator).name.removeprefix("mjINT_")
 
+    #: the largest physics step a run may take [s] (the system's, chosen by measured
+    #: convergence: :attr:`flatloops.systems.System.physics_dt`; ``--physics-dt`` refines it)
+    max_physics_dt: float = MAX_PHYSICS_DT
+
     def set_timestep_for(self, control_period: float) -> int:
-        """Choose the largest physics step <= ``MAX_PHYSICS_DT`` that divides ``control_period``
-        [s]; return the number of physics steps per control step."""
-        substeps = max(1, math.ceil(control_period / MAX_PHYSICS_DT - 1e-9))
+        """Choose the largest physics step <= :attr:`max_physics_dt` that divides
+        ``control_period`` [s]; return the number of physics steps per control step."""
+        substeps = max(1, math.ceil(control_period / self.max_physics_dt - 1e-9))
         self.model.opt.timestep = control_period / substeps
         return substeps
 
