@@ -4,8 +4,9 @@ libraries that produced it.
 
 ``flatloops`` is the installed version; ``commit`` the git commit of the source tree flatloops
 runs from, where it runs from a git checkout (an editable install), with ``-dirty`` when the
-tree has uncommitted changes, else None (a wheel knows no commit); ``python``, ``mujoco``,
-``pin`` and ``numpy`` the versions in use.
+code has uncommitted changes (:data:`CODE`: not the results, docs or tests, so that a committed
+suite regenerated in place names the commit it ran), else None (a wheel knows no commit);
+``python``, ``mujoco``, ``pin`` and ``numpy`` the versions in use.
 """
 
 from __future__ import annotations
@@ -27,6 +28,11 @@ def _version(package: str) -> str | None:
         return None
 
 
+#: what makes the results: a change here marks them ``-dirty``; a change elsewhere (the committed
+#: results being regenerated in place, the README, the tests) does not
+CODE = ("flatloops", "bench", "assets", "pyproject.toml")
+
+
 def _commit() -> str | None:
     source = Path(__file__).resolve().parent.parent
     git = ["git", "-C", str(source)]
@@ -35,11 +41,15 @@ def _commit() -> str | None:
                              timeout=5)
         if top.returncode != 0 or Path(top.stdout.strip()).resolve() != source:
             return None  # not a checkout of flatloops itself
-        out = subprocess.run([*git, "describe", "--always", "--dirty", "--abbrev=40"], capture_output=True,
-                             text=True, timeout=5)
+        out = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
+        changed = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no", "--", *CODE],
+                                 capture_output=True, text=True, timeout=5)
     except (OSError, subprocess.SubprocessError):
         return None
-    return out.stdout.strip() or None if out.returncode == 0 else None
+    sha = out.stdout.strip() if out.returncode == 0 else ""
+    if not sha:
+        return None
+    return sha + ("-dirty" if changed.returncode != 0 or changed.stdout.strip() else "")
 
 
 @cache

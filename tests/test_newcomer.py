@@ -5,6 +5,7 @@ different, failures at t = 0, "never settled" apart from "not given", --debug, p
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -320,3 +321,28 @@ def test_a_sweep_resumes_its_own_matrix_only(folder):
     assert run_bench(*common, "--trajs", "2-3", "--resume", cwd=folder).returncode == 0  # extends it
     again = run_bench(*common, "--trajs", "2", "--resume", cwd=folder)
     assert again.returncode == 2 and "rows outside this sweep's matrix" in again.stderr, again.stderr
+
+
+def test_the_commit_is_dirty_for_a_change_of_the_code_not_of_the_results(tmp_path):
+    """Regenerating a committed suite in place rewrites docs/: its rows still name a clean
+    commit; a change of the code marks them -dirty."""
+    tree = tmp_path / "tree"
+    subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(tree), "HEAD"], check=True,
+                   capture_output=True, timeout=120)
+    try:
+        def commit() -> str:
+            code = "from flatloops.provenance import _commit; print(_commit())"
+            return subprocess.run([sys.executable, "-c", code], cwd=tree, capture_output=True, text=True,
+                                  env={**os.environ, "PYTHONPATH": str(tree)}, timeout=60).stdout.strip()
+
+        head = subprocess.run(["git", "-C", str(tree), "rev-parse", "HEAD"], capture_output=True, text=True,
+                              check=True).stdout.strip()
+        assert commit() == head
+        (tree / "README.md").write_text("changed\n")
+        (tree / "docs" / "suite" / "results.jsonl").unlink()
+        assert commit() == head  # results and docs are not the code
+        (tree / "flatloops" / "metrics.py").write_text((tree / "flatloops" / "metrics.py").read_text() + "\n")
+        assert commit() == head + "-dirty"
+    finally:
+        subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(tree)],
+                       capture_output=True, timeout=120)
