@@ -69,7 +69,7 @@ def test_physics_dt_refines_the_step_to_a_divisor_of_the_period_and_bad_values_a
     assert fine.settings()["physics_dt"] == 2.5e-4
     default = run_case("flexarm-stiff", 3, 0.2)
     assert default.run.physics_dt == 5e-4 and default.run.substeps == 2
-    with pytest.raises(InvalidParameter, match="physics step -1 s is not allowed"):
+    with pytest.raises(InvalidParameter, match=r"physics step -1.0 s is not allowed: it must be a finite"):
         run_case("arm", 3, 0.1, physics_dt=-1.0)
     proc = run_bench("arm", "--traj", "3", "--physics-dt", "0", cwd=tmp_path)
     assert proc.returncode == 2
