@@ -117,6 +117,13 @@ TIMING_NOTE = ("Step: the controller's wall time per control step on the machine
                "p99 within its control period.\n")
 
 
+def _kept_up(computes: list[dict]) -> str:
+    """``yes`` when every run's p99 step is within its period (:func:`real_time`), ``no`` when
+    none is, else the fraction that are."""
+    kept = [real_time(c) for c in computes]
+    return "yes" if all(kept) else "no" if not any(kept) else f"{sum(kept)}/{len(kept)}"
+
+
 def compute_cells(runs: list[dict]) -> str:
     """The two compute-time cells of a leaderboard line (module docstring)."""
     computes = [r["compute"] for r in runs
@@ -126,8 +133,7 @@ def compute_cells(runs: list[dict]) -> str:
     median = float(np.median([c["wall_median"] for c in computes])) * 1e6
     worst = max(c["wall_p99"] for c in computes) * 1e6
     mark = "*" if any(c.get("amortised") for c in computes) else ""
-    kept = [real_time(c) for c in computes]
-    feasible = "yes" if all(kept) else "no" if not any(kept) else f"{sum(kept)}/{len(kept)}"
+    feasible = _kept_up(computes)
     return f" {median:.3g}{mark} ({worst:.3g}) | {feasible} |"
 
 
@@ -206,8 +212,7 @@ def compute_table(rows: list[dict]) -> str:
             total = sum(s["iterations_total"] for s in solved)
             solves = sum(sum(s["status"].values()) for s in solved)
             iterations = f"{total / solves:.3g} per solve" if solves else ""
-        kept = [real_time(c) for c in computes]
-        feasible = "yes" if all(kept) else "no" if not any(kept) else f"{sum(kept)}/{len(kept)}"
+        feasible = _kept_up(computes)
         lines.append(f"| {system} | {controller} | {1 / period:g} | {len(computes)} "
                      f"| {us('wall_median', np.median):.3g}{mark} | {us('wall_p99', max):.3g} "
                      f"| {us('wall_max', max):.3g} | {us('first_wall', np.median):.3g} "

@@ -104,7 +104,7 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
     controller = SuccessiveLoops(Setup.for_model(model, system.default_gains()))
     chain = system.stages > 2  # the elastic arm: its model call is the RNEA jets of stage 2
     steps = round(duration * RATE)
-    with system.make_plant() as plant:
+    with system.plant() as plant:
         traj = system.trajectory(TRAJECTORY, plant)
         substeps = plant.set_timestep_for(1.0 / RATE)
         ref_t = np.arange(steps) / RATE
@@ -178,7 +178,7 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
         if has_callbacks and getattr(plant, "native", False):  # the Python reference, for comparison
             from flatloops.plants.native_hydrodynamics import python_reference
 
-            with python_reference(), system.make_plant() as reference:
+            with python_reference(), system.plant() as reference:
                 reference.set_timestep_for(1.0 / RATE)
                 f["callback_python"] = _best(repeat, physics(reference)) / steps - f["mj_step"]
         f["model"] = _best(repeat, model_call) / steps
@@ -349,7 +349,7 @@ def physics_floor(steps_by_system: dict[str, int], floors: dict[str, float], rep
     for name, steps in steps_by_system.items():
         if name not in floors:
             system = SYSTEMS.get(name)
-            with system.make_plant() as plant:
+            with system.plant() as plant:
                 x13, x46 = system.trajectory(TRAJECTORY, plant).initial_state()
                 floors[name] = _rollout_floor(plant, x13, x46, plant.set_timestep_for(1.0 / RATE), 2000,
                                               repeat)

@@ -211,11 +211,11 @@ class MPC(Controller):
         self.solve_every = _multiple(1.0 / values["solve_rate"], period)  # control steps per solve
         self.knot_steps = _multiple(values["knot"], period)  # control steps per knot
         self.knots = _multiple(values["horizon"], values["knot"])
-        self.iterations, self.riccati = int(values["iterations"]), values["riccati"] == 1.0
+        self.riccati = values["riccati"] == 1.0
         self.period, self.knot = period, values["knot"]
-        limits = np.asarray(setup.system.u_limits, float)
-        self.u_max = limits
-        self.planner = module.planner(setup, self.knots, self.knot, self.iterations, values["solver"])
+        self.u_max = np.asarray(setup.system.u_limits, float)
+        self.planner = module.planner(setup, self.knots, self.knot, int(values["iterations"]),
+                                      values["solver"])
         self._grid_step = self.knot / 2
         self._preview = setup.reference
         # the references of every solve from one preview call (a run's reference ends; a setup
