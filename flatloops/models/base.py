@@ -72,8 +72,25 @@ class TriangularModel(ABC):
         return x46
 
     def last_rate(self, x13: np.ndarray, x46: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """:math:`\\dot x_n = f_n + g_n u` for the input ``u``."""
-        return self.drift(x13, x46) + matvec(self.input_gain(x13, x46), u)
+        """:math:`\\dot x_n = f_n + g_n u` for the input ``u`` (through
+        :meth:`generalized_input` where the actuators are not the axes)."""
+        return self.drift(x13, x46) + matvec(self.input_gain(x13, x46), self.generalized_input(x13, x46, u))
+
+    def allocate(self, x13: np.ndarray, x46: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """The actuator inputs that give the generalized force ``tau`` (one per axis): ``tau``
+        itself, where every axis has its actuator; a thrust allocation on a vehicle with more
+        thrusters than axes (:class:`~flatloops.models.rov.ROVModel`)."""
+        return tau
+
+    def generalized_input(self, x13: np.ndarray, x46: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The generalized force of the actuator inputs ``u``: ``u`` itself here; :math:`B u`
+        for thrusters."""
+        return u
+
+    def for_limits(self, limits: np.ndarray) -> TriangularModel:
+        """This model for a run whose actuators are limited to ``limits``: itself, unless its
+        inputs come from an allocation that must respect them."""
+        return self
 
     @abstractmethod
     def drift(self, x13: np.ndarray, x46: np.ndarray) -> np.ndarray:

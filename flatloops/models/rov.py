@@ -1,0 +1,104 @@
+r"""The BlueROV2 Heavy in six degrees of freedom as the controller sees it (Fossen's model).
+
+.. math::
+
+    \dot\eta = J(\eta)\,\nu, \qquad
+    \dot\nu = \underbrace{M^{-1}\big(-C_{RB}(\nu)\nu - C_A(\nu)\nu - D(\nu)\nu + g_r(\eta)\big)}_{f(x)}
+        + \underbrace{M^{-1}}_{g}\,\tau, \qquad \tau = B u
+
+with :math:`x_{13} = \eta = (x, y, z, \phi, \theta, \psi)` [m, rad] (NED, Euler zyx),
+:math:`x_{46} = \nu = (u, v, w, p, q, r)` [m/s, rad/s] (body FRD), :math:`u` the eight thrusts
+[N] and :math:`\tau` the generalized force [N, N m] (:mod:`flatloops.plants.rov_hydrodynamics`
+for the terms). Stage 1 is :class:`~flatloops.attitude.EulerKinematics`; stage 2 the
+generalized force through the diagonal inertia, and the thrusts from an allocation
+(:mod:`flatloops.allocation`): :meth:`input_for` is :math:`u = \mathrm{alloc}(M a - M f)`, so
+every law written for :math:`u = g^{-1}(a - f)` runs on this vehicle unchanged, and
+:meth:`allocate` turns any generalized force into thrusts (the PD's).
+
+Built from its own :class:`~flatloops.rov_parameters.ROVParameters`, never from the plant: it
+knows no current, no wave force and no thruster failure.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flatloops.allocation import Allocation, make_allocation
+from flatloops.attitude import EulerKinematics, rotation
+from flatloops.models.base import TriangularModel
+from flatloops.rov_parameters import BLUEROV2_HEAVY_6DOF, THRUST_LIMIT, THRUSTERS, ROVParameters, allocation_matrix
+
+
+class ROVModel(TriangularModel):
+    """Controller-side ROV model with parameters ``params`` and allocation ``allocation``
+    (``pinv`` or ``qp``) within thrust ``limits`` [N] (default: the nominal +-40 N)."""
+
+    n = 6
+    input_method = "u = allocation(M (a - f)), closed form"
+
+    def __init__(self, params: ROVParameters = BLUEROV2_HEAVY_6DOF, allocation: str = "pinv",
+                 limits=None):
+        self.params = params
+        self.stage1 = EulerKinematics()
+        self.thrust_matrix = np.array(allocation_matrix())  #: B (6 x 8)
+        self.limits = np.full(THRUSTERS, THRUST_LIMIT) if limits is None else np.array(limits, float)
+        self.allocation_method = allocation
+        self.allocation: Allocation = make_allocation(allocation, self.thrust_matrix, self.limits)
+        p = params
+        self.inertia = np.array(p.inertia_diagonal)  #: diagonal of M = M_RB + M_A
+        self._rigid = np.array([p.mass] * 3 + list(p.inertia))
+        self._added = np.array(p.added_mass)
+        self._linear, self._quadratic = np.array(p.linear_damping), np.array(p.quadratic_damping)
+
+    def same_as(self, other) -> bool:
+        return (type(other) is type(self) and other.params == self.params
+                and other.allocation_method == self.allocation_method
+                and np.array_equal(other.limits, self.limits))
+
+    def with_allocation(self, method: str | None = None, limits=None) -> ROVModel:
+        """This model with another allocation ``method`` and/or thrust ``limits`` [N]."""
+        return ROVModel(self.params, self.allocation_method if method is None else method,
+                        self.limits if limits is None else limits)
+
+    def generalized_force(self, x13, x46, x46_dot) -> np.ndarray:
+        """:math:`\\tau = M \\dot\\nu + C\\nu + D\\nu - g_r`: the force [N, N m] that gives
+        :math:`\\dot\\nu` = ``x46_dot``."""
+        return self.inertia * (x46_dot - self.drift(x13, x46))
+
+    def drift(self, x13, x46):
+        p = self.params
+        v, w = x46[:3], x46[3:]
+        m = p.mass
+        R = rotation(float(x13[3]), float(x13[4]), float(x13[5]))
+        a1, a2 = self._added[:3] * v, self._added[3:] * w
+        coriolis = np.concatenate([np.cross(w, m * v) + np.cross(w, a1),
+                                   np.cross(w, self._rigid[3:] * w) + np.cross(v, a1) + np.cross(w, a2)])
+        damping = self._linear * x46 + self._quadratic * np.abs(x46) * x46
+        down = R[2]  # the world's z axis in body coordinates
+        f_restoring = (p.weight - p.buoyancy) * down
+        m_restoring = np.cross(np.array(p.buoyancy_centre), -p.buoyancy * down)
+        return (np.concatenate([f_restoring, m_restoring]) - coriolis - damping) / self.inertia
+
+    def input_gain(self, x13, x46):
+        """:math:`g = M^{-1}`, the gain of the generalized force (6 x 6); the thrusts act
+        through :math:`B`."""
+        return np.diag(1.0 / self.inertia)
+
+    def input_for(self, x13, x46, x46_dot):
+        """The thrusts [N] that make stage 2 move at ``x46_dot``: the allocation of
+        :math:`M(\\dot\\nu - f)`."""
+        return self.allocation(self.generalized_force(x13, x46, x46_dot))
+
+    def allocate(self, x13, x46, tau):
+        return self.allocation(tau)
+
+    def generalized_input(self, x13, x46, u):
+        return self.thrust_matrix @ u
+
+    def coupling_transpose(self, stage, x13, x46, z, states):
+        return self.stage1.transpose(x13, z[0])[None]
+
+    def for_limits(self, limits):
+        """This model whose allocation keeps the thrusts within the run's ``limits`` [N]."""
+        limits = np.asarray(limits, float)
+        return self if np.array_equal(limits, self.limits) else self.with_allocation(limits=limits)
