@@ -99,21 +99,25 @@ class EulerKinematics(Stage1Map):
 
     def rate(self, x13, x46):
         phi, theta, psi = float(x13[3]), float(x13[4]), float(x13[5])
-        return np.concatenate([rotation(phi, theta, psi) @ x46[:3], rate_map(phi, theta) @ x46[3:]])
+        R, T = rotation(phi, theta, psi), rate_map(phi, theta)
+        return np.concatenate([R @ x46[:3], T @ x46[3:]])
 
     def pull_back(self, x13, x46, w, w_dot):
         phi, theta, psi = float(x13[3]), float(x13[4]), float(x13[5])
-        R, Ti = rotation(phi, theta, psi), rate_map_inverse(phi, theta)
-        omega = x46[3:]
+        R, T, Ti = rotation(phi, theta, psi), rate_map(phi, theta), rate_map_inverse(phi, theta)
         lin = R.T @ w[:3]
         ang = Ti @ w[3:]
-        euler_rate = rate_map(phi, theta) @ omega
+        phi_dot, theta_dot, _ = (T @ x46[3:]).tolist()
         cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
-        d_phi = np.array([[0.0, 0.0, 0.0], [0.0, -sf, cf * ct], [0.0, -cf, -sf * ct]])
-        d_theta = np.array([[0.0, 0.0, -ct], [0.0, 0.0, -sf * st], [0.0, 0.0, -cf * st]])
-        Ti_dot = euler_rate[0] * d_phi + euler_rate[1] * d_theta
-        lin_dot = R.T @ w_dot[:3] - np.cross(omega, lin)
-        ang_dot = Ti @ w_dot[3:] + Ti_dot @ w[3:]
+        w1, w2 = float(w[4]), float(w[5])  # d/dt T^-1 acts on the q, r rows' columns 2 and 3 only
+        ti_dot_w = (-ct * theta_dot * w2,
+                    -sf * phi_dot * w1 + (cf * ct * phi_dot - sf * st * theta_dot) * w2,
+                    -cf * phi_dot * w1 + (-sf * ct * phi_dot - cf * st * theta_dot) * w2)
+        p, q, r = x46[3:].tolist()
+        a, b, c = lin.tolist()
+        omega_x_lin = (q * c - r * b, r * a - p * c, p * b - q * a)
+        lin_dot = R.T @ w_dot[:3] - omega_x_lin
+        ang_dot = Ti @ w_dot[3:] + ti_dot_w
         return np.concatenate([lin, ang]), np.concatenate([lin_dot, ang_dot])
 
     def transpose(self, x13, z):

@@ -95,6 +95,7 @@ class BatchEpisode:
         if not (isinstance(delay, int) and delay >= 0):
             raise InvalidParameter(f"delay must be a whole number of samples >= 0, got {delay!r}")
         self.plants, self.t, self.rate, self.n, self.labels = plants, t, float(rate), n, list(labels)
+        self.inputs = m = len(plants[0].actuator_index)  #: the inputs (thrusters may outnumber the axes)
         self.steps = len(t) - 1
         self.copies = copies
         substeps = {p.set_timestep_for(1.0 / rate) for p in plants}
@@ -124,18 +125,19 @@ class BatchEpisode:
             if z is not None:
                 self._n13[self._noise_row[i]], self._n46[self._noise_row[i]] = z.samples(size, n_state)
         self._delay = delay
-        self._pending = [np.zeros((copies, n)) for _ in range(delay)]
-        self.bias = np.zeros((copies, n))
+        self._pending = [np.zeros((copies, m)) for _ in range(delay)]
+        self.bias = np.zeros((copies, m))
         self._biased = np.zeros(copies, bool)
         for i, b in enumerate(input_biases):
             if b is not None:
                 b = np.array(b, float)
-                if b.shape != (n,):
-                    raise InvalidParameter(f"input bias must have {n} entries, got {b.shape}")
+                if b.shape != (m,):
+                    raise InvalidParameter(f"input bias must have {m} entries, got {b.shape}")
                 self.bias[i], self._biased[i] = b, True
         self._biased_any = bool(self._biased.any())
         # histories, copies first (each copy's rows contiguous)
-        self.e13, self.e46, self.u = (np.full((copies, size, n), np.nan) for _ in range(3))
+        self.e13, self.e46 = (np.full((copies, size, n), np.nan) for _ in range(2))
+        self.u = np.full((copies, size, m), np.nan)
         self.lyapunov = np.full((copies, size), np.nan)
         self.keep_states = keep_states
         if keep_states:
@@ -248,7 +250,7 @@ class BatchEpisode:
             return False
         if self._delay:
             held = self._pending.pop(0)
-            fresh = np.zeros((self.copies, self.n))
+            fresh = np.zeros((self.copies, self.inputs))
             fresh[act] = u
             self._pending.append(fresh)
             u = held[act]
@@ -449,8 +451,8 @@ def _sync(law) -> None:
 def _one_by_one(episode: BatchEpisode, controllers, active, t_k, x13, x46, ref):
     """Each active copy's own ``step``, as a single run calls it; a copy that raises or returns
     a bad shape is ended (a bad shape at t = 0 is bad input, as in a single run)."""
-    m, n = len(active), episode.n
-    u = np.full((m, n), np.nan)
+    m, n, inputs = len(active), episode.n, episode.inputs
+    u = np.full((m, inputs), np.nan)
     star, star_dot, lyap = np.full((m, n), np.nan), np.full((m, n), np.nan), np.full(m, np.nan)
     has_star = has_dot = has_v = False
     no_v = set()
@@ -475,9 +477,9 @@ def _one_by_one(episode: BatchEpisode, controllers, active, t_k, x13, x46, ref):
             ended[j] = ControllerFailure(t_k, np.concatenate([episode._true[0][j], episode._true[1][j]]),
                                          f"{label!r} raised {type(exc).__name__}: {exc}")
             continue
-        if o.u.shape != (n,):
-            what = (f"{label!r} returned an input of shape {o.u.shape}; the system has {n} inputs, "
-                    f"shape ({n},)")
+        if o.u.shape != (inputs,):
+            what = (f"{label!r} returned an input of shape {o.u.shape}; the system has {inputs} inputs, "
+                    f"shape ({inputs},)")
             if episode.k == 0:
                 raise InvalidParameter(f"controller {what}")
             ended[j] = ControllerFailure(t_k, np.concatenate([episode._true[0][j], episode._true[1][j]]),

@@ -176,7 +176,8 @@ class PreparedCase:
         ref = self.reference
         info = system_info(self.system, self.rate, self.plant.input_limits())
         preview = Preview(self.trajectory.sample, self.t, ref, float(self.t[-1]))
-        return Setup(info, self.system.make_model(), gains, type(ref)(*(f[0] for f in ref)), match,
+        model = self.system.make_model().for_limits(info.u_limits)  # an allocation keeps them
+        return Setup(info, model, gains, type(ref)(*(f[0] for f in ref)), match,
                      MappingProxyType(dict(params or {})), preview)
 
 
@@ -198,6 +199,8 @@ def prepare_case(system: System, trajectory: int, duration: float | None = None,
         reference = traj.sample(t)  # once: the limit check and the run share it
         if system.joint_limits is not None:
             check_joint_limits(traj.number, t, reference.p, *system.joint_limits)
+        if system.reference_check is not None:
+            system.reference_check(traj.number, t, reference.p)
     except BaseException:
         plant.close()
         raise

@@ -26,7 +26,7 @@ from flatloops.controllers.loading import case_source
 from flatloops.errors import FlatloopsError, InvalidParameter
 from flatloops.io import file_stem, finite_or_none
 from flatloops.provenance import provenance
-from flatloops.scenarios import compose, is_random, parse_scenario, parse_scenario_list
+from flatloops.scenarios import applies, compose, is_random, parse_scenario, parse_scenario_list
 from flatloops.sim import DEFAULT_RATE, check_timing
 from flatloops.systems import SYSTEMS
 
@@ -53,6 +53,8 @@ def matrix(systems, controllers, scenarios, trajectories, seeds: int, params=Non
     cases = []
     for system in systems:
         for scenario in scenarios:
+            if not applies(scenario, system):  # a scenario of some systems only (rov's failure)
+                continue
             random = is_random(scenario, system)
             for controller in controllers:
                 own, named = {}, {"controller": controller}

@@ -30,6 +30,17 @@ torque limits (10, 2.5, 0.5) N m (about 70 % of the fast references' peaks); slo
 
 The elastic arm's bias is on the rotors (its inputs): (1.0, 0.5, 0.15) N m.
 
+ROV (6 DOF, eight thrusters): mismatch = added mass x1.3 on every axis, damping x1.25 on surge,
+heave, pitch and x0.75 on sway, roll, yaw (linear and quadratic), and 0.1 L less displacement
+(W - B = 1.96 N where the model has 0.98 N); noise = 20 mm on x, y, z, 10 mrad on the angles,
+10 mm/s on u, v, w, 5 mrad/s on p, q, r; disturbance = a constant current (0.2, 0.1, 0.05) m/s
+NED inside the callback's solve (the relative velocity in C_A and D, and M_A's
+:math:`\dot\nu_c`) plus wave-like sinusoids (5, 3, 4) N world-frame and (0.3, 0.3, 0.2) N m
+body-frame with periods 6-13 s; saturation = thrust limits +-20 N (half the nominal); bias = 2 N
+on the horizontal thrusters and 1.5 N on the vertical ones, alternating in sign; failure (this
+system only) = thruster 1 (front right, horizontal) delivers nothing from t = 10 s; slow as the
+others.
+
 UR5 and Panda: bias = 3 % of each effort limit; mismatch = a 1 kg payload at the tool and link
 inertias x1.2, x0.8, ... alternating; noise as the arm; disturbance = a torque pulse of 5 % of
 each effort limit for 0.2 s at t = 2 s plus 2 % of it times sin(pi t); saturation = half the
@@ -46,7 +57,9 @@ import numpy as np
 from flatloops.auv_parameters import BLUEROV2_HEAVY, AUVParameters
 from flatloops.errors import InvalidParameter
 from flatloops.plants.hydrodynamics import Sinusoids
+from flatloops.plants.rov_hydrodynamics import ThrusterFailure, Waves
 from flatloops.registry import Registry, split_names
+from flatloops.rov_parameters import BLUEROV2_HEAVY_6DOF, THRUST_LIMIT
 
 AUV_RIGID_MASS, AUV_RIGID_IZZ = 13.5, 0.37  # the hull of assets/auv.xml [kg], [kg m^2]
 
@@ -90,6 +103,10 @@ class Scenario:
     name: str
     description: str
     per_system: dict[str, Conditions]
+
+    def applies(self, system: str) -> bool:
+        """Whether this scenario is defined for ``system``."""
+        return system in self.per_system
 
     def conditions(self, system: str) -> Conditions:
         if system not in self.per_system:
@@ -155,39 +172,63 @@ def _robot(scenario: str) -> dict[str, Conditions]:
     return out
 
 
+#: the ROV's perturbations (module docstring)
+ROV_MISMATCH = BLUEROV2_HEAVY_6DOF.scaled(added_mass=(1.3, 1.3, 1.3, 1.3, 1.3, 1.3),
+                                          linear_damping=(1.25, 0.75, 1.25, 0.75, 1.25, 0.75),
+                                          quadratic_damping=(1.25, 0.75, 1.25, 0.75, 1.25, 0.75),
+                                          volume=0.0133)
+ROV_CURRENT = (0.2, 0.1, 0.05)  #: NED [m/s]
+ROV_WAVES = Waves((5.0, 3.0, 4.0, 0.3, 0.3, 0.2), (8.0, 11.0, 6.0, 7.0, 9.0, 13.0), (0.0, 1.0, 2.0, 0.5, 1.5, 2.5))
+ROV_FAILURE = ThrusterFailure(1, 10.0)  #: the front-right horizontal thruster, from t = 10 s
+
+
+def _with_rov(conditions: dict[str, Conditions], rov: Conditions) -> dict[str, Conditions]:
+    return {**conditions, "rov": rov}
+
+
 SCENARIOS.register("nominal", Scenario("nominal", "the plant as the controller's model has it",
-                                       _both(Conditions())))
+                                       _with_rov(_both(Conditions()), Conditions())))
 SCENARIOS.register("mismatch", Scenario(
     "mismatch", "the plant differs from the controller's model (payload, inertias | added mass, damping)",
     {"arm": Conditions({"payload_mass": 0.1, "inertia_scale": (1.2, 0.8, 1.2)}),
      "auv": Conditions({"params": _auv_mismatch()}), **_robot("mismatch"),
+     "rov": Conditions({"params": ROV_MISMATCH}),
      **{name: Conditions({"payload_mass": 0.1, "inertia_scale": (1.2, 0.8, 1.2),
                           "stiffness_scale": (0.8, 1.2, 0.8)}) for name in FLEX_NAMES}}))
 SCENARIOS.register("noise", Scenario(
     "noise", "Gaussian measurement noise on positions and velocities, seeded",
     {"arm": Conditions(noise_std=((1e-3,) * 3, (1e-2,) * 3), random=True),
      "auv": Conditions(noise_std=((0.02, 0.02, 0.01), (0.01, 0.01, 0.005)), random=True),
+     "rov": Conditions(noise_std=((0.02, 0.02, 0.02, 0.01, 0.01, 0.01), (0.01, 0.01, 0.01, 0.005, 0.005, 0.005)),
+                       random=True),
      **{name: Conditions(noise_std=((1e-3,) * 6, (1e-2,) * 6), random=True) for name in FLEX_NAMES},
      **_robot("noise")}))
 SCENARIOS.register("disturbance", Scenario(
     "disturbance", "external torque pulse and sinusoid | ocean current and a slowly varying force",
     {"arm": Conditions({"disturbance": _arm_disturbance}),
      "auv": Conditions({"current": (0.2, 0.1), "external_force": _auv_slow_force}),
+     "rov": Conditions({"current": ROV_CURRENT, "waves": ROV_WAVES}),
      **_robot("disturbance"),
      **{name: Conditions({"disturbance": _arm_disturbance}) for name in FLEX_NAMES}}))
 SCENARIOS.register("saturation", Scenario(
     "saturation", "actuator limits in the plant (ctrlrange), told to the controller",
     {"arm": Conditions({"ctrl_limits": (10.0, 5.0, 1.5)}),
      "auv": Conditions({"ctrl_limits": (40.0, 40.0, 1.0)}), **_robot("saturation"),
+     "rov": Conditions({"ctrl_limits": (0.5 * THRUST_LIMIT,) * 8}),
      **{name: Conditions({"ctrl_limits": (10.0, 2.5, 0.5)}) for name in FLEX_NAMES}}))
 SCENARIOS.register("bias", Scenario(
     "bias", "a constant input disturbance: every applied input is off by a fixed amount",
     {"arm": Conditions(input_bias=(1.0, 0.5, 0.15)),
      "auv": Conditions(input_bias=(8.0, -6.0, 0.3)),
+     "rov": Conditions(input_bias=(2.0, -2.0, 2.0, -2.0, 1.5, -1.5, 1.5, -1.5)),
      **{name: Conditions(input_bias=(1.0, 0.5, 0.15)) for name in FLEX_NAMES},
      **_robot("bias")}))
 SCENARIOS.register("slow", Scenario("slow", "control at 100 Hz with one sample of delay",
-                                    _both(Conditions(rate=100.0, delay=1))))
+                                    _with_rov(_both(Conditions(rate=100.0, delay=1)),
+                                              Conditions(rate=100.0, delay=1))))
+SCENARIOS.register("failure", Scenario(
+    "failure", "a thruster delivers nothing from t = 10 s on, unknown to the controller (rov only)",
+    {"rov": Conditions({"failure": ROV_FAILURE})}))
 
 
 #: The one scenario syntax, everywhere (command line, ``evaluate``, the environments): ``+``
@@ -218,6 +259,11 @@ def parse_scenario_list(text: str) -> list[str]:
 
 def _known() -> str:
     return f"known: {', '.join(SCENARIOS.keys())}"
+
+
+def applies(scenario: str, system: str) -> bool:
+    """Whether every scenario of ``scenario`` (names joined by ``+``) is defined for ``system``."""
+    return all(SCENARIOS.get(s).applies(system) for s in scenario.split("+"))
 
 
 def is_random(scenario: str, system: str) -> bool:

@@ -148,9 +148,9 @@ class Episode:
         reference: the reference sampled at the control instants ``t``.
         t: the control instants [s], ``control_times(duration, rate)``.
         rate: control rate [Hz].
-        n: dimension of the input and of the reference (the flat output); the state's halves
-            x13, x46 may be larger (the elastic arm's (q, theta)), their first n entries being
-            the flat output's.
+        n: dimension of the reference (the flat output); the state's halves x13, x46 may be
+            larger (the elastic arm's (q, theta)), their first n entries being the flat output's;
+            the inputs are the plant's actuators (the ROV's eight thrusters for six axes).
         initial_state: ``(x13, x46)`` at t = 0.
         noise: measurement noise, or None.
         delay: control samples between computing an input and applying it.
@@ -167,6 +167,7 @@ class Episode:
         if len(reference.p) != len(t):
             raise InvalidParameter(f"reference has {len(reference.p)} samples, the run needs {len(t)}")
         self.plant, self.t, self.rate, self.n, self.label = plant, t, float(rate), n, label
+        self.inputs = m = len(plant.actuator_index)  #: the inputs (thrusters may outnumber the axes)
         self.steps = len(t) - 1
         self.substeps = plant.set_timestep_for(1.0 / rate)
         self.reference = reference
@@ -175,11 +176,12 @@ class Episode:
         self._flat = None if n_state == n else slice(0, n)  # the flat output's part of the state
         self._n13, self._n46 = noise.samples(self.steps + 1, n_state) if noise is not None else (None, None)
         self._delay = delay
-        self._pending = deque([np.zeros(n)] * delay)
+        self._pending = deque([np.zeros(m)] * delay)
         size = self.steps + 1
         self.x13, self.x46 = np.full((size, n_state), np.nan), np.full((size, n_state), np.nan)
-        self.x46_star, self.x46_star_dot, self.u, self.e13, self.e46 = (
-            np.full((size, n), np.nan) for _ in range(5))
+        self.x46_star, self.x46_star_dot, self.e13, self.e46 = (
+            np.full((size, n), np.nan) for _ in range(4))
+        self.u = np.full((size, m), np.nan)
         self._sample = type(reference)
         self.lyapunov = np.full(size, np.nan)
         self.k = 0  #: the next control instant; also the number of samples recorded
@@ -189,8 +191,8 @@ class Episode:
         self._measure, self._actuate, self._step = plant.measure, plant.actuate, plant.step
         self.input_bias = None if input_bias is None else np.array(input_bias, float)
         if self.input_bias is not None:
-            if self.input_bias.shape != (n,):
-                raise InvalidParameter(f"input bias must have {n} entries, got {self.input_bias.shape}")
+            if self.input_bias.shape != (m,):
+                raise InvalidParameter(f"input bias must have {m} entries, got {self.input_bias.shape}")
             actuate, bias = plant.actuate, self.input_bias
             self._actuate = lambda u: actuate(u + bias)
         self.estimates: dict[str, np.ndarray] = {}
@@ -221,7 +223,7 @@ class Episode:
         if type(out) is not ControlOutput:
             out = as_output(out)
         k, u = self.k, out.u
-        if u.shape != (self.n,):
+        if u.shape != (self.inputs,):
             return self._bad_shape(u)
         xk, dxk = self._true
         self.x13[k], self.x46[k], self.u[k] = xk, dxk, u
@@ -281,8 +283,8 @@ class Episode:
         self.status, self.over = "interrupted", True
 
     def _bad_shape(self, u: np.ndarray) -> bool:
-        what = (f"{self.label!r} returned an input of shape {u.shape}; the system has {self.n} inputs, "
-                f"shape ({self.n},)")
+        what = (f"{self.label!r} returned an input of shape {u.shape}; the system has {self.inputs} inputs, "
+                f"shape ({self.inputs},)")
         if self.k == 0:  # before any physics: bad input, not a failed run
             raise InvalidParameter(f"controller {what}")
         return self._fail(ControllerFailure(self.t[self.k], np.concatenate(self._true), what))

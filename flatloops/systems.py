@@ -8,24 +8,29 @@ from dataclasses import dataclass
 
 import mujoco
 
+from flatloops.attitude import check_attitude
 from flatloops.gains import Gains
 from flatloops.models.auv import AUVModel
 from flatloops.models.base import TriangularModel
 from flatloops.models.flex_arm import FlexArmModel
 from flatloops.models.pinocchio_arm import PinocchioArm
+from flatloops.models.rov import ROVModel
 from flatloops.paths import asset_path
 from flatloops.plants.arm import ASSET, ArmPlant
 from flatloops.plants.auv import AUVPlant
 from flatloops.plants.base import MAX_PHYSICS_DT, MujocoPlant
 from flatloops.plants.flex_arm import ROTOR_INERTIA, SOFT, STIFF, FlexArmPlant
+from flatloops.plants.rov import ROVPlant
 from flatloops.plants.serial import SerialArmPlant, SerialArmSpec
 from flatloops.registry import Registry
+from flatloops.rov_parameters import THRUST_LIMIT, THRUSTERS
 from flatloops.robots import ROBOTS, joint_limits, robot_urdf
 from flatloops.trajectories.arm import ARM_TRAJECTORIES
 from flatloops.trajectories.auv import AUV_TRAJECTORIES
 from flatloops.trajectories.base import Trajectory
 from flatloops.trajectories.flex_arm import FLEX_ARM_TRAJECTORIES
 from flatloops.trajectories.joint_space import JOINT_SPACE_TRAJECTORIES, UR5_TRAJECTORIES
+from flatloops.trajectories.rov import ROV_TRAJECTORIES
 from flatloops.trajectories.task_space import ToolCircle  # noqa: F401  (registers UR5 trajectory 8)
 
 
@@ -76,6 +81,9 @@ class System:
     env_name: str = ""  #: Gymnasium id ``flatloops/<env_name>-v0``
     more_gains: tuple[tuple[float, ...], ...] = ()  #: default K3, K4, ... for chains of more stages
     physics_dt: float = MAX_PHYSICS_DT  #: the largest physics step of its runs [s]
+    #: ``check(number, t, p)`` that refuses a reference before the run (the ROV's Euler-angle
+    #: range, :func:`flatloops.attitude.check_attitude`), or None
+    reference_check: Callable | None = None
 
     def plant(self, physics_dt: float | None = None, **options) -> MujocoPlant:
         """A fresh plant (``make_plant(**options)``) whose runs step at most ``physics_dt`` [s]
@@ -220,3 +228,31 @@ SYSTEMS.register("flexarm", _flex_arm("flexarm", "FlexArm", SOFT, "soft", (20.0,
 # 1-ms step moved flatness's rms_e13 by 3.5 %, halving 0.5 ms by 0.2 % (the README's table).
 SYSTEMS.register("flexarm-stiff", _flex_arm("flexarm-stiff", "FlexArmStiff", STIFF, "stiff",
                                             (20.0, 40.0, 200.0, 600.0), physics_dt=5e-4))
+
+# The BlueROV2 Heavy in 6 DOF: the attitude loops are stiffer than the position ones, since the
+# righting moment (a 1 cm offset of the centre of buoyancy) hardly helps them.
+SYSTEMS.register(
+    "rov",
+    System(
+        name="rov",
+        description="BlueROV2 Heavy in 6 DOF (surge ... yaw) with its eight thrusters, Fossen's model, "
+                    "thrust allocation",
+        make_plant=ROVPlant,
+        make_model=ROVModel,
+        trajectories=ROV_TRAJECTORIES,
+        make_trajectory=lambda cls, plant: cls(),
+        k1=(1.0, 1.0, 1.0, 2.0, 2.0, 2.0),
+        k2=(4.0, 4.0, 4.0, 8.0, 8.0, 8.0),
+        x13_labels=("x [m]", "y [m]", "z [m]", "phi [rad]", "theta [rad]", "psi [rad]"),
+        x46_labels=("u [m/s]", "v [m/s]", "w [m/s]", "p [rad/s]", "q [rad/s]", "r [rad/s]"),
+        u_labels=tuple(f"T{i + 1} [N]" for i in range(THRUSTERS)),
+        e13_unit="[m, rad]",
+        e46_unit="[m/s, rad/s]",
+        effort_unit="[N^2 s]",
+        duration=30.0,
+        steady_after=10.0,
+        u_limits=(THRUST_LIMIT,) * THRUSTERS,
+        env_name="ROV",
+        reference_check=check_attitude,
+    ),
+)

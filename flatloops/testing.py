@@ -84,7 +84,7 @@ def _run(spec, system, duration: float) -> tuple[list[np.ndarray], list[str]]:
                                                                               strict=True)):
                 problems.append(f"{where}: step changed the plant's MuJoCo data or model at t = {t:.4f} s")
                 break
-            bad = _bad_output(out, n)
+            bad = _bad_output(out, n, episode.inputs)
             if bad:
                 problems.append(f"{where}: {bad} at t = {t:.4f} s")
                 break
@@ -96,9 +96,9 @@ def _run(spec, system, duration: float) -> tuple[list[np.ndarray], list[str]]:
     return inputs, problems
 
 
-def _bad_output(out, n: int) -> str | None:
-    if out.u.shape != (n,):
-        return f"u has shape {out.u.shape}, needs ({n},)"
+def _bad_output(out, n: int, inputs: int) -> str | None:
+    if out.u.shape != (inputs,):
+        return f"u has shape {out.u.shape}, needs ({inputs},)"
     if not np.all(np.isfinite(out.u)):
         return f"u is not finite ({out.u})"
     for name in ("x46_star", "x46_star_dot"):

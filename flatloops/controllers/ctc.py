@@ -27,7 +27,7 @@ class ComputedTorque(SuccessiveLoops):
 
     name = "ctc"
     columns = True  #: step takes columns (flatloops.controllers.vectorised)
-    systems = ("arm", "auv", "ur5", "panda")  # a two-stage law
+    systems = ("arm", "auv", "ur5", "panda", "rov")  # a two-stage law
     description = "computed-torque / inverse-dynamics control, PD on the configuration error"
 
     def step(self, t, x13, x46, ref):

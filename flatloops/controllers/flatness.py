@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from flatloops.controllers.allocating import ALLOCATION, allocated_model
 from flatloops.controllers.base import Controller, ControlOutput, Setup
 from flatloops.gains import Gains
 from flatloops.loops import outer_loop, successive_loops
@@ -31,10 +32,11 @@ class SuccessiveLoops(Controller):
     name = "flatness"
     description = "flatness-based control in successive loops (the paper, Eq. 40-41 / 56-57)"
     columns = True  #: step takes columns (flatloops.controllers.vectorised)
+    parameters = {"allocation": ALLOCATION}  #: the thrusters' allocation (rov)
 
     def __init__(self, setup: Setup):
         super().__init__(setup)
-        self.model = setup.model
+        self.model = allocated_model(setup.model, self.param("allocation"))
         self.gains = self.gains_for(setup)
         self._stage1 = self.model.stage1
         self._k1 = self.gains.k1

@@ -32,6 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from flatloops.columns import squared_norm
+from flatloops.controllers.allocating import ALLOCATION, allocated_model
 from flatloops.controllers.base import Controller, ControlOutput, Parameter
 
 
@@ -49,18 +50,19 @@ class SlidingMode(Controller):
 
     name = "smc"
     description = "sliding-mode control, s = e' + K1 e, with a boundary layer (no chattering)"
-    systems = ("arm", "auv", "ur5", "panda")
+    systems = ("arm", "auv", "ur5", "panda", "rov")
     columns = True  #: step takes columns (flatloops.controllers.vectorised)
     column_constants = ("lam", "k2", "phi", "eta")
     parameters = {
         "boundary_layer": Parameter("rad/s or m/s", "half-width phi of the boundary layer around s = 0",
                                     _default_layer),
         "switching_gain": Parameter("rad/s^2 or m/s^2", "gain eta of the switching term", _default_switching),
+        "allocation": ALLOCATION,
     }
 
     def __init__(self, setup):
         super().__init__(setup)
-        self.model = setup.model
+        self.model = allocated_model(setup.model, self.param("allocation"))
         self.lam, self.k2 = setup.gains.k1, setup.gains.k2
         self.phi, self.eta = self.param("boundary_layer"), self.param("switching_gain")
 

@@ -8,8 +8,8 @@ flatloops controller gives the benchmark's metrics for that case (a test holds t
 
 Spaces, for a system with n inputs:
 
-- action: the input u (n,) [N m or N], a ``Box`` at the plant's actuator limits (MuJoCo's
-  ctrlrange; unbounded where the plant has none, as the nominal arm and AUV; half the effort
+- action: the input u, one entry per actuator (n; the ROV: its 8 thrusters) [N m or N], a
+  ``Box`` at the plant's actuator limits (MuJoCo's ctrlrange; unbounded where the plant has none, as the nominal arm and AUV; half the effort
   limits under ``saturation``). MuJoCo clamps to the limits, as in the benchmark.
 - observation, float64: ``[x13, x46, p, v, a]`` (5n values), the *measured* state (noisy in
   the noise scenario) and the reference :math:`x_{13}^d, \dot x_{13}^d, \ddot x_{13}^d` at
@@ -78,7 +78,7 @@ class TrackingEnv(gym.Env):
         self.seed, self.effort_weight = int(seed), float(effort_weight)
         n = self.system.n
         limits = self.case.plant.input_limits()
-        self.action_space = spaces.Box(-limits, limits, shape=(n,), dtype=np.float64)
+        self.action_space = spaces.Box(-limits, limits, shape=(len(limits),), dtype=np.float64)
         n_state = len(self.case.trajectory.initial_state()[0])
         size = 2 * n_state + len(self.case.reference) * n  # state halves, reference and derivatives
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float64)

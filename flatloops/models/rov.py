@@ -21,10 +21,12 @@ knows no current, no wave force and no thruster failure.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from flatloops.allocation import Allocation, make_allocation
-from flatloops.attitude import EulerKinematics, rotation
+from flatloops.attitude import EulerKinematics
 from flatloops.models.base import TriangularModel
 from flatloops.rov_parameters import BLUEROV2_HEAVY_6DOF, THRUST_LIMIT, THRUSTERS, ROVParameters, allocation_matrix
 
@@ -46,6 +48,7 @@ class ROVModel(TriangularModel):
         self.allocation: Allocation = make_allocation(allocation, self.thrust_matrix, self.limits)
         p = params
         self.inertia = np.array(p.inertia_diagonal)  #: diagonal of M = M_RB + M_A
+        self._diagonal = p.inertia_diagonal
         self._rigid = np.array([p.mass] * 3 + list(p.inertia))
         self._added = np.array(p.added_mass)
         self._linear, self._quadratic = np.array(p.linear_damping), np.array(p.quadratic_damping)
@@ -67,17 +70,27 @@ class ROVModel(TriangularModel):
 
     def drift(self, x13, x46):
         p = self.params
-        v, w = x46[:3], x46[3:]
+        u, v, w, pr, qr, rr = x46.tolist()  # plain floats: NumPy's small-array calls cost more than the sums
         m = p.mass
-        R = rotation(float(x13[3]), float(x13[4]), float(x13[5]))
-        a1, a2 = self._added[:3] * v, self._added[3:] * w
-        coriolis = np.concatenate([np.cross(w, m * v) + np.cross(w, a1),
-                                   np.cross(w, self._rigid[3:] * w) + np.cross(v, a1) + np.cross(w, a2)])
-        damping = self._linear * x46 + self._quadratic * np.abs(x46) * x46
-        down = R[2]  # the world's z axis in body coordinates
-        f_restoring = (p.weight - p.buoyancy) * down
-        m_restoring = np.cross(np.array(p.buoyancy_centre), -p.buoyancy * down)
-        return (np.concatenate([f_restoring, m_restoring]) - coriolis - damping) / self.inertia
+        ix, iy, iz = p.inertia
+        xa, ya, za, ka, ma, na = p.added_mass
+        lin = (u, v, w)
+        ang = (pr, qr, rr)
+        a1 = (xa * u, ya * v, za * w)
+        a2 = (ka * pr, ma * qr, na * rr)
+        c_force = _add(_cross(ang, (m * u, m * v, m * w)), _cross(ang, a1))
+        c_moment = _add(_add(_cross(ang, (ix * pr, iy * qr, iz * rr)), _cross(lin, a1)), _cross(ang, a2))
+        phi, theta = float(x13[3]), float(x13[4])
+        down = (-math.sin(theta), math.cos(theta) * math.sin(phi), math.cos(theta) * math.cos(phi))
+        excess, buoyancy = p.weight - p.buoyancy, p.buoyancy
+        f_restoring = (excess * down[0], excess * down[1], excess * down[2])
+        m_restoring = _cross(p.buoyancy_centre, (-buoyancy * down[0], -buoyancy * down[1], -buoyancy * down[2]))
+        nu = (u, v, w, pr, qr, rr)
+        lin_d, quad_d = p.linear_damping, p.quadratic_damping
+        total = (*f_restoring, *m_restoring)
+        coriolis = (*c_force, *c_moment)
+        return np.array([(total[i] - coriolis[i] - (lin_d[i] * nu[i] + quad_d[i] * abs(nu[i]) * nu[i]))
+                         / self._diagonal[i] for i in range(6)])
 
     def input_gain(self, x13, x46):
         """:math:`g = M^{-1}`, the gain of the generalized force (6 x 6); the thrusts act
@@ -102,3 +115,11 @@ class ROVModel(TriangularModel):
         """This model whose allocation keeps the thrusts within the run's ``limits`` [N]."""
         limits = np.asarray(limits, float)
         return self if np.array_equal(limits, self.limits) else self.with_allocation(limits=limits)
+
+
+def _cross(a, b) -> tuple[float, float, float]:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _add(a, b) -> tuple[float, float, float]:
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
