@@ -131,7 +131,7 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
             for k in range(steps):
                 TriangularModel.input_for(model, states[k][0], states[k][1], ref.a[k])
 
-        n = system.n
+        n = len(system.u_labels)  # the inputs (the ROV: 8 thrusters for 6 axes)
 
         def control():  # what Episode does around the call
             step = controller.step

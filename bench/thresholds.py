@@ -26,7 +26,7 @@ def load_thresholds() -> dict:
 #: The reduced matrix CI runs for the scenarios: per system, one trajectory and a duration [s]
 #: (every controller x every scenario, seed 0).
 CI_MATRIX = {"arm": (3, 10.0), "auv": (3, 20.0), "ur5": (3, 10.0), "panda": (3, 10.0),
-             "flexarm": (3, 10.0), "flexarm-stiff": (3, 10.0)}
+             "flexarm": (3, 10.0), "flexarm-stiff": (3, 10.0), "rov": (2, 16.0)}
 
 
 def ci_cases() -> list[dict]:
@@ -38,7 +38,7 @@ def ci_cases() -> list[dict]:
              "seed": 0, "duration": duration}
             for system, (traj, duration) in CI_MATRIX.items()
             for scenario in SCENARIOS.keys() for controller in CONTROLLERS.keys()
-            if resolve(controller).supports(system)]
+            if resolve(controller).supports(system) and SCENARIOS.get(scenario).applies(system)]
 
 
 def _entry(system: str, trajectory: int, controller: str, scenarios, duration: float | None) -> dict:

@@ -78,7 +78,8 @@ class BoundedLeastSquares(Allocation):
         weight = np.ones(n)
         weight[3:] = MOMENT_WEIGHT
         self._weighted = self.matrix.T * weight  # B^T W
-        self._hessian = np.ascontiguousarray(2.0 * (self._weighted @ self.matrix + REGULARISATION * np.eye(m)))
+        hessian = 2.0 * (self._weighted @ self.matrix + REGULARISATION * np.eye(m))
+        self._hessian = np.ascontiguousarray(hessian)
         self._constraints = np.zeros((0, m))
         finite = np.where(np.isfinite(self.limits), self.limits, 1e30)
         self._upper, self._lower = np.ascontiguousarray(finite), np.ascontiguousarray(-finite)

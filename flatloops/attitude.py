@@ -85,7 +85,8 @@ def check_attitude(number: int, t: np.ndarray, p: np.ndarray) -> None:
         if outside.any():
             k = int(np.argmax(outside))
             raise InvalidParameter(
-                f"trajectory {number} reaches {what} {math.degrees(p[k, column]):.1f} deg at t = {t[k]:.3f} s; "
+                f"trajectory {number} reaches {what} {math.degrees(p[k, column]):.1f} deg "
+                f"at t = {t[k]:.3f} s; "
                 f"the laws use Euler angles, so a reference must keep |{what}| <= "
                 f"{math.degrees(limit):.1f} deg" + (" (T is singular at +-90 deg)" if column == 4 else
                                                     " (the measured heading wraps at +-180 deg)"))
@@ -95,7 +96,8 @@ class EulerKinematics(Stage1Map):
     """:math:`\\dot\\eta = J(\\eta) \\nu` (module docstring), with the pull-back
     :math:`\\nu^* = J^{-1} w` and its analytic derivative along :math:`\\dot\\eta = J \\nu`:
     :math:`\\dot{(R^T)} w_l = -\\omega \\times R^T w_l` and
-    :math:`\\dot{(T^{-1})} = \\dot\\phi\\, \\partial_\\phi T^{-1} + \\dot\\theta\\, \\partial_\\theta T^{-1}`."""
+    :math:`\\dot{(T^{-1})} = \\dot\\phi\\, \\partial_\\phi T^{-1}
+    + \\dot\\theta\\, \\partial_\\theta T^{-1}`."""
 
     def rate(self, x13, x46):
         phi, theta, psi = float(x13[3]), float(x13[4]), float(x13[5])

@@ -176,7 +176,9 @@ class PreparedCase:
         ref = self.reference
         info = system_info(self.system, self.rate, self.plant.input_limits())
         preview = Preview(self.trajectory.sample, self.t, ref, float(self.t[-1]))
-        model = self.system.make_model().for_limits(info.u_limits)  # an allocation keeps them
+        model = self.system.make_model()
+        if hasattr(model, "for_limits"):  # a model whose allocation must keep the run's limits
+            model = model.for_limits(info.u_limits)
         return Setup(info, model, gains, type(ref)(*(f[0] for f in ref)), match,
                      MappingProxyType(dict(params or {})), preview)
 
@@ -236,7 +238,10 @@ def record_case(result: CaseResult, path: str | Path, summary: str = "",
 
     run, plant = result.run, result.plant
     stride = max(1, round(run.rate / SCENE_HZ))
-    scene = Scene(run.t[::stride], *plant.draw(run.x13[::stride]), plant.draw(run.x13_ref[::stride])[1])
+    arrows = getattr(plant, "thrust_arrows", None)
+    scene = Scene(run.t[::stride], *plant.draw(run.x13[::stride]), plant.draw(run.x13_ref[::stride])[1],
+                  arrows(run.x13[::stride], run.u[::stride]) if arrows is not None else None,
+                  down=bool(getattr(plant, "world_down", False)))
     labels = {"x13": result.system.x13_labels, "x46": result.system.x46_labels,
               "u": result.system.u_labels}
     truth = {}  # what the scenario made true, beside the controller's estimates of it

@@ -14,7 +14,8 @@ milliseconds per run. Entity paths, for system ``S`` with ``n`` axes:
   ``bias`` scenario's input disturbance, the plant's inertial parameters);
 - ``S/scene`` (3D) and ``S/plane`` (seen from above, y up): the plant drawn over time (at most
   :data:`SCENE_HZ` frames per second) with the measured and desired paths of its tool (arm) or
-  centre (AUV), as the paper's Figs. 11-18 b;
+  centre (AUV, ROV), as the paper's Figs. 11-18 b; the ROV's with an arrow per thruster
+  (``S/scene/thrust``, 1 cm per newton) in its NED frame (z down);
 - ``S/summary``: the run's settings and metrics as a Markdown table, and the versions that made
   it (``S/provenance`` holds them as JSON, :mod:`flatloops.provenance`).
 
@@ -55,6 +56,9 @@ class Scene(NamedTuple):
     outline: np.ndarray
     path: np.ndarray
     path_ref: np.ndarray
+    #: thrust arrows (origins, vectors), each (len(t), thrusters, 3) [m], or None (the ROV's)
+    arrows: tuple[np.ndarray, np.ndarray] | None = None
+    down: bool = False  #: whether the world's z axis points down (NED: the ROV)
 
 
 def blueprint(system: str, n: int, n_inputs: int | None = None) -> rrb.Blueprint:
@@ -107,7 +111,7 @@ def log_run(rec: rr.RecordingStream, system: str, run: Run, labels: dict[str, tu
             disturbance, the plant's inertial parameters), logged beside them.
     """
     times = _time_column(run.t)
-    n, m = run.x13.shape[1], run.u.shape[1]  # state halves; inputs = the reference's axes
+    n, m = run.x13.shape[1], run.x13_ref.shape[1]  # state halves; the reference's axes
     colors = [MEASURED, SETPOINT]
     for i in range(n):  # the flat output's axes with their setpoints, the others (rotors) alone
         if i < m:
@@ -122,7 +126,7 @@ def log_run(rec: rr.RecordingStream, system: str, run: Run, labels: dict[str, tu
                     [f"x{i + 1} = {labels['x13'][i]}"], [MEASURED])
             _series(rec, f"{system}/state/x{n + i + 1}", times, run.x46[:, i : i + 1],
                     [f"x{n + i + 1} = {labels['x46'][i]}"], [MEASURED])
-    for i in range(m):
+    for i in range(run.u.shape[1]):  # the inputs (the ROV has 8 thrusters for its 6 axes)
         _series(rec, f"{system}/input/u{i + 1}", times, run.u[:, i : i + 1],
                 [f"u{i + 1} = {labels['u'][i]}"], [MEASURED])
     _series(rec, f"{system}/lyapunov/V", times, run.lyapunov[:, None], ["V"], [SETPOINT])
@@ -159,6 +163,15 @@ def _log_scene(rec: rr.RecordingStream, system: str, scene: Scene) -> None:
     rec.send_columns(f"{system}/scene/points", indexes=times,
                      columns=rr.Points3D.columns(positions=frames.reshape(-1, 3)).partition(
                          [k] * len(frames)))
+    if scene.down:  # NED: the viewer shows depth downwards
+        rec.log(f"{system}/scene", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
+    if scene.arrows is not None:  # one arrow per thruster, its length the thrust
+        origins, vectors = scene.arrows
+        count = origins.shape[1]
+        rec.send_columns(f"{system}/scene/thrust", indexes=times,
+                         columns=rr.Arrows3D.columns(origins=origins.reshape(-1, 3),
+                                                     vectors=vectors.reshape(-1, 3)).partition(
+                             [count] * len(origins)))
     rec.log(f"{system}/scene/path", rr.LineStrips3D([scene.path], colors=[MEASURED]), static=True)
     rec.log(f"{system}/scene/reference", rr.LineStrips3D([scene.path_ref], colors=[SETPOINT]), static=True)
     # 2D views draw y down: flip it so that the plane reads as the paper's xy plots

@@ -34,11 +34,11 @@ ROV (6 DOF, eight thrusters): mismatch = added mass x1.3 on every axis, damping 
 heave, pitch and x0.75 on sway, roll, yaw (linear and quadratic), and 0.1 L less displacement
 (W - B = 1.96 N where the model has 0.98 N); noise = 20 mm on x, y, z, 10 mrad on the angles,
 10 mm/s on u, v, w, 5 mrad/s on p, q, r; disturbance = a constant current (0.2, 0.1, 0.05) m/s
-NED inside the callback's solve (the relative velocity in C_A and D, and M_A's
-:math:`\dot\nu_c`) plus wave-like sinusoids (5, 3, 4) N world-frame and (0.3, 0.3, 0.2) N m
-body-frame with periods 6-13 s; saturation = thrust limits +-20 N (half the nominal); bias = 2 N
+NED inside the callback's solve (the relative velocity in C_A and D, and M_A times the rate of
+the current in the body frame) plus wave-like sinusoids (5, 3, 4) N world-frame and (0.3, 0.3,
+0.2) N m body-frame with periods 6-13 s; saturation = thrust limits +-20 N (half the nominal); bias = 2 N
 on the horizontal thrusters and 1.5 N on the vertical ones, alternating in sign; failure (this
-system only) = thruster 1 (front right, horizontal) delivers nothing from t = 10 s; slow as the
+system only) = thruster 1 (front right, horizontal) delivers nothing from t = 5 s; slow as the
 others.
 
 UR5 and Panda: bias = 3 % of each effort limit; mismatch = a 1 kg payload at the tool and link
@@ -178,8 +178,9 @@ ROV_MISMATCH = BLUEROV2_HEAVY_6DOF.scaled(added_mass=(1.3, 1.3, 1.3, 1.3, 1.3, 1
                                           quadratic_damping=(1.25, 0.75, 1.25, 0.75, 1.25, 0.75),
                                           volume=0.0133)
 ROV_CURRENT = (0.2, 0.1, 0.05)  #: NED [m/s]
-ROV_WAVES = Waves((5.0, 3.0, 4.0, 0.3, 0.3, 0.2), (8.0, 11.0, 6.0, 7.0, 9.0, 13.0), (0.0, 1.0, 2.0, 0.5, 1.5, 2.5))
-ROV_FAILURE = ThrusterFailure(1, 10.0)  #: the front-right horizontal thruster, from t = 10 s
+ROV_WAVES = Waves((5.0, 3.0, 4.0, 0.3, 0.3, 0.2), (8.0, 11.0, 6.0, 7.0, 9.0, 13.0),
+                  (0.0, 1.0, 2.0, 0.5, 1.5, 2.5))
+ROV_FAILURE = ThrusterFailure(1, 5.0)  #: the front-right horizontal thruster, from t = 5 s
 
 
 def _with_rov(conditions: dict[str, Conditions], rov: Conditions) -> dict[str, Conditions]:
@@ -199,7 +200,8 @@ SCENARIOS.register("noise", Scenario(
     "noise", "Gaussian measurement noise on positions and velocities, seeded",
     {"arm": Conditions(noise_std=((1e-3,) * 3, (1e-2,) * 3), random=True),
      "auv": Conditions(noise_std=((0.02, 0.02, 0.01), (0.01, 0.01, 0.005)), random=True),
-     "rov": Conditions(noise_std=((0.02, 0.02, 0.02, 0.01, 0.01, 0.01), (0.01, 0.01, 0.01, 0.005, 0.005, 0.005)),
+     "rov": Conditions(noise_std=((0.02, 0.02, 0.02, 0.01, 0.01, 0.01),
+                                  (0.01, 0.01, 0.01, 0.005, 0.005, 0.005)),
                        random=True),
      **{name: Conditions(noise_std=((1e-3,) * 6, (1e-2,) * 6), random=True) for name in FLEX_NAMES},
      **_robot("noise")}))
@@ -227,7 +229,7 @@ SCENARIOS.register("slow", Scenario("slow", "control at 100 Hz with one sample o
                                     _with_rov(_both(Conditions(rate=100.0, delay=1)),
                                               Conditions(rate=100.0, delay=1))))
 SCENARIOS.register("failure", Scenario(
-    "failure", "a thruster delivers nothing from t = 10 s on, unknown to the controller (rov only)",
+    "failure", "a thruster delivers nothing from t = 5 s on, unknown to the controller (rov only)",
     {"rov": Conditions({"failure": ROV_FAILURE})}))
 
 

@@ -23,8 +23,8 @@ from flatloops.plants.flex_arm import ROTOR_INERTIA, SOFT, STIFF, FlexArmPlant
 from flatloops.plants.rov import ROVPlant
 from flatloops.plants.serial import SerialArmPlant, SerialArmSpec
 from flatloops.registry import Registry
-from flatloops.rov_parameters import THRUST_LIMIT, THRUSTERS
 from flatloops.robots import ROBOTS, joint_limits, robot_urdf
+from flatloops.rov_parameters import THRUST_LIMIT, THRUSTERS, allocation_matrix
 from flatloops.trajectories.arm import ARM_TRAJECTORIES
 from flatloops.trajectories.auv import AUV_TRAJECTORIES
 from flatloops.trajectories.base import Trajectory
@@ -84,6 +84,8 @@ class System:
     #: ``check(number, t, p)`` that refuses a reference before the run (the ROV's Euler-angle
     #: range, :func:`flatloops.attitude.check_attitude`), or None
     reference_check: Callable | None = None
+    #: B of tau = B u where the inputs are not one per axis (the ROV's thrusters), (n, inputs)
+    input_matrix: tuple | None = None
 
     def plant(self, physics_dt: float | None = None, **options) -> MujocoPlant:
         """A fresh plant (``make_plant(**options)``) whose runs step at most ``physics_dt`` [s]
@@ -250,9 +252,10 @@ SYSTEMS.register(
         e46_unit="[m/s, rad/s]",
         effort_unit="[N^2 s]",
         duration=30.0,
-        steady_after=10.0,
+        steady_after=12.0,
         u_limits=(THRUST_LIMIT,) * THRUSTERS,
         env_name="ROV",
         reference_check=check_attitude,
+        input_matrix=allocation_matrix(),
     ),
 )

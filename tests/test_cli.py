@@ -116,10 +116,11 @@ def test_top_level_list_shows_systems_commands_controllers_and_scenarios(tmp_pat
     assert top.returncode == 0
     blocks = top.stdout.split("\n\n")
     assert [line.split()[0] for line in blocks[0].splitlines()] == [
-        "arm", "auv", "ur5", "panda", "flexarm", "flexarm-stiff", "suite", "sweep", "plot", "perf", "table",
+        "arm", "auv", "ur5", "panda", "flexarm", "flexarm-stiff", "rov", "suite", "sweep", "plot", "perf",
+        "table",
         "convergence", "check-controller"]
     for name in ["flatness", "backstepping", "ctc", "pd", "nominal", "mismatch", "noise", "disturbance",
-                 "saturation", "slow"]:
+                 "saturation", "slow", "failure"]:
         assert f"\n  {name} " in blocks[1]
 
 
@@ -170,7 +171,7 @@ def test_perf_prints_its_figures(tmp_path):
                      "each built-in controller's step", "mujoco.rollout floor (64 copies, 2 threads)",
                      "batched path (64 copies, 1 thread)", "batched path (64 copies, 2 threads)",
                      "of which physics (the batch stepped, no law)"]:
-        assert proc.stdout.count(fragment) == 6  # arm, auv, ur5, panda, flexarm, flexarm-stiff
+        assert proc.stdout.count(fragment) == 7  # arm, auv, ur5, panda, flexarm, flexarm-stiff, rov
 
 
 def test_perf_measures_a_suite_its_steps_per_second_and_memory(tmp_path):
@@ -230,9 +231,10 @@ BAD_INPUT = [
      "bench: error: parameter adaptation_gain = nan (as theta) / (N m rad) is not allowed: it must be > 0 "
      "and finite"),
     (["arm", "--traj", "3", "--controller", "flatness", "--param", "k0=1"],
-     "bench: error: controller 'flatness' has no parameter 'k0'; it takes: none"),
+     "bench: error: controller 'flatness' has no parameter 'k0'; it takes: allocation"),
     (["arm", "--traj", "3", "--controller", "smc", "--param", "k0=1"],
-     "bench: error: controller 'smc' has no parameter 'k0'; it takes: boundary_layer, switching_gain"),
+     "bench: error: controller 'smc' has no parameter 'k0'; it takes: boundary_layer, switching_gain, "
+     "allocation"),
     (["arm", "--traj", "3", "--param", "k0"],
      "bench: error: argument --param: 'k0' is not NAME=VALUE (e.g. boundary_layer=0.1)"),
     (["arm", "--traj", "3", "--controller", "smc", "--param", "boundary_layer=x"],
@@ -249,7 +251,7 @@ BAD_INPUT = [
     (["arm"], "bench: error: --traj is required; arm has trajectories 1-8"),
     (["robot", "--traj", "3"],
      "bench: error: unknown system or command 'robot'; known: arm, auv, ur5, panda, flexarm, "
-     "flexarm-stiff, suite, sweep, plot, perf, table, convergence, check-controller"),
+     "flexarm-stiff, rov, suite, sweep, plot, perf, table, convergence, check-controller"),
     (["arm", "--traj", "3", "--rate", "0"],
      "bench: error: argument --rate: 0 is not allowed; the control rate must be > 0 [Hz]"),
     (["arm", "--traj", "3", "--duration", "-1"],
@@ -270,7 +272,7 @@ BAD_INPUT = [
      "or module:attribute of your own"),
     (["arm", "--traj", "3", "--scenario", "nominal+wind"],
      "bench: error: argument --scenario: unknown scenario 'wind'; known: nominal, mismatch, noise, "
-     "disturbance, saturation, bias, slow"),
+     "disturbance, saturation, bias, slow, failure"),
     (["arm", "--traj", "3", "--seed", "-1"],
      "bench: error: argument --seed: -1 is not allowed; --seed takes 0 or more"),
     (["auv", "--traj", "2", "--k2", "1,2"],
@@ -281,7 +283,7 @@ BAD_INPUT = [
      "bench: error: argument --repeat: 0 is not allowed; --repeat takes 1 or more"),
     (["table", "--systems", "arm,boat"],
      "bench: error: argument --systems: unknown system 'boat'; known: arm, auv, ur5, panda, "
-     "flexarm, flexarm-stiff"),
+     "flexarm, flexarm-stiff, rov"),
 ]
 
 

@@ -190,7 +190,7 @@ def test_the_command_line_runs_the_flex_arm_and_lists_it(tmp_path):
     assert "flexarm-stiff" in listed
     refused = run_bench("flexarm", "--traj", "3", "--controller", "pd", cwd=tmp_path)  # two stages only
     assert refused.returncode == 2
-    assert refused.stderr.strip() == ("bench: error: controller 'pd' supports arm, auv, ur5, panda, not "
+    assert refused.stderr.strip() == ("bench: error: controller 'pd' supports arm, auv, ur5, panda, rov, not "
                                       "'flexarm'")
 
 

@@ -64,7 +64,7 @@ def test_metrics_tables_are_what_bench_table_prints(nominal_arm_runs, nominal_au
         assert between(f"table:{system}").strip() == markdown_table(system, metrics)
 
 
-@pytest.mark.parametrize("system", ["arm", "auv", "ur5"])
+@pytest.mark.parametrize("system", ["arm", "auv", "ur5", "rov"])
 def test_trajectory_lists_match_the_code(tmp_path, system):
     listed = run_bench(system, "--list", cwd=tmp_path).stdout.splitlines()[1:]
     rows = {line.split()[0]: line.strip()[3:].strip() for line in listed}

@@ -139,7 +139,7 @@ def test_unknown_robot_lists_the_known_ones(tmp_path):
     proc = run_bench("ur10", "--traj", "3", cwd=tmp_path)
     assert proc.returncode == 2
     assert proc.stderr.strip() == ("bench: error: unknown system or command 'ur10'; known: arm, auv, ur5, "
-                                   "panda, flexarm, flexarm-stiff, suite, sweep, plot, perf, table, "
+                                   "panda, flexarm, flexarm-stiff, rov, suite, sweep, plot, perf, table, "
                                    "convergence, check-controller")
 
 

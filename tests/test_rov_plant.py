@@ -14,8 +14,13 @@ from flatloops.attitude import euler_from_quaternion, quaternion_from_euler
 from flatloops.plants import native_hydrodynamics, native_rov
 from flatloops.plants.rov import ROVPlant
 from flatloops.plants.rov_hydrodynamics import ThrusterFailure, Waves
-from flatloops.rov_parameters import (BLUEROV2_HEAVY_6DOF, THRUST_LIMIT, THRUSTER_AXES, THRUSTER_POSITIONS,
-                                      allocation_matrix)
+from flatloops.rov_parameters import (
+    BLUEROV2_HEAVY_6DOF,
+    THRUST_LIMIT,
+    THRUSTER_AXES,
+    THRUSTER_POSITIONS,
+    allocation_matrix,
+)
 
 P = BLUEROV2_HEAVY_6DOF
 
@@ -24,7 +29,7 @@ def S(a):
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
-def fossen_acceleration(eta, nu, f, params=P, current=np.zeros(3)):
+def fossen_acceleration(eta, nu, f, params=P, current=(0.0, 0.0, 0.0)):
     """Fossen (2011) Eq. 6.25 in matrix form with Euler angles: M nu_r' + C(nu_r) nu_r + D nu_r +
     g(eta) = tau, the rigid-body Coriolis on nu; g(eta) of Eq. 4.6; written apart from the callback."""
     phi, theta, psi = eta[3:]
@@ -41,7 +46,7 @@ def fossen_acceleration(eta, nu, f, params=P, current=np.zeros(3)):
     CRB = np.zeros((6, 6))
     CRB[:3, 3:] = CRB[3:, :3] = -m * S(v)
     CRB[3:, 3:] = -S(Ig @ w)
-    vc = R.T @ current
+    vc = R.T @ np.asarray(current, float)
     nur = nu - np.concatenate([vc, np.zeros(3)])
     A11, A22 = MA[:3, :3], MA[3:, 3:]
     CA = np.zeros((6, 6))
@@ -87,7 +92,8 @@ def test_acceleration_equals_independent_fossen_at_random_states(current):
             plant.data.ctrl[:] = f
             mujoco.mj_forward(plant.model, plant.data)
             got = mujoco_body_acceleration(plant)
-            want, _ = fossen_acceleration(eta, nu, np.clip(f, -THRUST_LIMIT, THRUST_LIMIT), current=np.array(current))
+            want, _ = fossen_acceleration(eta, nu, np.clip(f, -THRUST_LIMIT, THRUST_LIMIT),
+                                          current=np.array(current))
             worst = max(worst, float(np.max(np.abs(got - want)) / np.max(np.abs(want))))
         assert worst < 1e-12
 
@@ -276,7 +282,8 @@ def test_c_and_python_callbacks_are_bitwise_equal(c_available, options):
         ctx = native_hydrodynamics.python_reference() if reference else _null()
         with ctx, ROVPlant(**options) as plant:
             assert plant.native is not reference
-            plant.reset(np.array([0.0, 0.0, 5.0, 0.2, -0.1, 0.4]), np.array([0.3, -0.1, 0.05, 0.5, -0.3, 0.2]))
+            plant.reset(np.array([0.0, 0.0, 5.0, 0.2, -0.1, 0.4]),
+                        np.array([0.3, -0.1, 0.05, 0.5, -0.3, 0.2]))
             states = []
             for k in range(1000):
                 plant.actuate(_thrusts(k * 1e-3))

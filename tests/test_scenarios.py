@@ -51,11 +51,16 @@ def test_plant_scenarios_change_the_response_to_the_same_controls(nominal, scena
 
 
 @pytest.mark.parametrize("scenario", list(SCENARIOS.keys()))
-@pytest.mark.parametrize("system", ["arm", "auv"])
+@pytest.mark.parametrize("system", ["arm", "auv", "rov"])
 def test_the_controllers_model_is_never_perturbed(system, scenario):
+    if not SCENARIOS.get(scenario).applies(system):
+        pytest.skip(f"{scenario} is not defined for {system}")
     result = run_case(system, 2, duration=0.05, scenarios=(scenario,))
     model, reference = result.law.model, SYSTEMS.get(system).make_model()
-    if system == "arm":
+    if system == "rov":
+        assert model.params == reference.params
+        np.testing.assert_array_equal(model.thrust_matrix, reference.thrust_matrix)
+    elif system == "arm":
         for mine, theirs in zip(model.pin_model.inertias, reference.pin_model.inertias, strict=True):
             np.testing.assert_array_equal(mine.toDynamicParameters(), theirs.toDynamicParameters())
     else:

@@ -85,7 +85,7 @@ BAD = [
      "or module:attribute of your own"),
     (["--scenarios", "nominal,wind"],
      "argument --scenarios: unknown scenario 'wind'; known: nominal, mismatch, noise, disturbance, "
-     "saturation, bias, slow"),
+     "saturation, bias, slow, failure"),
     (["--controllers", ","],
      "argument --controllers: no controller given; known: flatness, backstepping, ctc, pd, "
      "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, mpc, "
@@ -94,9 +94,10 @@ BAD = [
     (["--trajs", "1-x"], "argument --trajs: '1-x' is not a range like 1-8, 3 or 1,3,5-6"),
     (["--trajs", "0-3"], "argument --trajs: '0-3': trajectories are numbered 1-8, low to high"),
     (["--systems", "boat"], "argument --systems: unknown system 'boat'; known: arm, auv, ur5, panda, "
-     "flexarm, flexarm-stiff"),
+     "flexarm, flexarm-stiff, rov"),
     (["--controllers", "flatness,smc", "--param", "bandwidth=3"],
-     "no controller given has parameter 'bandwidth' (flatness: none; smc: boundary_layer, switching_gain)"),
+     "no controller given has parameter 'bandwidth' (flatness: allocation; smc: boundary_layer, "
+     "switching_gain, allocation)"),
     (["--controllers", "smc", "--param", "boundary_layer=-1"],
      "controller 'smc': parameter boundary_layer = -1 rad/s or m/s is not allowed: it must be > 0 "
      "and finite"),
@@ -167,8 +168,9 @@ def ci_matrix_rows():
 def test_ci_matrix_covers_every_controller_and_scenario(ci_matrix_rows):
     seen = {(c["system"], c["controller"], c["scenario"]) for c, _ in ci_matrix_rows}
     # rigid systems x their controllers (arm, ur5, panda 9; the AUV 8: no adaptive) x 7 scenarios,
-    # then the elastic ones (5 of their own and 2 robust ones; no mpc)
-    assert len(seen) == (9 + 8 + 9 + 9) * 7 + 2 * 7 * 7
+    # then the elastic ones (5 of their own and 2 robust ones; no mpc), then the ROV (7 laws, no mpc
+    # and no adaptive, x 8 scenarios: its thruster failure too)
+    assert len(seen) == (9 + 8 + 9 + 9) * 7 + 2 * 7 * 7 + 7 * 8
 
 
 def test_ci_matrix_meets_its_thresholds(ci_matrix_rows):

@@ -110,7 +110,8 @@ BAD = [
     (["--random", "5", "--range", "k1=3:1"], "--range 'k1=3:1' is not NAME=LOW:HIGH with LOW < HIGH"),
     ([], "give either --grid NAME=V1,V2,... (a grid) or --random N"),
     (["--grid", "bandwidth=5,20"], "'bandwidth' cannot be swept; known: k1, k2, k3, k4, payload_mass, "
-     "inertia_scale, current, noise, bias, rate, delay, and the controllers' parameters (flatness: none)"),
+     "inertia_scale, current, noise, bias, rate, delay, and the controllers' parameters (flatness: "
+     "allocation)"),
     (["--controllers", "flatness,flatness-dob", "--grid", "bandwidth=5,20"],
      "parameter 'bandwidth' cannot be swept with 'flatness', which does not declare it"),
     (["--controllers", "flatness-dob", "--grid", "bandwidth=5,1e4"],
@@ -120,7 +121,7 @@ BAD = [
     (["--controllers", "flatness-dob", "--grid", "bandwidth=5", "--param", "bandwidth=3"],
      "parameter 'bandwidth' is both swept and held fixed (--param); give it once"),
     (["--grid", "k1=5", "--param", "boundary_layer=3"],
-     "no controller given has parameter 'boundary_layer' (flatness: none)"),
+     "no controller given has parameter 'boundary_layer' (flatness: allocation)"),
 ]
 
 

@@ -22,7 +22,9 @@ A controller is a class (or any callable) that flatloops calls once per run with
 At the start of a run (``__init__``), a controller is given (:class:`Setup`):
 
 - ``setup.system`` (:class:`SystemInfo`): name, dimension ``n``, the labels of states and
-  inputs with units, the run's actuator limits [N m or N] and the control period [s];
+  inputs with units, the run's actuator limits [N m or N], the control period [s] and, for a
+  vehicle with more thrusters than axes (the ROV), the thrust matrix ``input_matrix`` :math:`B`
+  (:math:`\tau = B u`): with the limits, what an allocation of its own needs;
 - ``setup.model``: the **nominal** model, built fresh for this run and never the plant:
   for the manipulators a :class:`~flatloops.models.PinocchioArm` (``.pin_model`` and
   ``.pin_data``, built from the same file as the plant), for the AUV an
@@ -48,7 +50,8 @@ At each control instant :math:`t_k` (``step(t, x13, x46, ref)``):
   A controller is never given the plant or MuJoCo's data (a test walks every object it can
   reach from its arguments).
 
-It returns the input ``u`` (shape (n,), finite), either as an array or as a
+It returns the input ``u`` (one entry per input, finite: shape (n,), the ROV's (8,)), either as
+an array or as a
 :class:`ControlOutput`, which may also carry diagnostics: the virtual control
 :math:`x_{46}^*`, its time derivative, a Lyapunov value V, and named estimates (a disturbance,
 parameters) that go into the recording. The runner records them and the
@@ -120,6 +123,11 @@ class SystemInfo:
             ``inf`` where an actuator is unlimited. A controller may use them (anti-windup) or
             ignore them; the plant enforces them either way.
         control_period: time between control instants [s] (a zero-order hold in between).
+        input_matrix: where the inputs are not one per axis (the ROV's eight thrusters for its
+            six axes), :math:`B` of :math:`\tau = B u`, shape (n, inputs): column i is the
+            body-frame force [N] and moment [N m] of one newton of thrust i (its position and
+            axis; ``flatloops.rov_parameters``). With ``u_limits`` it is all an allocation
+            needs. None where every input drives its own axis (:math:`B = I`).
     """
 
     name: str
@@ -129,6 +137,7 @@ class SystemInfo:
     u_labels: tuple[str, ...]
     u_limits: np.ndarray
     control_period: float
+    input_matrix: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -206,10 +215,15 @@ def system_info(system, rate: float, u_limits=None) -> SystemInfo:
     if u_limits is not None:
         limits = np.array(u_limits, float)
     else:
-        limits = np.full(system.n, np.inf) if system.u_limits is None else np.array(system.u_limits, float)
+        limits = (np.full(len(system.u_labels), np.inf) if system.u_limits is None
+                  else np.array(system.u_limits, float))
     limits.setflags(write=False)
+    matrix = None
+    if system.input_matrix is not None:
+        matrix = np.array(system.input_matrix, float)
+        matrix.setflags(write=False)
     return SystemInfo(system.name, system.n, system.x13_labels, system.x46_labels, system.u_labels,
-                      limits, 1.0 / rate)
+                      limits, 1.0 / rate, matrix)
 
 
 class ControlOutput(NamedTuple):

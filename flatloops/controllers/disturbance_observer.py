@@ -48,7 +48,8 @@ class DisturbanceObserverLoops(SuccessiveLoops):
     column_constants = ("observer.gain_state", "observer.gain_disturbance")
     column_state = ("observer.x_hat", "observer.sigma_hat")
     description = "successive loops with an extended-state disturbance observer in the last stage"
-    parameters = {**SuccessiveLoops.parameters, "bandwidth": Parameter("rad/s", "observer bandwidth (double pole of its error)",
+    parameters = {**SuccessiveLoops.parameters,
+                  "bandwidth": Parameter("rad/s", "observer bandwidth (double pole of its error)",
                                          _default_bandwidth, _below_nyquist)}
 
     def __init__(self, setup):

@@ -44,7 +44,8 @@ class IntegralSuccessiveLoops(SuccessiveLoops):
     column_constants = ("k0", "limits")
     column_state = ("xi",)
     description = "successive loops with an integral stage (poles -K0, -K1, ...; anti-windup)"
-    parameters = {**SuccessiveLoops.parameters, "k0": Parameter("1/s", "gain of the integral stage (its pole is -k0)",
+    parameters = {**SuccessiveLoops.parameters,
+                  "k0": Parameter("1/s", "gain of the integral stage (its pole is -k0)",
                                   lambda setup: float(np.min(setup.gains.k1)))}
 
     def __init__(self, setup):

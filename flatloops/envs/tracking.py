@@ -9,7 +9,8 @@ flatloops controller gives the benchmark's metrics for that case (a test holds t
 Spaces, for a system with n inputs:
 
 - action: the input u, one entry per actuator (n; the ROV: its 8 thrusters) [N m or N], a
-  ``Box`` at the plant's actuator limits (MuJoCo's ctrlrange; unbounded where the plant has none, as the nominal arm and AUV; half the effort
+  ``Box`` at the plant's actuator limits (MuJoCo's ctrlrange; unbounded where the plant has none,
+  as the nominal arm and AUV; half the effort
   limits under ``saturation``). MuJoCo clamps to the limits, as in the benchmark.
 - observation, float64: ``[x13, x46, p, v, a]`` (5n values), the *measured* state (noisy in
   the noise scenario) and the reference :math:`x_{13}^d, \dot x_{13}^d, \ddot x_{13}^d` at

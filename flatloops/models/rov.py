@@ -28,7 +28,13 @@ import numpy as np
 from flatloops.allocation import Allocation, make_allocation
 from flatloops.attitude import EulerKinematics
 from flatloops.models.base import TriangularModel
-from flatloops.rov_parameters import BLUEROV2_HEAVY_6DOF, THRUST_LIMIT, THRUSTERS, ROVParameters, allocation_matrix
+from flatloops.rov_parameters import (
+    BLUEROV2_HEAVY_6DOF,
+    THRUST_LIMIT,
+    THRUSTERS,
+    ROVParameters,
+    allocation_matrix,
+)
 
 
 class ROVModel(TriangularModel):
@@ -84,7 +90,8 @@ class ROVModel(TriangularModel):
         down = (-math.sin(theta), math.cos(theta) * math.sin(phi), math.cos(theta) * math.cos(phi))
         excess, buoyancy = p.weight - p.buoyancy, p.buoyancy
         f_restoring = (excess * down[0], excess * down[1], excess * down[2])
-        m_restoring = _cross(p.buoyancy_centre, (-buoyancy * down[0], -buoyancy * down[1], -buoyancy * down[2]))
+        lift = (-buoyancy * down[0], -buoyancy * down[1], -buoyancy * down[2])
+        m_restoring = _cross(p.buoyancy_centre, lift)
         nu = (u, v, w, pr, qr, rr)
         lin_d, quad_d = p.linear_damping, p.quadratic_damping
         total = (*f_restoring, *m_restoring)

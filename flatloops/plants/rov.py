@@ -33,6 +33,9 @@ LENGTH, BEAM, HEIGHT = 0.457, 0.575, 0.254  # frame [m]
 class ROVPlant(MujocoPlant):
     """MuJoCo BlueROV2 Heavy whose motion obeys Fossen's equations with ``params``.
 
+    Attributes:
+        world_down: True: the world frame is NED (z down), for the recording's 3D view.
+
     Args:
         params: the plant's parameters (default: von Benzon et al.'s).
         ctrl_limits: thrust limit per thruster [N] (MuJoCo's ctrlrange; default +-40 N).
@@ -42,6 +45,8 @@ class ROVPlant(MujocoPlant):
         hydrodynamics: False leaves the bare rigid body in MuJoCo's gravity (for tests).
         model: compiled model; default: the ``rov.xml`` asset.
     """
+
+    world_down = True
 
     def __init__(self, params: ROVParameters = BLUEROV2_HEAVY_6DOF, ctrl_limits=None,
                  current=(0.0, 0.0, 0.0), waves: Waves | None = None, failure: ThrusterFailure | None = None,
@@ -120,7 +125,8 @@ class ROVPlant(MujocoPlant):
             out[j] = eta[:3] + body @ rotation(float(eta[3]), float(eta[4]), float(eta[5])).T
         return out, x13[:, :3].copy()
 
-    def thrust_arrows(self, x13: np.ndarray, u: np.ndarray, scale: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    def thrust_arrows(self, x13: np.ndarray, u: np.ndarray,
+                      scale: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
         """Arrows of the thrusts ``u`` (N, 8) [N] at the thrusters of poses ``x13`` (N, 6): origins
         and vectors (N, 8, 3) [m], ``scale`` [m/N] long (1 cm per newton)."""
         positions, axes = self.thruster_geometry()

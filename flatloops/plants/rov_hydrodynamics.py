@@ -84,7 +84,8 @@ class ThrusterFailure:
 
     def __post_init__(self):
         if not (isinstance(self.thruster, int) and 1 <= self.thruster <= THRUSTERS):
-            raise InvalidParameter(f"failed thruster {self.thruster!r} is not allowed: it must be 1..{THRUSTERS}")
+            raise InvalidParameter(f"failed thruster {self.thruster!r} is not allowed: it must be "
+                                   f"1..{THRUSTERS}")
         if not (math.isfinite(self.time) and self.time >= 0):
             raise InvalidParameter(f"thruster failure time {self.time!r} s is not allowed: it must be >= 0")
 
@@ -123,8 +124,10 @@ class ROVHydrodynamics:
         self.waves, self.failure = waves, failure
         body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "hull")
         mass, inertia = float(model.body_mass[body]), tuple(float(i) for i in model.body_inertia[body])
-        if abs(mass - params.mass) > 1e-12 or any(abs(a - b) > 1e-12 for a, b in zip(inertia, params.inertia)):
-            raise InvalidParameter(f"the MJCF hull has mass {mass:g} kg and inertia {inertia}; the parameters "
+        if abs(mass - params.mass) > 1e-12 or any(
+                abs(a - b) > 1e-12 for a, b in zip(inertia, params.inertia, strict=True)):
+            raise InvalidParameter(f"the MJCF hull has mass {mass:g} kg and inertia {inertia}; the "
+                                   f"parameters "
                                    f"say {params.mass:g} kg and {params.inertia}")
         joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "free")
         self.qpos_adr, self.dof_adr = int(model.jnt_qposadr[joint]), int(model.jnt_dofadr[joint])
@@ -151,7 +154,7 @@ class ROVHydrodynamics:
             delivered[self.failure.thruster - 1] = 0.0
         return applied, delivered
 
-    def acceleration(self, qpos, qvel, delivered, time: float) -> tuple[list[float], list[list[float]], list[float], list[float]]:
+    def acceleration(self, qpos, qvel, delivered, time: float) -> tuple[list, list, list, list]:
         """Fossen's body acceleration :math:`\\dot\\nu` at ``qpos`` (7: position, quaternion w x y
         z), ``qvel`` (6: MuJoCo's free-joint velocity) with thrusts ``delivered`` [N]; also the
         rotation R (3 x 3, rows), v and omega (body frame)."""

@@ -25,7 +25,7 @@ def _columns(*columns) -> np.ndarray:
 @ROV_TRAJECTORIES.add(1)
 class StationKeeping(Trajectory):
     number = 1
-    purpose = ("station keeping 5 m deep from a start 0.7 m and 0.4 rad away (against a 0.23 m/s current "
+    purpose = ("station keeping 5 m deep from a start 0.7 m and 0.44 rad away (against a 0.23 m/s current "
                "under --scenario disturbance)")
 
     def __init__(self):
@@ -68,7 +68,8 @@ class SlowHelix(Helix):
 @ROV_TRAJECTORIES.add(3)
 class LawnMower(Waypoints):
     number = 3
-    purpose = "lawn-mower survey: 4 m legs in 14 s, 1.5 m apart, 0.5 m deeper each leg, heading along each leg"
+    purpose = ("lawn-mower survey: 4 m legs in 14 s, 1.5 m apart, 0.5 m deeper each leg, heading along "
+               "each leg")
 
     def __init__(self):
         half = np.pi / 2
@@ -99,7 +100,8 @@ class Dive(Trajectory):
 @ROV_TRAJECTORIES.add(5)
 class RollPitch(Trajectory):
     number = 5
-    purpose = "roll +-30 deg (10 s period) and pitch +-20 deg (14 s) in place, against the weak righting moment"
+    purpose = ("roll +-30 deg (10 s period) and pitch +-20 deg (14 s) in place, against the weak righting "
+               "moment")
     ROLL, PITCH, W_ROLL, W_PITCH = np.radians(30.0), np.radians(20.0), 2 * np.pi / 10, 2 * np.pi / 14
 
     def __init__(self):
@@ -155,4 +157,4 @@ class Setpoints(Waypoints):
         poses = [[0, 0, DEPTH, 0, 0, 0], [0, 0, DEPTH, 0, 0, 0], [2, 0, DEPTH, 0, 0, 0],
                  [2, 0, DEPTH, 0, 0, 0], [2, 2, DEPTH + 1, roll, 0, half], [2, 2, DEPTH + 1, roll, 0, half],
                  [0, 2, DEPTH + 1, 0, 0, half], [0, 2, DEPTH + 1, 0, 0, half]]
-        super().__init__(poses, durations=[5.0, 10.0] * 4, offset=OFFSET)
+        super().__init__(poses, durations=[5.0, 10.0] * 4, lap_shift=(0.0,) * 6, offset=OFFSET)
