@@ -315,3 +315,29 @@ def test_a_failed_thruster_delivers_nothing_from_its_time():
     np.testing.assert_allclose(failed_at_start, run(None, np.zeros(8)), rtol=0, atol=1e-15)
     assert not np.array_equal(run(ThrusterFailure(5, 0.2), push), failed_at_start)
     assert not np.array_equal(run(ThrusterFailure(5, 0.2), push), run(None, push))
+
+
+def test_without_a_compiler_the_rov_uses_python_says_so_once_and_moves_the_same(tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = ("import numpy as np\n"
+            "from flatloops.plants.rov import ROVPlant\n"
+            "p = ROVPlant(); q = ROVPlant()\n"
+            "assert not p.native and not q.native\n"
+            "p.reset(np.array([0, 0, 5.0, 0.2, -0.1, 0.4]), np.array([0.3, -0.1, 0.05, 0.5, -0.3, 0.2]))\n"
+            "p.actuate(np.array([8.0, -6, 5, -4, 20, 12, -15, 9])); p.step(200)\n"
+            "import json; print(json.dumps(np.concatenate([p.data.qpos, p.data.qvel]).tolist()))\n")
+    env = {**os.environ, "CC": "/nonexistent/cc", "FLATLOOPS_CACHE": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1 and "C kernel 'rov_hydrodynamics' unavailable" in lines[0], lines
+    python = np.array(json.loads(done.stdout))  # the Python reference's state
+    with ROVPlant() as plant:
+        plant.reset(np.array([0, 0, 5.0, 0.2, -0.1, 0.4]), np.array([0.3, -0.1, 0.05, 0.5, -0.3, 0.2]))
+        plant.actuate(np.array([8.0, -6, 5, -4, 20, 12, -15, 9]))
+        plant.step(200)
+        np.testing.assert_array_equal(np.concatenate([plant.data.qpos, plant.data.qvel]), python)
