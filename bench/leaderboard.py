@@ -138,7 +138,7 @@ def compute_cells(runs: list[dict]) -> str:
 
 
 #: The scenarios of the ratio table, in its column order.
-RATIO_SCENARIOS = ("nominal", "mismatch", "disturbance", "bias", "noise", "saturation", "slow")
+RATIO_SCENARIOS = ("nominal", "mismatch", "disturbance", "bias", "noise", "saturation", "slow", "failure")
 
 
 def _registry_order(controller: str) -> tuple[int, str]:

@@ -21,7 +21,8 @@ sys.path.insert(0, str(REPO))
 from bench.leaderboard import compute_table, leaderboard, ratio_table  # noqa: E402
 from bench.suite import board_text, read_rows  # noqa: E402
 
-SUITES = {name: REPO / "docs" / name for name in ("suite", "suite-robots", "suite-flex", "suite-mpc")}
+SUITES = {name: REPO / "docs" / name for name in ("suite", "suite-robots", "suite-flex", "suite-mpc",
+                                                      "suite-rov")}
 
 
 def _rows(*names: str) -> list[dict]:
@@ -38,6 +39,9 @@ BLOCKS = {
     "ratios:mpc": lambda: ratio_table(_rows("suite-mpc")),
     "compute": lambda: compute_table(_rows("suite", "suite-robots", "suite-flex")),
     "compute:mpc": lambda: compute_table(_rows("suite-mpc")),
+    "leaderboard:rov": lambda: leaderboard(_rows("suite-rov")),
+    "ratios:rov": lambda: ratio_table(_rows("suite-rov")),
+    "compute:rov": lambda: compute_table(_rows("suite-rov")),
 }
 
 

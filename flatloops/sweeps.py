@@ -28,6 +28,7 @@ from flatloops.scenarios import SCENARIOS, Conditions
 from flatloops.systems import SYSTEMS
 
 GAINS = ("k1", "k2", "k3", "k4")
+VEHICLES = ("auv", "rov")  #: the systems in water (a current applies, a payload does not)
 
 
 @dataclass(frozen=True)
@@ -49,8 +50,8 @@ class Magnitude:
 
 
 def _manipulator(name: str, system: str) -> int:
-    if system == "auv":
-        raise InvalidParameter(f"magnitude {name!r} does not apply to the AUV (a manipulator's)")
+    if system in VEHICLES:
+        raise InvalidParameter(f"magnitude {name!r} does not apply to the {system.upper()} (a manipulator's)")
     return SYSTEMS.get(system).n if not system.startswith("flexarm") else 3
 
 
@@ -65,9 +66,9 @@ def _scaled(scenario: str, system: str, value: float) -> Conditions:
 
 
 def _current(system: str, value: float) -> Conditions:
-    if system != "auv":
-        raise InvalidParameter("magnitude 'current' applies to the AUV only")
-    return Conditions({"current": (value, 0.0)})
+    if system not in VEHICLES:
+        raise InvalidParameter("magnitude 'current' applies to the AUV and the ROV only")
+    return Conditions({"current": (value, 0.0) if system == "auv" else (value, 0.0, 0.0)})
 
 
 MAGNITUDES: Registry[str, Magnitude] = Registry("sweep magnitude")
@@ -80,7 +81,7 @@ MAGNITUDES.register("payload_mass", Magnitude("kg", "a payload (30 mm sphere) at
 MAGNITUDES.register("inertia_scale", Magnitude(
     "x", "every link's inertia (mass and rotational) scaled",
     lambda s, v: Conditions({"inertia_scale": (v,) * _manipulator("inertia_scale", s)})))
-MAGNITUDES.register("current", Magnitude("m/s", "an ocean current along world x (AUV)", _current))
+MAGNITUDES.register("current", Magnitude("m/s", "an ocean current along world x (AUV, ROV)", _current))
 MAGNITUDES.register("noise", Magnitude("x", "measurement noise, times the noise scenario's",
                                        lambda s, v: _scaled("noise", s, v)))
 MAGNITUDES.register("bias", Magnitude("x", "a constant input disturbance, times the bias scenario's",

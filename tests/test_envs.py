@@ -19,7 +19,7 @@ from flatloops.trajectories.base import Reference4
 
 IDS = {"arm": "flatloops/Arm-v0", "auv": "flatloops/AUV-v0", "ur5": "flatloops/UR5-v0",
        "panda": "flatloops/Panda-v0", "flexarm": "flatloops/FlexArm-v0",
-       "flexarm-stiff": "flatloops/FlexArmStiff-v0"}
+       "flexarm-stiff": "flatloops/FlexArmStiff-v0", "rov": "flatloops/ROV-v0"}
 DIAGNOSTIC = {"rms_e46", "max_e46", "final_V", "V_floor", "V_monotone", "V_max_rise"}
 
 
@@ -32,7 +32,8 @@ def test_check_env_passes(system):
     n = env.unwrapped.system.n
     n_state = len(env.unwrapped.system.x13_labels)
     fields = 5 if env.unwrapped.system.stages == 4 else 3
-    assert env.observation_space.shape == (2 * n_state + fields * n,) and env.action_space.shape == (n,)
+    inputs = len(env.unwrapped.system.u_labels)  # n, or the ROV's 8 thrusters
+    assert env.observation_space.shape == (2 * n_state + fields * n,) and env.action_space.shape == (inputs,)
     env.close()
 
 

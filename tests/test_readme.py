@@ -79,12 +79,14 @@ SUITE = REPO / "docs" / "suite" / "results.jsonl"
 SUITE_ROBOTS = REPO / "docs" / "suite-robots" / "results.jsonl"
 SUITE_FLEX = REPO / "docs" / "suite-flex" / "results.jsonl"
 SUITE_MPC = REPO / "docs" / "suite-mpc" / "results.jsonl"
+SUITE_ROV = REPO / "docs" / "suite-rov" / "results.jsonl"
 
 
 @pytest.mark.parametrize("marker, results, size", [("leaderboard", SUITE, 1080),
                                                    ("leaderboard:robots", SUITE_ROBOTS, 1152),
                                                    ("leaderboard:flex", SUITE_FLEX, 1008),
-                                                   ("leaderboard:mpc", SUITE_MPC, 864)])
+                                                   ("leaderboard:mpc", SUITE_MPC, 864),
+                                                   ("leaderboard:rov", SUITE_ROV, 560)])
 def test_readme_leaderboard_is_the_suites_leaderboard_of_the_committed_rows(marker, results, size):
     from bench.leaderboard import leaderboard
     from bench.suite import board_text, read_rows
@@ -97,7 +99,8 @@ def test_readme_leaderboard_is_the_suites_leaderboard_of_the_committed_rows(mark
 
 
 @pytest.mark.parametrize("marker, suites", [("ratios", (SUITE, SUITE_ROBOTS, SUITE_FLEX)),
-                                            ("ratios:mpc", (SUITE_MPC,))])
+                                            ("ratios:mpc", (SUITE_MPC,)),
+                                            ("ratios:rov", (SUITE_ROV,))])
 def test_readme_ratio_and_compute_tables_are_those_of_the_committed_rows(marker, suites):
     from bench.leaderboard import compute_table, ratio_table
     from bench.suite import read_rows

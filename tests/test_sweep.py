@@ -104,7 +104,7 @@ BAD = [
     (["--grid", "k1=0"], "gain k1 = 0 is not allowed: gains must be > 0 [1/s]"),
     (["--grid", "rate=0"], "rate = 0 Hz is not allowed: it must be finite and > 0"),
     (["--grid", "delay=0.5"], "delay = 0.5 is not allowed: a whole number of samples"),
-    (["--grid", "current=0.1"], "magnitude 'current' applies to the AUV only"),
+    (["--grid", "current=0.1"], "magnitude 'current' applies to the AUV and the ROV only"),
     (["--grid", "k1"], "--grid 'k1' is not NAME=V1,V2,..."),
     (["--random", "5"], "--random needs at least one --range NAME=LOW:HIGH"),
     (["--random", "5", "--range", "k1=3:1"], "--range 'k1=3:1' is not NAME=LOW:HIGH with LOW < HIGH"),
