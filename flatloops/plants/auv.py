@@ -57,12 +57,8 @@ class AUVPlant(MujocoPlant):
         #: fallback where the C one cannot be built or serve this plant)
         self.native = False
         if hydrodynamics:
-            function = native_hydrodynamics.install(model, self.hydrodynamics)
-            if function is not None:
-                callbacks.register_native(model, function)
-                self.native = True
-            else:
-                callbacks.register(model, self.hydrodynamics)
+            self.native = callbacks.register_preferring_native(
+                model, self.hydrodynamics, native_hydrodynamics.install(model, self.hydrodynamics))
             self._open = True
 
     def without_callbacks(self) -> AUVPlant:

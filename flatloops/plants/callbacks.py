@@ -92,6 +92,17 @@ def register_native(model: mujoco.MjModel, function: ctypes._CFuncPtr) -> None:
     _install()
 
 
+def register_preferring_native(model: mujoco.MjModel, callback: PassiveCallback,
+                               function: ctypes._CFuncPtr | None) -> bool:
+    """Register the C callback ``function`` for ``model`` where there is one, else the Python
+    ``callback`` (the reference, and the fallback); True when the C one serves."""
+    if function is not None:
+        register_native(model, function)
+        return True
+    register(model, callback)
+    return False
+
+
 def unregister(model: mujoco.MjModel) -> None:
     """Remove the callback of ``model``; clear the global slot when none is left."""
     _callbacks.pop(model._address, None)

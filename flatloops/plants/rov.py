@@ -60,12 +60,8 @@ class ROVPlant(MujocoPlant):
         self._open = False
         self.native = False  #: whether the callback runs in C (else the Python reference)
         if hydrodynamics:
-            function = native_rov.install(model, self.hydrodynamics)
-            if function is not None:
-                callbacks.register_native(model, function)
-                self.native = True
-            else:
-                callbacks.register(model, self.hydrodynamics)
+            self.native = callbacks.register_preferring_native(
+                model, self.hydrodynamics, native_rov.install(model, self.hydrodynamics))
             self._open = True
 
     def without_callbacks(self) -> ROVPlant:

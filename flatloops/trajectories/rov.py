@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from flatloops.registry import Registry
+from flatloops.trajectories.auv import FigureEight as PlanarFigureEight
 from flatloops.trajectories.auv import Waypoints
 from flatloops.trajectories.base import Reference, Trajectory, smootherstep
 
@@ -121,20 +122,20 @@ class RollPitch(Trajectory):
 class FigureEight(Trajectory):
     number = 6
     purpose = "figure eight at constant depth: 6 m x 3 m lemniscate in 63 s, heading swinging +-0.5 rad"
-    A, B, OMEGA, SWING = 3.0, 1.5, 0.1, 0.5
 
     def __init__(self):
         self.start_offset = OFFSET
+        self.planar = PlanarFigureEight()  # the AUV's (x, y, psi), lifted to 6 DOF at 5 m
 
     def sample(self, t):
-        w = self.OMEGA
-        s1, c1, s2, c2 = np.sin(w * t), np.cos(w * t), np.sin(2 * w * t), np.cos(2 * w * t)
-        z0 = np.zeros_like(t)
-        return Reference(
-            _columns(self.A * s1, self.B * s2, z0 + DEPTH, z0, z0, self.SWING * s1),
-            _columns(self.A * w * c1, 2 * self.B * w * c2, z0, z0, z0, self.SWING * w * c1),
-            _columns(-self.A * w**2 * s1, -4 * self.B * w**2 * s2, z0, z0, z0, -self.SWING * w**2 * s1),
-        )
+        planar = self.planar.sample(t)
+        out = []
+        for k, field in enumerate(planar):
+            lifted = np.zeros((len(t), 6))
+            lifted[:, [0, 1, 5]] = field
+            lifted[:, 2] = DEPTH if k == 0 else 0.0
+            out.append(lifted)
+        return Reference(*out)
 
 
 @ROV_TRAJECTORIES.add(7)
