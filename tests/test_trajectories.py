@@ -12,7 +12,7 @@ from flatloops.systems import SYSTEMS
 from flatloops.trajectories import smootherstep
 from flatloops.trajectories.arm import TaskSpaceCircle
 
-CASES = [(system, n) for system in ("arm", "auv", "ur5", "panda") for n in range(1, 9)]
+CASES = [(system, n) for system in ("arm", "auv", "ur5", "panda", "rov") for n in range(1, 9)]
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +24,7 @@ def build(number, plant, system="arm"):
     return SYSTEMS.get(system).make_trajectory(SYSTEMS.get(system).trajectories.get(number), plant)
 
 
-@pytest.mark.parametrize("system", ["arm", "auv", "ur5", "panda"])
+@pytest.mark.parametrize("system", ["arm", "auv", "ur5", "panda", "rov"])
 def test_there_are_eight_numbered_with_distinct_purposes(plant, system):
     assert SYSTEMS.get(system).trajectories.keys() == list(range(1, 9))
     trajs = [build(n, plant, system) for n in range(1, 9)]
