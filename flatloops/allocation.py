@@ -20,8 +20,11 @@ A vehicle with more thrusters than degrees of freedom has :math:`\tau = B f` wit
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
+from flatloops.columns import matvec
 from flatloops.errors import InvalidParameter
 from flatloops.registry import Registry
 
@@ -47,6 +50,13 @@ class Allocation:
     def __call__(self, tau: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
+    def columns_of(self, allocations: list[Allocation]) -> Allocation:
+        """This allocation for columns (one per copy) whose limits are those of ``allocations``."""
+        out = copy.copy(self)
+        out.limits = np.stack([a.limits for a in allocations], axis=-1)
+        out.copies = list(allocations)
+        return out
+
 
 ALLOCATIONS: Registry[str, type[Allocation]] = Registry("allocation")
 
@@ -58,7 +68,8 @@ class PseudoInverse(Allocation):
     name = "pinv"
 
     def __call__(self, tau):
-        return np.clip(self.pseudo_inverse @ tau, -self.limits, self.limits)
+        limits = self.limits if self.limits.ndim == tau.ndim else self.limits[:, None]  # columns: per copy
+        return np.clip(matvec(self.pseudo_inverse, tau), -limits, limits)
 
 
 @ALLOCATIONS.add("qp")
@@ -87,7 +98,12 @@ class BoundedLeastSquares(Allocation):
         self.iterations = 0  #: DAQP's iterations in the last solve
 
     def __call__(self, tau):
-        f = -2.0 * (self._weighted @ np.asarray(tau, float))
+        tau = np.asarray(tau, float)
+        if tau.ndim == 2:  # columns: one solve per copy, each the single run's, with its limits
+            copies = getattr(self, "copies", None) or [self] * tau.shape[1]
+            columns = zip(copies, tau.T, strict=True)
+            return np.stack([a(np.ascontiguousarray(column)) for a, column in columns], axis=1)
+        f = -2.0 * (self._weighted @ tau)
         x, _, status, info = self._solve(self._hessian, np.ascontiguousarray(f), self._constraints,
                                          self._upper, self._lower, self._sense)
         if status < 1:

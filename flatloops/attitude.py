@@ -29,6 +29,7 @@ import math
 
 import numpy as np
 
+from flatloops.columns import cos_sin
 from flatloops.errors import InvalidParameter
 from flatloops.kinematics import Stage1Map
 
@@ -92,40 +93,78 @@ def check_attitude(number: int, t: np.ndarray, p: np.ndarray) -> None:
                                                     " (the measured heading wraps at +-180 deg)"))
 
 
+def _rows(phi, theta, psi):
+    """The entries of R (row by row) and the sines and cosines, elementwise: numbers for one
+    run, arrays of one entry per copy for columns (:mod:`flatloops.columns`)."""
+    cf, sf = cos_sin(phi)
+    ct, st = cos_sin(theta)
+    cp, sp = cos_sin(psi)
+    R = ((cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st),
+         (sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf),
+         (-st, ct * sf, ct * cf))
+    return R, cf, sf, ct, st
+
+
 class EulerKinematics(Stage1Map):
     """:math:`\\dot\\eta = J(\\eta) \\nu` (module docstring), with the pull-back
     :math:`\\nu^* = J^{-1} w` and its analytic derivative along :math:`\\dot\\eta = J \\nu`:
     :math:`\\dot{(R^T)} w_l = -\\omega \\times R^T w_l` and
     :math:`\\dot{(T^{-1})} = \\dot\\phi\\, \\partial_\\phi T^{-1}
-    + \\dot\\theta\\, \\partial_\\theta T^{-1}`."""
+    + \\dot\\theta\\, \\partial_\\theta T^{-1}`.
+
+    Written entry by entry (no matrix products), so that it takes one run's vectors (6,) or
+    columns (6, copies) with the same bits per copy."""
 
     def rate(self, x13, x46):
-        phi, theta, psi = float(x13[3]), float(x13[4]), float(x13[5])
-        R, T = rotation(phi, theta, psi), rate_map(phi, theta)
-        return np.concatenate([R @ x46[:3], T @ x46[3:]])
+        R, cf, sf, ct, st = _rows(x13[3], x13[4], x13[5])
+        u, v, w, p, q, r = x46
+        tt = st / ct
+        return np.array([
+            R[0][0] * u + R[0][1] * v + R[0][2] * w,
+            R[1][0] * u + R[1][1] * v + R[1][2] * w,
+            R[2][0] * u + R[2][1] * v + R[2][2] * w,
+            p + sf * tt * q + cf * tt * r,
+            cf * q - sf * r,
+            sf / ct * q + cf / ct * r,
+        ])
 
     def pull_back(self, x13, x46, w, w_dot):
-        phi, theta, psi = float(x13[3]), float(x13[4]), float(x13[5])
-        R, T, Ti = rotation(phi, theta, psi), rate_map(phi, theta), rate_map_inverse(phi, theta)
-        lin = R.T @ w[:3]
-        ang = Ti @ w[3:]
-        phi_dot, theta_dot, _ = (T @ x46[3:]).tolist()
-        cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
-        w1, w2 = float(w[4]), float(w[5])  # d/dt T^-1 acts on the q, r rows' columns 2 and 3 only
-        ti_dot_w = (-ct * theta_dot * w2,
-                    -sf * phi_dot * w1 + (cf * ct * phi_dot - sf * st * theta_dot) * w2,
-                    -cf * phi_dot * w1 + (-sf * ct * phi_dot - cf * st * theta_dot) * w2)
-        p, q, r = x46[3:].tolist()
-        a, b, c = lin.tolist()
-        omega_x_lin = (q * c - r * b, r * a - p * c, p * b - q * a)
-        lin_dot = R.T @ w_dot[:3] - omega_x_lin
-        ang_dot = Ti @ w_dot[3:] + ti_dot_w
-        return np.concatenate([lin, ang]), np.concatenate([lin_dot, ang_dot])
+        R, cf, sf, ct, st = _rows(x13[3], x13[4], x13[5])
+        p, q, r = x46[3], x46[4], x46[5]
+        w0, w1, w2, w3, w4, w5 = w
+        d0, d1, d2, d3, d4, d5 = w_dot
+        # R^T w (linear), T^-1 w (angular)
+        a = R[0][0] * w0 + R[1][0] * w1 + R[2][0] * w2
+        b = R[0][1] * w0 + R[1][1] * w1 + R[2][1] * w2
+        c = R[0][2] * w0 + R[1][2] * w1 + R[2][2] * w2
+        tt = st / ct
+        phi_dot = p + sf * tt * q + cf * tt * r  # the Euler rates along the flow
+        theta_dot = cf * q - sf * r
+        star = np.array([a, b, c, w3 - st * w5, cf * w4 + sf * ct * w5, -sf * w4 + cf * ct * w5])
+        # d/dt R^T w_l = R^T w_l' - omega x R^T w_l; d/dt T^-1 w_a = T^-1 w_a' + (T^-1)' w_a
+        star_dot = np.array([
+            R[0][0] * d0 + R[1][0] * d1 + R[2][0] * d2 - (q * c - r * b),
+            R[0][1] * d0 + R[1][1] * d1 + R[2][1] * d2 - (r * a - p * c),
+            R[0][2] * d0 + R[1][2] * d1 + R[2][2] * d2 - (p * b - q * a),
+            d3 - st * d5 - ct * theta_dot * w5,
+            cf * d4 + sf * ct * d5 - sf * phi_dot * w4 + (cf * ct * phi_dot - sf * st * theta_dot) * w5,
+            -sf * d4 + cf * ct * d5 - cf * phi_dot * w4 + (-sf * ct * phi_dot - cf * st * theta_dot) * w5,
+        ])
+        return star, star_dot
 
     def transpose(self, x13, z):
         """:math:`J^T z` (backstepping's cross term)."""
-        phi, theta, psi = float(x13[3]), float(x13[4]), float(x13[5])
-        return np.concatenate([rotation(phi, theta, psi).T @ z[:3], rate_map(phi, theta).T @ z[3:]])
+        R, cf, sf, ct, st = _rows(x13[3], x13[4], x13[5])
+        z0, z1, z2, z3, z4, z5 = z
+        tt = st / ct
+        return np.array([
+            R[0][0] * z0 + R[1][0] * z1 + R[2][0] * z2,
+            R[0][1] * z0 + R[1][1] * z1 + R[2][1] * z2,
+            R[0][2] * z0 + R[1][2] * z1 + R[2][2] * z2,
+            z3,
+            sf * tt * z3 + cf * z4 + sf / ct * z5,
+            cf * tt * z3 - sf * z4 + cf / ct * z5,
+        ])
 
     def matrix(self, x13):
         phi, theta, psi = float(x13[3]), float(x13[4]), float(x13[5])

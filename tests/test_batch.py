@@ -22,7 +22,7 @@ from flatloops.sim import simulate
 from flatloops.systems import SYSTEMS
 from flatloops.trajectories.base import Reference, Reference4
 
-SYSTEM_NAMES = ("arm", "auv", "ur5", "panda", "flexarm", "flexarm-stiff")
+SYSTEM_NAMES = ("arm", "auv", "ur5", "panda", "flexarm", "flexarm-stiff", "rov")
 #: the built-in laws whose step takes columns, by the systems where their model does
 COLUMN_LAWS = ("flatness", "backstepping", "ctc", "pd", "smc", "flatness-i", "flatness-dob", "adaptive",
                "rigid-ctc", "composite", "flat-ff-pd")
@@ -108,7 +108,8 @@ def test_the_vectorised_law_is_each_copys_own_step(system, controller):
     sys_ = SYSTEMS.get(system)
     n = sys_.n
     rng = np.random.default_rng(7)
-    limits = [np.full(n, np.inf), np.full(n, 0.5)]  # one copy saturates: flatness-i holds its integral
+    m = len(sys_.u_labels)  # the inputs: n, or the ROV's 8 thrusters
+    limits = [np.full(m, np.inf), np.full(m, 0.5)]  # one copy saturates: flatness-i holds its integral
     setups = []
     for i in range(3):
         info = Setup.of(system).system

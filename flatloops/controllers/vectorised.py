@@ -107,6 +107,9 @@ class ColumnBatch:
                                           k2=stack([c.gains.k2 for c in controllers]))
         for path in (*first.column_constants, *first.column_state):
             _set(proto, path, _stack([_get(c, path) for c in controllers]))
+        model = getattr(first, "model", None)
+        if hasattr(model, "columns_of"):  # a model with per-copy constants of its own (the ROV's limits)
+            proto.model = model.columns_of([c.model for c in controllers])
         self.proto = proto
 
     def step(self, t, x13: np.ndarray, x46: np.ndarray, ref: Reference) -> ControlOutput:

@@ -21,12 +21,13 @@ knows no current, no wave force and no thruster failure.
 
 from __future__ import annotations
 
-import math
+import copy
 
 import numpy as np
 
 from flatloops.allocation import Allocation, make_allocation
 from flatloops.attitude import EulerKinematics
+from flatloops.columns import cos_sin, matvec
 from flatloops.models.base import TriangularModel
 from flatloops.rov_parameters import (
     BLUEROV2_HEAVY_6DOF,
@@ -43,6 +44,7 @@ class ROVModel(TriangularModel):
 
     n = 6
     input_method = "u = allocation(M (a - f)), closed form"
+    columns = True  # entry by entry: batches step every copy in one call
 
     def __init__(self, params: ROVParameters = BLUEROV2_HEAVY_6DOF, allocation: str = "pinv",
                  limits=None):
@@ -60,9 +62,18 @@ class ROVModel(TriangularModel):
         self._linear, self._quadratic = np.array(p.linear_damping), np.array(p.quadratic_damping)
 
     def same_as(self, other) -> bool:
+        """Same parameters and allocation method: copies of one batch share it, their thrust
+        limits stacked per copy (:meth:`columns_of`)."""
         return (type(other) is type(self) and other.params == self.params
-                and other.allocation_method == self.allocation_method
-                and np.array_equal(other.limits, self.limits))
+                and other.allocation_method == self.allocation_method)
+
+    def columns_of(self, models: list[ROVModel]) -> ROVModel:
+        """The model of a vectorised batch of ``models`` (one per copy, :meth:`same_as` this
+        one): its allocation clips each column at its own copy's limits."""
+        out = copy.copy(self)
+        out.limits = np.stack([m.limits for m in models], axis=-1)
+        out.allocation = self.allocation.columns_of([m.allocation for m in models])
+        return out
 
     def with_allocation(self, method: str | None = None, limits=None) -> ROVModel:
         """This model with another allocation ``method`` and/or thrust ``limits`` [N]."""
@@ -72,32 +83,32 @@ class ROVModel(TriangularModel):
     def generalized_force(self, x13, x46, x46_dot) -> np.ndarray:
         """:math:`\\tau = M \\dot\\nu + C\\nu + D\\nu - g_r`: the force [N, N m] that gives
         :math:`\\dot\\nu` = ``x46_dot``."""
-        return self.inertia * (x46_dot - self.drift(x13, x46))
+        inertia = self.inertia if np.ndim(x46_dot) == 1 else self.inertia[:, None]
+        return inertia * (x46_dot - self.drift(x13, x46))
 
     def drift(self, x13, x46):
+        """:math:`f(x)`, entry by entry (one run's vectors or columns, the same bits per copy)."""
         p = self.params
-        u, v, w, pr, qr, rr = x46.tolist()  # plain floats: NumPy's small-array calls cost more than the sums
+        u, v, w, pr, qr, rr = x46
         m = p.mass
         ix, iy, iz = p.inertia
         xa, ya, za, ka, ma, na = p.added_mass
-        lin = (u, v, w)
-        ang = (pr, qr, rr)
+        lin, ang = (u, v, w), (pr, qr, rr)
         a1 = (xa * u, ya * v, za * w)
         a2 = (ka * pr, ma * qr, na * rr)
         c_force = _add(_cross(ang, (m * u, m * v, m * w)), _cross(ang, a1))
         c_moment = _add(_add(_cross(ang, (ix * pr, iy * qr, iz * rr)), _cross(lin, a1)), _cross(ang, a2))
-        phi, theta = float(x13[3]), float(x13[4])
-        down = (-math.sin(theta), math.cos(theta) * math.sin(phi), math.cos(theta) * math.cos(phi))
+        cf, sf = cos_sin(x13[3])
+        ct, st = cos_sin(x13[4])
+        down = (-st, ct * sf, ct * cf)  # the world's z axis in body coordinates
         excess, buoyancy = p.weight - p.buoyancy, p.buoyancy
-        f_restoring = (excess * down[0], excess * down[1], excess * down[2])
         lift = (-buoyancy * down[0], -buoyancy * down[1], -buoyancy * down[2])
-        m_restoring = _cross(p.buoyancy_centre, lift)
-        nu = (u, v, w, pr, qr, rr)
-        lin_d, quad_d = p.linear_damping, p.quadratic_damping
-        total = (*f_restoring, *m_restoring)
+        restoring = (excess * down[0], excess * down[1], excess * down[2], *_cross(p.buoyancy_centre, lift))
         coriolis = (*c_force, *c_moment)
-        return np.array([(total[i] - coriolis[i] - (lin_d[i] * nu[i] + quad_d[i] * abs(nu[i]) * nu[i]))
-                         / self._diagonal[i] for i in range(6)])
+        nu = (u, v, w, pr, qr, rr)
+        lin_d, quad_d, diagonal = p.linear_damping, p.quadratic_damping, self._diagonal
+        return np.array([(restoring[i] - coriolis[i] - (lin_d[i] * nu[i] + quad_d[i] * abs(nu[i]) * nu[i]))
+                         / diagonal[i] for i in range(6)])
 
     def input_gain(self, x13, x46):
         """:math:`g = M^{-1}`, the gain of the generalized force (6 x 6); the thrusts act
@@ -113,7 +124,7 @@ class ROVModel(TriangularModel):
         return self.allocation(tau)
 
     def generalized_input(self, x13, x46, u):
-        return self.thrust_matrix @ u
+        return matvec(self.thrust_matrix, u)
 
     def coupling_transpose(self, stage, x13, x46, z, states):
         return self.stage1.transpose(x13, z[0])[None]

@@ -84,21 +84,31 @@ class ROVPlant(MujocoPlant):
         v[self._v + 3:self._v + 6] = x46[3:6]
         mujoco.mj_forward(self.model, self.data)
 
-    def _state(self, qpos, qvel) -> tuple[np.ndarray, np.ndarray]:
-        qw, qx, qy, qz = (float(c) for c in qpos[3:7])
+    @staticmethod
+    def _state(qpos, qvel) -> tuple[list[float], list[float]]:
+        """(eta, nu) of one copy from its free joint's 7 positions and 6 velocities, in Python
+        floats (:meth:`measure` and :meth:`measure_rows` share it, so they agree bitwise)."""
+        qw, qx, qy, qz = qpos[3], qpos[4], qpos[5], qpos[6]
         norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
         phi, theta, psi = euler_from_quaternion(qw / norm, qx / norm, qy / norm, qz / norm)
-        R = rotation(phi, theta, psi)
-        return (np.array([qpos[0], qpos[1], qpos[2], phi, theta, psi]),
-                np.concatenate([R.T @ qvel[0:3], qvel[3:6]]))
+        cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+        cp, sp = math.cos(psi), math.sin(psi)
+        R = ((cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st),
+             (sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf),
+             (-st, ct * sf, ct * cf))
+        vx, vy, vz = qvel[0], qvel[1], qvel[2]
+        body = [R[0][i] * vx + R[1][i] * vy + R[2][i] * vz for i in range(3)]  # R^T qvel[0:3]
+        return [qpos[0], qpos[1], qpos[2], phi, theta, psi], body + [qvel[3], qvel[4], qvel[5]]
 
     def measure(self) -> tuple[np.ndarray, np.ndarray]:
         q, v = self._q, self._v
-        return self._state(self.data.qpos[q:q + 7], self.data.qvel[v:v + 6])
+        eta, nu = self._state(self.data.qpos[q:q + 7].tolist(), self.data.qvel[v:v + 6].tolist())
+        return np.array(eta), np.array(nu)
 
     def measure_rows(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         q, v = self._q, self._v
-        states = [self._state(a[q:q + 7], b[v:v + 6]) for a, b in zip(qpos, qvel, strict=True)]
+        states = [self._state(a, b) for a, b in zip(qpos[:, q:q + 7].tolist(), qvel[:, v:v + 6].tolist(),
+                                                    strict=True)]
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])
 
     def thruster_geometry(self) -> tuple[np.ndarray, np.ndarray]:
