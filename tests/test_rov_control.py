@@ -112,7 +112,22 @@ def test_decay_check_catches_a_model_without_restoring_forces():
 
 @pytest.fixture(scope="module")
 def nominal_runs():
-    return {number: run_case("rov", number) for number in ROV.trajectories.keys()}
+    """Flatness on the eight trajectories at the defaults, stepped as one vectorised batch (each
+    copy bitwise its single run: test_batch.py and test_batched_runs_are_bitwise_the_single_runs)."""
+    from flatloops.batch import simulate_batch
+    from flatloops.case import start_case
+
+    started = [start_case("rov", number) for number in ROV.trajectories.keys()]
+    cases = [s.case for s in started]
+    try:
+        runs = simulate_batch([c.plant for c in cases], [s.law for s in started],
+                              [c.reference for c in cases], cases[0].t, cases[0].rate, [c.trajectory.initial_state() for c in cases],
+                              [c.noise for c in cases], cases[0].delay, [s.label for s in started],
+                              [c.input_bias for c in cases], keep_states=True)
+    finally:
+        for c in cases:
+            c.plant.close()
+    return {s.case.trajectory.number: s.finish(run) for s, run in zip(started, runs, strict=True)}
 
 
 @pytest.mark.parametrize("number", range(1, 9))
@@ -253,3 +268,12 @@ def test_batched_runs_are_bitwise_the_single_runs():
         assert row["status"] == "ok"
         assert row["metrics"]["rms_e13"] == single.metrics.rms_e13, case
         assert row["metrics"]["max_e13"] == single.metrics.max_e13, case
+
+
+def test_ci_thresholds_catch_a_model_without_restoring_forces():
+    from flatloops.metrics import compute_metrics
+
+    controller = SuccessiveLoops(Setup.for_model(NoRestoring(), ROV.default_gains()))
+    with ROVPlant() as plant:
+        run = simulate(plant, controller, ROV.trajectory(2, plant), ROV.duration, 1000.0)
+    assert violations(compute_metrics(run, ROV.steady_after), "rov", 2) != []
