@@ -121,7 +121,8 @@ def nominal_runs():
     cases = [s.case for s in started]
     try:
         runs = simulate_batch([c.plant for c in cases], [s.law for s in started],
-                              [c.reference for c in cases], cases[0].t, cases[0].rate, [c.trajectory.initial_state() for c in cases],
+                              [c.reference for c in cases], cases[0].t, cases[0].rate,
+                              [c.trajectory.initial_state() for c in cases],
                               [c.noise for c in cases], cases[0].delay, [s.label for s in started],
                               [c.input_bias for c in cases], keep_states=True)
     finally:
