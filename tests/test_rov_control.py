@@ -113,7 +113,7 @@ def test_decay_check_catches_a_model_without_restoring_forces():
 @pytest.fixture(scope="module")
 def nominal_runs():
     """Flatness on the eight trajectories at the defaults, stepped as one vectorised batch (each
-    copy bitwise its single run: test_batch.py and test_batched_runs_are_bitwise_the_single_runs)."""
+    copy bitwise its single run: test_batch.py)."""
     from flatloops.batch import simulate_batch
     from flatloops.case import start_case
 
@@ -254,18 +254,16 @@ def test_the_readme_table_is_what_bench_table_prints(nominal_runs):
     assert block.strip() == markdown_table("rov", {n: r.metrics for n, r in nominal_runs.items()})
 
 
-def test_batched_runs_are_bitwise_the_single_runs():
-    """The suite's path for the ROV (copy by copy: its model is not elementwise) against single
-    runs, on scenarios that change the plant, the limits, the rate and a thruster."""
+def test_batched_runs_with_a_failed_thruster_are_bitwise_the_single_runs():
+    """The failure acts inside the C callback from its time, copy by copy in mujoco.batch's
+    threads (every other scenario: test_batch.py): the batched rows are the single runs'."""
     from flatloops.evaluation import run_rows
 
-    cases = [{"system": "rov", "controller": c, "scenario": s, "trajectory": 2, "seed": 0}
-             for c, s in (("flatness", "nominal"), ("flatness", "saturation"), ("smc", "failure"),
-                          ("pd", "mismatch"), ("flatness-dob", "disturbance"))]
+    cases = [{"system": "rov", "controller": "flatness", "scenario": s, "trajectory": t, "seed": 0}
+             for s, t in (("failure", 2), ("failure", 6), ("nominal", 2))]
     rows = run_rows(cases, 6.0)
     for case, row in zip(cases, rows, strict=True):
-        single = run_case("rov", 2, duration=6.0, controller=case["controller"],
-                          scenarios=(case["scenario"],))
+        single = run_case("rov", case["trajectory"], duration=6.0, scenarios=(case["scenario"],))
         assert row["status"] == "ok"
         assert row["metrics"]["rms_e13"] == single.metrics.rms_e13, case
         assert row["metrics"]["max_e13"] == single.metrics.max_e13, case
