@@ -81,16 +81,26 @@ def install(model: mujoco.MjModel, hydro) -> ctypes._CFuncPtr | None:
     """Write ``hydro``'s layout into ``model``'s field and return the C callback, or None when
     the C path cannot serve this model (then the caller registers the Python callback)."""
     values = layout(hydro)
-    index = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, FIELD)
-    if values is None or index < 0 or not _use_c[-1]:
+    if values is None:
         return None
-    lib = library()
+    return install_layout(model, FIELD, values, library, "hydrodynamics")
+
+
+def install_layout(model: mujoco.MjModel, field: str, values: list[float], load, name: str):
+    """Write ``values`` into ``model``'s numeric ``field`` and return the C callback
+    ``flatloops_<name>`` of the library ``load()`` gives, or None where the C path cannot serve
+    (no such field, ``python_reference``, no library). The library's ``flatloops_<name>_size()``
+    must equal the layout's length (a mismatch is a bug: it raises)."""
+    index = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, field)
+    if index < 0 or not _use_c[-1]:
+        return None
+    lib = load()
     if lib is None:
         return None
-    size = lib.flatloops_hydrodynamics_size()
+    size = getattr(lib, f"flatloops_{name}_size")()
     if len(values) != size or model.numeric_size[index] < size:
-        raise RuntimeError(f"the C hydrodynamics layout has {size} entries, Python wrote {len(values)}, "
+        raise RuntimeError(f"the C {name} layout has {size} entries, Python wrote {len(values)}, "
                            f"the model's field holds {model.numeric_size[index]}")
     start = model.numeric_adr[index]
     model.numeric_data[start:start + size] = values
-    return lib.flatloops_hydrodynamics
+    return getattr(lib, f"flatloops_{name}")

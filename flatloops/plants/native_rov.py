@@ -48,17 +48,4 @@ def layout(hydro) -> list[float]:
 def install(model: mujoco.MjModel, hydro) -> ctypes._CFuncPtr | None:
     """Write ``hydro``'s layout into ``model``'s field and return the C callback, or None when
     the C path cannot serve this model (then the caller registers the Python callback)."""
-    index = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, FIELD)
-    if index < 0 or not native_hydrodynamics._use_c[-1]:
-        return None
-    lib = library()
-    if lib is None:
-        return None
-    values = layout(hydro)
-    size = lib.flatloops_rov_size()
-    if len(values) != size or model.numeric_size[index] < size:
-        raise RuntimeError(f"the C ROV layout has {size} entries, Python wrote {len(values)}, "
-                           f"the model's field holds {model.numeric_size[index]}")
-    start = model.numeric_adr[index]
-    model.numeric_data[start:start + size] = values
-    return lib.flatloops_rov
+    return native_hydrodynamics.install_layout(model, FIELD, layout(hydro), library, "rov")
