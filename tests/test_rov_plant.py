@@ -4,6 +4,7 @@ a fine step, the analytic terminal sinking speed and righting rate, and MuJoCo's
 
 from __future__ import annotations
 
+import functools
 import math
 
 import mujoco
@@ -29,6 +30,16 @@ def S(a):
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
+@functools.lru_cache
+def _constant_matrices(params):
+    """M_RB, M_A, (M_RB + M_A)^-1, D_l, the quadratic damping and B, once per parameter set."""
+    MRB = np.zeros((6, 6))
+    MRB[:3, :3], MRB[3:, 3:] = params.mass * np.eye(3), np.diag(params.inertia)
+    MA = np.diag(params.added_mass)
+    return (MRB, MA, np.linalg.inv(MRB + MA), np.diag(params.linear_damping),
+            np.array(params.quadratic_damping), np.array(allocation_matrix()))
+
+
 def fossen_acceleration(eta, nu, f, params=P, current=(0.0, 0.0, 0.0)):
     """Fossen (2011) Eq. 6.25 in matrix form with Euler angles: M nu_r' + C(nu_r) nu_r + D nu_r +
     g(eta) = tau, the rigid-body Coriolis on nu; g(eta) of Eq. 4.6; written apart from the callback."""
@@ -37,11 +48,9 @@ def fossen_acceleration(eta, nu, f, params=P, current=(0.0, 0.0, 0.0)):
     R = np.array([[cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
                   [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
                   [-st, ct * sf, ct * cf]])
+    MRB, MA, M_inverse, D_linear, quadratic, B_thrust = _constant_matrices(params)
     m = params.mass
-    Ig = np.diag(params.inertia)
-    MRB = np.zeros((6, 6))
-    MRB[:3, :3], MRB[3:, 3:] = m * np.eye(3), Ig
-    MA = np.diag(params.added_mass)
+    Ig = MRB[3:, 3:]
     v, w = nu[:3], nu[3:]
     CRB = np.zeros((6, 6))
     CRB[:3, 3:] = CRB[3:, :3] = -m * S(v)
@@ -52,18 +61,18 @@ def fossen_acceleration(eta, nu, f, params=P, current=(0.0, 0.0, 0.0)):
     CA = np.zeros((6, 6))
     CA[:3, 3:] = CA[3:, :3] = -S(A11 @ nur[:3])
     CA[3:, 3:] = -S(A22 @ nur[3:])
-    D = np.diag(params.linear_damping) + np.diag(np.array(params.quadratic_damping) * np.abs(nur))
+    D = D_linear + np.diag(quadratic * np.abs(nur))
     W, B = params.weight, params.buoyancy
     xb, yb, zb = params.buoyancy_centre
     g = np.array([(W - B) * st, -(W - B) * ct * sf, -(W - B) * ct * cf,
                   yb * B * ct * cf - zb * B * ct * sf,
                   -zb * B * st - xb * B * ct * cf,
                   xb * B * ct * sf + yb * B * st])
-    tau = np.array(allocation_matrix()) @ f
+    tau = B_thrust @ f
     # nu_r' = nu' - nu_c', nu_c' = (-w x R^T c, 0)
-    nuc_dot = np.concatenate([-np.cross(w, vc), np.zeros(3)])
+    nuc_dot = np.concatenate([-S(w) @ vc, np.zeros(3)])
     rhs = tau - CRB @ nu - CA @ nur - D @ nur - g + MA @ nuc_dot
-    return np.linalg.solve(MRB + MA, rhs), R
+    return M_inverse @ rhs, R
 
 
 def mujoco_body_acceleration(plant):
