@@ -39,25 +39,13 @@ HEADING_LIMIT = math.pi - 0.5  #: the largest |heading| of a reference [rad] (no
 
 def rotation(phi: float, theta: float, psi: float) -> np.ndarray:
     """:math:`R = R_z(\\psi) R_y(\\theta) R_x(\\phi)`, body to world (3 x 3)."""
-    cf, sf, ct, st, cp, sp = (math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta),
-                              math.cos(psi), math.sin(psi))
-    return np.array([
-        [cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
-        [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
-        [-st, ct * sf, ct * cf],
-    ])
+    return np.array(rotation_entries(phi, theta, psi)[0])
 
 
 def rate_map(phi: float, theta: float) -> np.ndarray:
     """:math:`T(\\Theta)`: Euler-angle rates from body rates (3 x 3)."""
     cf, sf, ct, tt = math.cos(phi), math.sin(phi), math.cos(theta), math.tan(theta)
     return np.array([[1.0, sf * tt, cf * tt], [0.0, cf, -sf], [0.0, sf / ct, cf / ct]])
-
-
-def rate_map_inverse(phi: float, theta: float) -> np.ndarray:
-    """:math:`T^{-1}(\\Theta)`: body rates from Euler-angle rates (3 x 3)."""
-    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
-    return np.array([[1.0, 0.0, -st], [0.0, cf, sf * ct], [0.0, -sf, cf * ct]])
 
 
 def euler_from_quaternion(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float]:
@@ -93,9 +81,10 @@ def check_attitude(number: int, t: np.ndarray, p: np.ndarray) -> None:
                                                     " (the measured heading wraps at +-180 deg)"))
 
 
-def _rows(phi, theta, psi):
-    """The entries of R (row by row) and the sines and cosines, elementwise: numbers for one
-    run, arrays of one entry per copy for columns (:mod:`flatloops.columns`)."""
+def rotation_entries(phi, theta, psi):
+    """The entries of R (row by row) and the sines and cosines ``(R, cf, sf, ct, st)``,
+    elementwise: numbers for one run (``math``'s), arrays of one entry per copy for columns
+    (:mod:`flatloops.columns`)."""
     cf, sf = cos_sin(phi)
     ct, st = cos_sin(theta)
     cp, sp = cos_sin(psi)
@@ -116,7 +105,7 @@ class EulerKinematics(Stage1Map):
     columns (6, copies) with the same bits per copy."""
 
     def rate(self, x13, x46):
-        R, cf, sf, ct, st = _rows(x13[3], x13[4], x13[5])
+        R, cf, sf, ct, st = rotation_entries(x13[3], x13[4], x13[5])
         u, v, w, p, q, r = x46
         tt = st / ct
         return np.array([
@@ -129,7 +118,7 @@ class EulerKinematics(Stage1Map):
         ])
 
     def pull_back(self, x13, x46, w, w_dot):
-        R, cf, sf, ct, st = _rows(x13[3], x13[4], x13[5])
+        R, cf, sf, ct, st = rotation_entries(x13[3], x13[4], x13[5])
         p, q, r = x46[3], x46[4], x46[5]
         w0, w1, w2, w3, w4, w5 = w
         d0, d1, d2, d3, d4, d5 = w_dot
@@ -154,7 +143,7 @@ class EulerKinematics(Stage1Map):
 
     def transpose(self, x13, z):
         """:math:`J^T z` (backstepping's cross term)."""
-        R, cf, sf, ct, st = _rows(x13[3], x13[4], x13[5])
+        R, cf, sf, ct, st = rotation_entries(x13[3], x13[4], x13[5])
         z0, z1, z2, z3, z4, z5 = z
         tt = st / ct
         return np.array([

@@ -19,11 +19,17 @@ import math
 import mujoco
 import numpy as np
 
-from flatloops.attitude import euler_from_quaternion, quaternion_from_euler, rotation
+from flatloops.attitude import euler_from_quaternion, quaternion_from_euler, rotation, rotation_entries
 from flatloops.paths import asset_path
 from flatloops.plants import callbacks, native_rov
 from flatloops.plants.base import MujocoPlant, load_model
-from flatloops.plants.rov_hydrodynamics import ACTUATORS, ROVHydrodynamics, ThrusterFailure, Waves
+from flatloops.plants.rov_hydrodynamics import (
+    ACTUATORS,
+    ROVHydrodynamics,
+    ThrusterFailure,
+    Waves,
+    model_thrusters,
+)
 from flatloops.rov_parameters import BLUEROV2_HEAVY_6DOF, ROVParameters
 
 ASSET = "rov.xml"
@@ -91,11 +97,7 @@ class ROVPlant(MujocoPlant):
         qw, qx, qy, qz = qpos[3], qpos[4], qpos[5], qpos[6]
         norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
         phi, theta, psi = euler_from_quaternion(qw / norm, qx / norm, qy / norm, qz / norm)
-        cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
-        cp, sp = math.cos(psi), math.sin(psi)
-        R = ((cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st),
-             (sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf),
-             (-st, ct * sf, ct * cf))
+        R = rotation_entries(phi, theta, psi)[0]
         vx, vy, vz = qvel[0], qvel[1], qvel[2]
         body = [R[0][i] * vx + R[1][i] * vy + R[2][i] * vz for i in range(3)]  # R^T qvel[0:3]
         return [qpos[0], qpos[1], qpos[2], phi, theta, psi], body + [qvel[3], qvel[4], qvel[5]]
@@ -114,8 +116,8 @@ class ROVPlant(MujocoPlant):
     def thruster_geometry(self) -> tuple[np.ndarray, np.ndarray]:
         """Positions (8, 3) [m] and axes (8, 3) of the thrusters in the body frame, read from
         the compiled model (sites and gears)."""
-        sites = [int(self.model.actuator_trnid[a, 0]) for a in self.actuator_index]
-        return self.model.site_pos[sites].copy(), self.model.actuator_gear[self.actuator_index, :3].copy()
+        positions, axes = model_thrusters(self.model)
+        return np.array(positions), np.array(axes)
 
     def draw(self, x13: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The frame's outline (top rectangle, bow, down the side, bottom rectangle), (N, 11, 3),

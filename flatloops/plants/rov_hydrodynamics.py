@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import mujoco
 
 from flatloops.errors import InvalidParameter
-from flatloops.rov_parameters import THRUSTERS, ROVParameters
+from flatloops.rov_parameters import THRUSTERS, ROVParameters, allocation_matrix
 
 ACTUATORS = tuple(f"T{i + 1}" for i in range(THRUSTERS))
 
@@ -90,18 +90,22 @@ class ThrusterFailure:
             raise InvalidParameter(f"thruster failure time {self.time!r} s is not allowed: it must be >= 0")
 
 
-def model_allocation(model: mujoco.MjModel) -> tuple[tuple[float, ...], ...]:
-    """The allocation matrix as MuJoCo applies it: column i is the body-frame force and moment
-    of actuator ``T{i+1}``'s unit thrust, from its site's position and gear (sites fixed in the
+def model_thrusters(model: mujoco.MjModel) -> tuple[list[tuple[float, ...]], list[tuple[float, ...]]]:
+    """The positions [m] and axes of actuators ``T1`` .. ``T8`` in the body frame, as the
+    compiled model has them: each site's position and each motor's gear (sites fixed in the
     body, unrotated: the gear is the body-frame axis)."""
-    columns = []
+    positions, axes = [], []
     for name in ACTUATORS:
         a = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
-        site = int(model.actuator_trnid[a, 0])
-        x, y, z = (float(c) for c in model.site_pos[site])
-        dx, dy, dz = (float(c) for c in model.actuator_gear[a, :3])
-        columns.append((dx, dy, dz, y * dz - z * dy, z * dx - x * dz, x * dy - y * dx))
-    return tuple(tuple(c[row] for c in columns) for row in range(6))
+        positions.append(tuple(float(c) for c in model.site_pos[int(model.actuator_trnid[a, 0])]))
+        axes.append(tuple(float(c) for c in model.actuator_gear[a, :3]))
+    return positions, axes
+
+
+def model_allocation(model: mujoco.MjModel) -> tuple[tuple[float, ...], ...]:
+    """The allocation matrix as MuJoCo applies it (:func:`~flatloops.rov_parameters.
+    allocation_matrix` of the compiled model's thrusters)."""
+    return allocation_matrix(*model_thrusters(model))
 
 
 class ROVHydrodynamics:
