@@ -15,24 +15,24 @@ import uuid
 from pathlib import Path
 
 from bench import options
-from flatloops import debug
-from flatloops.case import DEFAULT_RATE
-from flatloops.compute_time import step_times
-from flatloops.compute_time import summary as compute_summary
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.controllers.loading import entry_point_controllers
 from flatloops.errors import FlatloopsError, InvalidParameter
-from flatloops.interrupts import deferred_interrupt
-from flatloops.io import file_stem
-from flatloops.metrics import SETTLING_BAND
 from flatloops.registry import Registry
+from flatloops.runner.case import DEFAULT_RATE
+from flatloops.runner.metrics import SETTLING_BAND
+from flatloops.runner.sim import control_times
+from flatloops.runner.sweeps import MAGNITUDES
 from flatloops.scenarios import SCENARIOS, compose, is_random
-from flatloops.sim import control_times
-from flatloops.sweeps import MAGNITUDES
 from flatloops.systems import SYSTEMS, System
+from flatloops.util import debug
+from flatloops.util.compute_time import step_times
+from flatloops.util.compute_time import summary as compute_summary
+from flatloops.util.interrupts import deferred_interrupt
+from flatloops.util.io import file_stem
 
 EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 1, 2, 3, 130
-SUITE_SYSTEMS = ("arm", "auv")  #: the suite's default systems (its README leaderboard)
+SUITE_SYSTEMS = ("arm", "auv")  #: the suite's default systems (the leaderboard of docs/leaderboards.md)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -92,7 +92,7 @@ def _add_run_options(p: argparse.ArgumentParser, system: System) -> None:
     p.add_argument("--controller", default="flatness", type=options.controller_name, metavar="NAME",
                    help=f"controller: {', '.join(CONTROLLERS.keys())} (default: flatness; their gains "
                         "are matched to the flatness poles -k1, -k2), an installed entry-point name, or "
-                        "module:attribute of your own (see the README's 'Bring your own controller')")
+                        "module:attribute of your own (see docs/own-controller.md)")
     p.add_argument("--scenario", default=("nominal",), type=options.scenario_names, metavar="A+B",
                    help="the scenario, several composed with + (e.g. mismatch+noise): "
                         f"{', '.join(SCENARIOS.keys())} (default: nominal)")
@@ -210,9 +210,9 @@ def _summary(result, rows: list[tuple[str, str]]) -> str:
 
 
 def _run(args: argparse.Namespace, system: System) -> int:
-    from flatloops.case import record_case, run_case
-    from flatloops.io import ensure_writable, write_json
-    from flatloops.provenance import provenance
+    from flatloops.runner.case import record_case, run_case
+    from flatloops.util.io import ensure_writable, write_json
+    from flatloops.util.provenance import provenance
 
     number = _trajectory_number(system, args.traj)
     k1 = _gains_for(system, "--k1", args.k1)
@@ -247,7 +247,7 @@ def _run(args: argparse.Namespace, system: System) -> int:
     spec.check_system(system.name)
     if args.param:  # refuse a parameter the controller does not take, or a bad value, now
         from flatloops.controllers import Setup
-        from flatloops.gains import Gains
+        from flatloops.method.gains import Gains
 
         gains = Gains.of(k1 or system.k1, k2 or system.k2, system.n,
                          *[k or d for k, d in zip(k_more, system.more_gains, strict=True)])
@@ -491,9 +491,10 @@ def _build_parser() -> tuple[_Parser, Registry]:
                           description="Error curves of controllers on one trajectory per system, "
                                       "nominal and perturbed, or with --results the median rms e13 of "
                                       "a suite's rows (pip install 'flatloops[plot]').")
-    plot.add_argument("--out", type=options.path("--out"), default=Path("docs") / "controllers.png",
+    plot.add_argument("--out", type=options.path("--out"),
+                      default=Path("results") / "figures" / "controllers.png",
                       metavar="PATH",
-                      help="PNG to write (default: docs/controllers.png)")
+                      help="PNG to write (default: results/figures/controllers.png)")
     plot.add_argument("--controllers", type=options.controller_list, default=None, metavar="A,B",
                       help="controllers to run and draw, built-in, installed or module:attribute "
                            "(default: flatness,backstepping,ctc,pd)")
@@ -523,14 +524,14 @@ def _build_parser() -> tuple[_Parser, Registry]:
     commands.register("perf", _perf_command)
     table = sub.add_parser("table", help="Markdown table of the nominal metrics of every trajectory",
                            description="Run every trajectory at the defaults and print the metrics "
-                                       "as a Markdown table (the README's tables).")
+                                       "as a Markdown table (the documentation's tables).")
     table.add_argument("--systems", type=options.system_list, default=SYSTEMS.keys(), metavar="A,B",
                        help=f"comma-separated systems (default: {','.join(SYSTEMS.keys())})")
     commands.register("table", _table_command)
     convergence = sub.add_parser(
         "convergence", help="each system's nominal error at its physics step, half and a quarter of it",
         description="Run flatness's nominal case of every trajectory at each system's physics step h, "
-                    "h/2 and h/4 and print the Markdown table of rms_e13 and its changes (the README's "
+                    "h/2 and h/4 and print the Markdown table of rms_e13 and its changes (the documentation's "
                     "Physics step table). --check: exit 1 where halving h moves rms_e13 by 1 % or more.")
     convergence.add_argument("--systems", type=options.system_list, default=SYSTEMS.keys(), metavar="A,B",
                              help=f"comma-separated systems (default: {','.join(SYSTEMS.keys())})")
@@ -556,7 +557,7 @@ def _build_parser() -> tuple[_Parser, Registry]:
 def main(argv: list[str] | None = None) -> int:
     """The command line (``python -m bench`` and the console script ``flatloops-bench``): the
     exit code. ``--debug`` anywhere on the line shows the full traceback of a controller's
-    error (:mod:`flatloops.debug`); a closed output pipe (``| head``) ends quietly."""
+    error (:mod:`flatloops.util.debug`); a closed output pipe (``| head``) ends quietly."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if "--debug" in argv:
         argv.remove("--debug")
@@ -629,7 +630,7 @@ def _main(argv: list[str]) -> int:
             for name, target in entry_point_controllers().items():
                 if name not in CONTROLLERS:
                     print(f"  {name:<13} installed: {target.value}")
-            print(f"  {'module:attr':<13} a controller of your own (see the README)")
+            print(f"  {'module:attr':<13} a controller of your own (see docs/own-controller.md)")
             print("scenarios (compose with +, e.g. mismatch+noise):")
             for name, scenario in SCENARIOS.items():
                 print(f"  {name:<13} {scenario.description}")

@@ -5,7 +5,7 @@ step h (:attr:`~flatloops.systems.System.physics_dt`), at h/2 and at h/4, and pr
 table of ``rms_e13`` with the relative change from h to h/2 and from h/2 to h/4 (relative to
 the finer value, or to :data:`ROUND_OFF` where the error is round-off). A system's
 default is converged when halving it moves ``rms_e13`` by less than :data:`TOLERANCE` on every
-trajectory; ``--check`` exits 1 where one does not. The README's Physics step table is this
+trajectory; ``--check`` exits 1 where one does not. The documentation's Physics step table (docs/metrics.md) is this
 command's output.
 """
 
@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from concurrent.futures import ProcessPoolExecutor
 
-from flatloops.case import run_case
+from flatloops.runner.case import run_case
 from flatloops.systems import SYSTEMS
 
 #: the largest relative change of rms_e13 that halving the default step may make

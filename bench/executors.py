@@ -1,12 +1,12 @@
 """Where the suite's runs execute: the local process pool (the default) or a Ray cluster.
 
 Both take the cases still to run as *tasks* (lists of cases: a batch of copies for the batched
-path, :func:`flatloops.batch_rows.plan`; one case a task for the local one-run path, a few for
+path, :func:`flatloops.runner.batch_rows.plan`; one case a task for the local one-run path, a few for
 Ray's), run ``work(cases, duration, record_dir)`` on each, which returns their rows, and hand
 every finished row to ``on_row`` in the parent, which appends it to ``results.jsonl``: the file,
 its manifest and ``--resume`` are the executors'
 common ground, so a suite started on one resumes on the other. A row is a pure function of its
-case (:func:`flatloops.evaluation.run_row`), so both give the same rows.
+case (:func:`flatloops.runner.evaluation.run_row`), so both give the same rows.
 
 ``ray`` (``pip install "flatloops[ray]"``): ``ray.init(address=...)`` with ``--ray-address``
 (else ``$RAY_ADDRESS``, else a local cluster of ``--jobs`` CPUs started for the suite). Cases go
@@ -30,8 +30,8 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 from flatloops.errors import InvalidParameter
-from flatloops.evaluation import run_row
 from flatloops.registry import Registry
+from flatloops.runner.evaluation import run_row
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 RECORDINGS_PER_WORKER = 20

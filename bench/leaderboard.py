@@ -10,7 +10,7 @@ Rows that carry them (suites run since the robust controllers came) add the medi
 ``bias_e13`` (the steady-state error a constant disturbance leaves), ``tv_u`` (the input's
 total variation per second: chattering) and ``saturated`` (the fraction of inputs at a limit).
 
-Rows that carry the controller's compute time (:mod:`flatloops.compute_time`) add its median
+Rows that carry the controller's compute time (:mod:`flatloops.util.compute_time`) add its median
 wall time per step over the runs, with the worst run's 99th percentile, in microseconds (``*``:
 amortised, the share of one vectorised call for all copies of a batch), and ``real time``:
 ``yes`` when every run's 99th percentile is within its control period on the machine that ran
@@ -25,9 +25,10 @@ from collections import defaultdict
 
 import numpy as np
 
-from flatloops.compute_time import real_time
-from flatloops.provenance import describe
 from flatloops.scenarios import SCENARIOS, is_random
+from flatloops.systems import SYSTEMS
+from flatloops.util.compute_time import real_time
+from flatloops.util.provenance import describe
 
 
 def _fmt(x: float) -> str:
@@ -218,4 +219,38 @@ def compute_table(rows: list[dict]) -> str:
                      f"| {us('wall_max', max):.3g} | {us('first_wall', np.median):.3g} "
                      f"| {100 * float(np.median([c['over_period'] for c in computes])):.2g} % "
                      f"| {iterations} | {feasible} |")
+    return "\n".join(lines) + "\n"
+
+
+HEADLINE_SCENARIOS = ("nominal", "mismatch", "noise", "disturbance")
+
+
+def headline_table(rows: list[dict], baseline: str = "flatness") -> str:
+    """Markdown, the README's headline table: per system, ``baseline``'s median ``rms_e13`` (rad for
+    the arms, m and rad for the vehicles) in each of :data:`HEADLINE_SCENARIOS` (``div`` where
+    more than half of its runs diverged), and under ``mismatch`` the controller with the lowest
+    median, over all the rows' trajectories and seeds."""
+    runs: dict[tuple[str, str, str], list[dict]] = defaultdict(list)
+    for row in rows:
+        runs[(row["system"], row["controller"], row["scenario"])].append(row)
+    medians = {}
+    for key, group in runs.items():
+        ok = [r["metrics"]["rms_e13"] for r in group
+              if r["status"] == "ok" and r["metrics"]["rms_e13"] is not None]
+        medians[key] = float(np.median(ok)) if 2 * len(ok) >= len(group) else float("inf")
+    order = list(SYSTEMS)
+    systems = sorted({row["system"] for row in rows},
+                     key=lambda s: (order.index(s) if s in order else len(order), s))
+    head = " | ".join(f"{baseline}, {s}" for s in HEADLINE_SCENARIOS)
+    lines = [f"| system | {head} | best under mismatch |", "|---|" + "---|" * (len(HEADLINE_SCENARIOS) + 1)]
+    for system in systems:
+        cells = []
+        for scenario in HEADLINE_SCENARIOS:
+            value = medians.get((system, baseline, scenario))
+            cells.append("" if value is None else "div" if not math.isfinite(value) else _fmt(value))
+        rivals = {c: v for (s, c, sc), v in medians.items()
+                  if s == system and sc == "mismatch" and math.isfinite(v)}
+        best = min(rivals, key=lambda c: (rivals[c], c)) if rivals else None
+        cells.append(f"{best} {_fmt(rivals[best])}" if best else "")
+        lines.append(f"| {system} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

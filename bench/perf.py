@@ -12,7 +12,7 @@ fastest of ``--repeat`` timings:
 - ``controller``: the whole law, model call included, and the logic around it, called as the
   runner calls it through the controller interface (``step(t, x13, x46, ref)`` with the
   reference sample built and the output checked);
-- ``direct``: the same law called directly (:func:`flatloops.loops.successive_loops` with the
+- ``direct``: the same law called directly (:func:`flatloops.method.loops.successive_loops` with the
   reference rows), without the interface; the ratio ``interface`` = controller / direct is the
   interface's cost (target at most 1.10);
 - ``two_stage``: the specialised two-stage law that the generic n-stage one replaced (stage 1,
@@ -21,14 +21,14 @@ fastest of ``--repeat`` timings:
   implementation of the compiled ones (``flatloops/native/rnea_jets.c``); target for the law
   through the interface on the 3-link elastic arm: at most 40 us;
 - ``recording``: writing the .rrd of the run, per step;
-- ``loop``: :func:`flatloops.sim.simulate`, everything but recording;
+- ``loop``: :func:`flatloops.runner.sim.simulate`, everything but recording;
 - ratios: loop / (mj_step + model) (target below 4 for the arm) and loop / (mj_step + callback +
   model), the overhead over the plant's own cost; real-time factor of the loop;
 - each built-in controller on the system (the robust ones included): its step through the
   interface, and its ratio to ``flatness``;
 - ``rollout``: ``mujoco.rollout`` stepping 64 copies open loop on 2 threads, per copy and control
   step: the floor a batched runner could approach (the single-run loop's multiple of it shown);
-- ``batched``: the suite's batched path (:func:`flatloops.batch.simulate_batch`), 64 copies of
+- ``batched``: the suite's batched path (:func:`flatloops.runner.batch.simulate_batch`), 64 copies of
   the ``flatness`` loop on trajectories 1-8, per copy and control step, on 1 thread (what each
   of the suite's worker processes runs) and on 2 (one process on both cores); beside the
   single-run loop and the floor; and the physics share of it: the same 64 plants in one batch on
@@ -55,13 +55,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from flatloops.case import record_case, run_case
 from flatloops.controllers import ControlOutput, Setup, SuccessiveLoops, as_output
-from flatloops.loops import lyapunov, successive_loops
+from flatloops.method.loops import lyapunov, successive_loops
 from flatloops.models.base import TriangularModel
 from flatloops.models.rnea_jets import RneaJets
 from flatloops.plants import callbacks
-from flatloops.sim import check_timing, simulate
+from flatloops.runner.case import record_case, run_case
+from flatloops.runner.sim import check_timing, simulate
 from flatloops.systems import SYSTEMS
 
 TRAJECTORY = 3
@@ -233,13 +233,13 @@ BATCH_COPIES = 64
 
 def _batch_cases(system, duration: float):
     """BATCH_COPIES ``flatness`` cases (nominal, trajectories 1-8 in turn), started."""
-    from flatloops.case import start_case
+    from flatloops.runner.case import start_case
 
     return [start_case(system, 1 + i % 8, duration) for i in range(BATCH_COPIES)]
 
 
 def _run_batch(started, threads: int):
-    from flatloops.batch import simulate_batch
+    from flatloops.runner.batch import simulate_batch
 
     cases = [s.case for s in started]
     try:
@@ -252,7 +252,7 @@ def _run_batch(started, threads: int):
 
 
 def _batched(system, duration: float, threads: int, repeat: int) -> float:
-    """Per copy and control step [s]: :func:`~flatloops.batch.simulate_batch` of BATCH_COPIES
+    """Per copy and control step [s]: :func:`~flatloops.runner.batch.simulate_batch` of BATCH_COPIES
     ``flatness`` copies (nominal, trajectories 1-8 in turn) on ``threads`` MuJoCo threads."""
     def once() -> float:
         started = _batch_cases(system, duration)
@@ -271,7 +271,7 @@ def _batched_physics(system, duration: float, repeat: int) -> float:
     constraints cost more than the motion the suite measures)."""
     import mujoco.batch
 
-    from flatloops.batch import STATE_FIELDS, shared_models
+    from flatloops.runner.batch import STATE_FIELDS, shared_models
 
     runs = _run_batch(_batch_cases(system, duration), 1)
     inputs = np.stack([r.u for r in runs], axis=1)  # (steps + 1, copies, n)
@@ -327,8 +327,8 @@ def measure_suite(jobs: int, extra: list[str]) -> dict:
         rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
     control = physics = 0
     by_system: dict[str, int] = {}
+    from flatloops.runner.sim import DEFAULT_RATE
     from flatloops.scenarios import compose
-    from flatloops.sim import DEFAULT_RATE
 
     for row in rows:
         duration = (row["metrics"] or {}).get("duration") or 0.0

@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from flatloops.case import run_case
 from flatloops.controllers import resolve
 from flatloops.errors import InvalidParameter
-from flatloops.interrupts import deferred_interrupt
-from flatloops.io import ensure_writable, temporary_path
+from flatloops.runner.case import run_case
+from flatloops.util.interrupts import deferred_interrupt
+from flatloops.util.io import ensure_writable, temporary_path
 
 PANELS = [("arm", 3, "nominal"), ("arm", 3, "mismatch"), ("auv", 3, "nominal"), ("auv", 3, "disturbance")]
 DEFAULT_CONTROLLERS = ("flatness", "backstepping", "ctc", "pd")
@@ -76,7 +76,7 @@ def plot_results(folder: Path, path: Path) -> Path:
     """Median rms e13 per controller and scenario of the rows in ``folder`` (a suite's or a
     sweep's), one panel per system; runs that failed or have no steady part are left out of
     the medians (the leaderboard counts them)."""
-    from flatloops.results import RESULTS, read_results
+    from flatloops.runner.results import RESULTS, read_results
 
     results = folder / RESULTS if folder.is_dir() else folder
     if not results.exists():

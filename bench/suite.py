@@ -5,7 +5,7 @@ Each finished run is appended to ``OUT/results.jsonl`` as one complete line (flu
 synced), so an interruption leaves only whole rows (and at most a torn last line, which
 ``--resume`` cuts off with a notice); ``--resume`` skips the rows already there. The suite's
 settings are stored in ``OUT/suite.json``; resuming with other settings is refused, naming the
-setting (see :mod:`flatloops.results`), and resuming with a matrix that does not contain every
+setting (see :mod:`flatloops.runner.results`), and resuming with a matrix that does not contain every
 row already there is refused, naming one (a larger matrix extends the suite), so that the
 leaderboard is always that of one whole matrix. Workers end when the suite's process dies, even
 by ``kill -9``.
@@ -23,15 +23,16 @@ from pathlib import Path
 
 from bench.executors import EXECUTORS, each
 from bench.leaderboard import compute_table, leaderboard, ratio_table
-from flatloops.batch_rows import plan
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.controllers.loading import check_parameters
 from flatloops.errors import InvalidParameter
-from flatloops.evaluation import case_conditions, case_key, matrix, run_row, run_rows
-from flatloops.io import ensure_writable, write_text
-from flatloops.results import RESULTS, RowWriter, check_manifest, drop_torn_tail, read_results
-from flatloops.sim import check_timing
+from flatloops.runner.batch_rows import plan
+from flatloops.runner.evaluation import case_conditions, matrix, run_row, run_rows
+from flatloops.runner.results import RESULTS, RowWriter, check_manifest, drop_torn_tail, read_results
+from flatloops.runner.rows import case_key
+from flatloops.runner.sim import check_timing
 from flatloops.systems import SYSTEMS
+from flatloops.util.io import ensure_writable, write_text
 
 LEADERBOARD = "leaderboard.md"
 
@@ -94,14 +95,14 @@ class Progress:
 
 
 def read_rows(path: Path) -> list[dict]:
-    """The rows of a results file (see :func:`flatloops.results.read_results`)."""
+    """The rows of a results file (see :func:`flatloops.runner.results.read_results`)."""
     return read_results(path).rows
 
 
 def suite_settings(args: argparse.Namespace) -> dict:
     """The settings every row of a suite shares, stored in its manifest: resuming with others is
     refused (``duration`` None: each system's default)."""
-    from flatloops.case import DEFAULT_RATE
+    from flatloops.runner.case import DEFAULT_RATE
 
     settings = {"duration": args.duration, "rate": DEFAULT_RATE, "k1": None, "k2": None, "match": True}
     return dict(settings, params=args.param) if getattr(args, "param", None) else settings
@@ -155,7 +156,7 @@ def execute(out: Path, cases: list[dict], settings: dict, args: argparse.Namespa
     as it comes; return every row, or None when interrupted (the rows so far are kept:
     ``--resume`` finishes). ``work(case, duration, record_dir)`` gives one case's row;
     ``work_batched(cases, duration, record_dir)`` the rows of a batch, planned with
-    ``conditions(case)`` (:func:`flatloops.batch_rows.plan`), unless ``--no-batch``."""
+    ``conditions(case)`` (:func:`flatloops.runner.batch_rows.plan`), unless ``--no-batch``."""
     results = ensure_writable(out / RESULTS, "--out")
     if results.exists() and results.stat().st_size and not args.resume:
         raise InvalidParameter(f"{results} exists; pass --resume to finish it or choose another --out")

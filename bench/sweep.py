@@ -1,5 +1,5 @@
 """``python -m bench sweep``: the suite's rows over a grid or random samples of gains and
-scenario magnitudes (:mod:`flatloops.sweeps`), on the local pool or Ray, resumable like the
+scenario magnitudes (:mod:`flatloops.runner.sweeps`), on the local pool or Ray, resumable like the
 suite; then ``OUT/sweep.md`` (robustness tables: median rms e13 against each swept value per
 controller, and the value at which each first fails; k1 x k2 heat maps) and, with matplotlib,
 ``OUT/sweep.png``.
@@ -20,9 +20,8 @@ from bench.suite import execute
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.controllers.loading import check_parameters, declared_parameters
 from flatloops.errors import InvalidParameter
-from flatloops.io import write_text
-from flatloops.sim import DEFAULT_RATE, check_timing
-from flatloops.sweeps import (
+from flatloops.runner.sim import DEFAULT_RATE, check_timing
+from flatloops.runner.sweeps import (
     GAINS,
     MAGNITUDES,
     conditions_of,
@@ -34,6 +33,7 @@ from flatloops.sweeps import (
     sweep_cases,
 )
 from flatloops.systems import SYSTEMS
+from flatloops.util.io import write_text
 
 REPORT, FIGURE = "sweep.md", "sweep.png"
 
@@ -164,7 +164,7 @@ def run_sweep(args: argparse.Namespace) -> int:
     write_text(out / REPORT, "# flatloops sweep\n\n" + made_with(rows) + "\n" + report(rows, swept, units))
     print(f"results: {out / 'results.jsonl'}\nreport: {out / REPORT}")
     if args.parquet:
-        from flatloops.results import write_parquet
+        from flatloops.runner.results import write_parquet
 
         print(f"parquet: {write_parquet(out)}")
     try:
@@ -296,7 +296,7 @@ def figure(rows: list[dict], swept: list[str], path: Path, units: dict[str, str]
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from flatloops.io import temporary_path
+    from flatloops.util.io import temporary_path
 
     fig, axes = plt.subplots(1, len(swept), figsize=(5 * len(swept), 3.8), squeeze=False)
     for ax, name in zip(axes[0], swept, strict=True):

@@ -1,14 +1,14 @@
 """``python -m bench table``: the nominal metrics of every trajectory as a Markdown table.
 
-The README's tables are this command's output (a test holds them equal).
+The documentation's tables (docs/systems/) are this command's output (a test holds them equal).
 """
 
 from __future__ import annotations
 
 import argparse
 
-from flatloops.case import run_case
-from flatloops.metrics import Metrics
+from flatloops.runner.case import run_case
+from flatloops.runner.metrics import Metrics
 from flatloops.systems import SYSTEMS
 
 

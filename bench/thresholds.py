@@ -13,7 +13,7 @@ from functools import cache
 from importlib import resources
 
 from flatloops.errors import UnknownName
-from flatloops.metrics import Metrics
+from flatloops.runner.metrics import Metrics
 
 CHECKED = ("rms_e13", "max_e13", "settling_time")
 

@@ -10,11 +10,11 @@ from flatloops.errors import (
     RunFailure,
     UnknownName,
 )
-from flatloops.evaluation import evaluate
-from flatloops.gains import Gains
-from flatloops.loops import lyapunov_gain_condition
-from flatloops.metrics import Metrics, compute_metrics
-from flatloops.sim import Run, simulate
+from flatloops.method.gains import Gains
+from flatloops.method.loops import lyapunov_gain_condition
+from flatloops.runner.evaluation import evaluate
+from flatloops.runner.metrics import Metrics, compute_metrics
+from flatloops.runner.sim import Run, simulate
 from flatloops.systems import SYSTEMS, System
 
 __all__ = [

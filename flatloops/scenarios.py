@@ -54,12 +54,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flatloops.auv_parameters import BLUEROV2_HEAVY, AUVParameters
 from flatloops.errors import InvalidParameter
+from flatloops.parameters.auv import BLUEROV2_HEAVY, AUVParameters
+from flatloops.parameters.rov import BLUEROV2_HEAVY_6DOF, THRUST_LIMIT
 from flatloops.plants.hydrodynamics import Sinusoids
 from flatloops.plants.rov_hydrodynamics import ThrusterFailure, Waves
 from flatloops.registry import Registry, split_names
-from flatloops.rov_parameters import BLUEROV2_HEAVY_6DOF, THRUST_LIMIT
 
 AUV_RIGID_MASS, AUV_RIGID_IZZ = 13.5, 0.37  # the hull of assets/auv.xml [kg], [kg m^2]
 
@@ -114,6 +114,7 @@ class Scenario:
         return self.per_system[system]
 
 
+#: every scenario by name (``nominal``, ``mismatch``, ``noise``, ...)
 SCENARIOS: Registry[str, Scenario] = Registry("scenario")
 
 
@@ -155,7 +156,7 @@ class _TorqueDisturbance:
 
 
 def _robot(scenario: str) -> dict[str, Conditions]:
-    from flatloops.robots import joint_limits
+    from flatloops.parameters.robots import joint_limits
 
     out = {}
     for name in ROBOT_NAMES:

@@ -8,14 +8,16 @@ from dataclasses import dataclass
 
 import mujoco
 
-from flatloops.attitude import check_attitude
-from flatloops.gains import Gains
+from flatloops.method.attitude import check_attitude
+from flatloops.method.gains import Gains
 from flatloops.models.auv import AUVModel
 from flatloops.models.base import TriangularModel
 from flatloops.models.flex_arm import FlexArmModel
 from flatloops.models.pinocchio_arm import PinocchioArm
 from flatloops.models.rov import ROVModel
-from flatloops.paths import asset_path
+from flatloops.parameters.mjcf import asset_path
+from flatloops.parameters.robots import ROBOTS, joint_limits, robot_urdf
+from flatloops.parameters.rov import THRUST_LIMIT, THRUSTERS, allocation_matrix
 from flatloops.plants.arm import ASSET, ArmPlant
 from flatloops.plants.auv import AUVPlant
 from flatloops.plants.base import MAX_PHYSICS_DT, MujocoPlant
@@ -23,8 +25,6 @@ from flatloops.plants.flex_arm import ROTOR_INERTIA, SOFT, STIFF, FlexArmPlant
 from flatloops.plants.rov import ROVPlant
 from flatloops.plants.serial import SerialArmPlant, SerialArmSpec
 from flatloops.registry import Registry
-from flatloops.robots import ROBOTS, joint_limits, robot_urdf
-from flatloops.rov_parameters import THRUST_LIMIT, THRUSTERS, allocation_matrix
 from flatloops.trajectories.arm import ARM_TRAJECTORIES
 from flatloops.trajectories.auv import AUV_TRAJECTORIES
 from flatloops.trajectories.base import Trajectory
@@ -48,7 +48,7 @@ class System:
         k1, k2: default gains [1/s], per axis.
         x13_labels, x46_labels, u_labels: names with units, per axis.
         e13_unit, e46_unit: units of the tracking errors in tables.
-        effort_unit: unit of the control effort, the integral of |u|^2 dt.
+        effort_unit: unit of the control effort, the integral of ``|u|^2 dt``.
         duration: default run length [s].
         steady_after: start of the steady part of a run for the metrics [s].
         joint_limits: ``(lower, upper, names)``: a reference must stay inside [rad].
@@ -57,7 +57,7 @@ class System:
         more_gains: default gains of stages 3, 4, ... [1/s] (empty for two stages).
         physics_dt: the largest physics step of its runs [s], chosen so that halving it moves
             flatness's nominal rms_e13 by less than 1 % on every trajectory (``python -m bench
-            convergence`` measures it; the README's Physics step table).
+            convergence`` measures it; docs/metrics.md, Physics step).
     """
 
     name: str
@@ -82,7 +82,7 @@ class System:
     more_gains: tuple[tuple[float, ...], ...] = ()  #: default K3, K4, ... for chains of more stages
     physics_dt: float = MAX_PHYSICS_DT  #: the largest physics step of its runs [s]
     #: ``check(number, t, p)`` that refuses a reference before the run (the ROV's Euler-angle
-    #: range, :func:`flatloops.attitude.check_attitude`), or None
+    #: range, :func:`flatloops.method.attitude.check_attitude`), or None
     reference_check: Callable | None = None
     #: B of tau = B u where the inputs are not one per axis (the ROV's thrusters), (n, inputs)
     input_matrix: tuple | None = None
@@ -110,6 +110,7 @@ class System:
         return Gains.of(self.k1, self.k2, self.n, *self.more_gains)
 
 
+#: every system by name (``arm``, ``auv``, ``ur5``, ...)
 SYSTEMS: Registry[str, System] = Registry("system")
 
 SYSTEMS.register(
@@ -224,10 +225,10 @@ def _flex_arm(name: str, env_name: str, stiffness: float, setting: str, gains: t
 
 # Default gains: the inner stages well above the outer ones, since the zero-order hold's error
 # reaches the links through M^-1 K (stiffer springs need faster inner loops: 10x smaller errors
-# for 2-4x the peak torque of the start transient; measured in the README).
+# for 2-4x the peak torque of the start transient; measured in docs/systems/flexarm.md).
 SYSTEMS.register("flexarm", _flex_arm("flexarm", "FlexArm", SOFT, "soft", (20.0, 20.0, 60.0, 120.0)))
 # The stiff springs' rotor mode (about 112 Hz) is damped by RK4 at 1 ms (h w = 0.7): halving the
-# 1-ms step moved flatness's rms_e13 by 3.5 %, halving 0.5 ms by 0.2 % (the README's table).
+# 1-ms step moved flatness's rms_e13 by 3.5 %, halving 0.5 ms by 0.2 % (docs/metrics.md, Physics step).
 SYSTEMS.register("flexarm-stiff", _flex_arm("flexarm-stiff", "FlexArmStiff", STIFF, "stiff",
                                             (20.0, 40.0, 200.0, 600.0), physics_dt=5e-4))
 

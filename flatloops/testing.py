@@ -12,7 +12,7 @@ case twice (trajectory 3, the noise scenario, seed 0) and checks that:
   controller could still find it through global state);
 - it is deterministic: the second run gives bitwise the same inputs;
 - it finishes the short run without raising;
-- the batched path (the suite's and sweeps', :mod:`flatloops.batch`) gives bitwise the inputs of
+- the batched path (the suite's and sweeps', :mod:`flatloops.runner.batch`) gives bitwise the inputs of
   single runs, on :data:`BATCH_COPIES` copies of the short case with different noise seeds: a
   ``columns = True`` step that is not elementwise over the copies (a norm over the whole array,
   say) is caught here, by name, instead of giving suite rows that differ from single runs.
@@ -24,10 +24,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flatloops.case import prepare_case
 from flatloops.controllers import as_output, resolve
 from flatloops.errors import InvalidParameter
-from flatloops.sim import Episode
+from flatloops.runner.case import prepare_case
+from flatloops.runner.sim import Episode
 from flatloops.systems import SYSTEMS
 
 CHECK_TRAJECTORY, CHECK_SCENARIO, CHECK_DURATION = 3, "noise", 0.5
@@ -136,8 +136,8 @@ def check_controller(controller, systems=None, duration: float = CHECK_DURATION)
 
 def _batched_problems(spec, system, duration: float) -> list[str]:
     """The batched path against single runs, copy by copy (module docstring)."""
-    from flatloops.batch_rows import simulate_started
-    from flatloops.case import run_case, start_case
+    from flatloops.runner.batch_rows import simulate_started
+    from flatloops.runner.case import run_case, start_case
 
     seeds = range(BATCH_COPIES)
     started = [start_case(system, CHECK_TRAJECTORY, duration, controller=spec, scenarios=(CHECK_SCENARIO,),

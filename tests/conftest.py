@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from flatloops.case import run_case
-from flatloops.paths import asset_path
+from flatloops.parameters.mjcf import asset_path
+from flatloops.runner.case import run_case
 from flatloops.systems import SYSTEMS
 
 REPO = Path(__file__).resolve().parent.parent
@@ -31,9 +31,9 @@ def nominal_results(system: str) -> dict:
     stepped together on the batched path, whose runs are bitwise the single runs (states
     included; test_batch.py holds it), about 3x quicker; one by one where the plants cannot batch
     (a Python hydrodynamics callback, when the C kernel is unavailable)."""
-    from flatloops.batch import batchable
-    from flatloops.batch_rows import simulate_started
-    from flatloops.case import start_case
+    from flatloops.runner.batch import batchable
+    from flatloops.runner.batch_rows import simulate_started
+    from flatloops.runner.case import start_case
 
     numbers = list(SYSTEMS.get(system).trajectories)
     started = [start_case(system, n) for n in numbers]

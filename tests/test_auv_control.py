@@ -9,14 +9,14 @@ import pytest
 
 from bench.thresholds import violations
 from conftest import run_bench
-from flatloops.case import run_case
 from flatloops.controllers import ControlOutput, Setup, SuccessiveLoops
-from flatloops.kinematics import PlanarYaw
-from flatloops.loops import Gains, lyapunov_gain_condition
-from flatloops.metrics import compute_metrics
+from flatloops.method import Gains, lyapunov_gain_condition
+from flatloops.method.kinematics import PlanarYaw
 from flatloops.models import AUVModel
 from flatloops.plants import AUVPlant
-from flatloops.sim import simulate
+from flatloops.runner.case import run_case
+from flatloops.runner.metrics import compute_metrics
+from flatloops.runner.sim import simulate
 from flatloops.systems import SYSTEMS
 
 AUV = SYSTEMS.get("auv")

@@ -8,8 +8,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from flatloops.auv_parameters import BLUEROV2_HEAVY, AUVParameters
 from flatloops.errors import FlatloopsError, InvalidParameter
+from flatloops.parameters.auv import BLUEROV2_HEAVY, AUVParameters
 from flatloops.plants import AUVPlant, callbacks
 from flatloops.plants.hydrodynamics import HeaveParameters
 

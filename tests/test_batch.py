@@ -1,4 +1,4 @@
-"""Batched runs (flatloops.batch): every copy's run bitwise equal to the single run, on every
+"""Batched runs (flatloops.runner.batch): every copy's run bitwise equal to the single run, on every
 system, controller and scenario; the vectorised laws equal to each copy's own step; copies that
 fail end alone; what cannot be batched runs alone with the same rows."""
 
@@ -7,20 +7,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flatloops.batch import batchable, layout, simulate_batch
-from flatloops.batch_rows import copies_per_task, plan, run_rows
-from flatloops.case import start_case
-from flatloops.compute_time import without_timing
-from flatloops.controllers import CONTROLLERS, ControlOutput, Setup, SuccessiveLoops, resolve
-from flatloops.controllers.base import LoopedBatch
+from flatloops.controllers import CONTROLLERS, ControlOutput, LoopedBatch, Setup, SuccessiveLoops, resolve
 from flatloops.controllers.integral import IntegralSuccessiveLoops
 from flatloops.controllers.vectorised import ColumnBatch
-from flatloops.evaluation import case_arguments, case_conditions, matrix, run_row
-from flatloops.gains import Gains
+from flatloops.method.gains import Gains
 from flatloops.models.auv import AUVModel
-from flatloops.sim import simulate
+from flatloops.runner.batch import batchable, layout, simulate_batch
+from flatloops.runner.batch_rows import copies_per_task, plan, run_rows
+from flatloops.runner.case import start_case
+from flatloops.runner.evaluation import case_arguments, case_conditions, matrix, run_row
+from flatloops.runner.sim import simulate
 from flatloops.systems import SYSTEMS
 from flatloops.trajectories.base import Reference, Reference4
+from flatloops.util.compute_time import without_timing
 
 SYSTEM_NAMES = ("arm", "auv", "ur5", "panda", "flexarm", "flexarm-stiff", "rov")
 #: the built-in laws whose step takes columns, by the systems where their model does
@@ -329,7 +328,7 @@ def test_a_model_that_can_collide_or_is_limited_keeps_its_constraint_stage():
 
 
 def test_copies_on_equal_models_share_one_and_only_those():
-    from flatloops.batch import shared_models
+    from flatloops.runner.batch import shared_models
 
     plants = [_start("auv", "flatness", scenario, 3).case.plant for scenario in
               ("nominal", "noise", "mismatch", "nominal", "saturation")]

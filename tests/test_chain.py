@@ -7,10 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from flatloops.gains import Gains
-from flatloops.loops import chain_gain_condition, lyapunov_gain_condition, successive_loops
+from flatloops.method.gains import Gains
+from flatloops.method.loops import chain_gain_condition, lyapunov_gain_condition, successive_loops
 from flatloops.models.rnea_jets import RneaJets
-from flatloops.paths import asset_path
+from flatloops.parameters.mjcf import asset_path
 
 
 def _error_system(gains, couplings):

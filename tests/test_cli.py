@@ -14,8 +14,8 @@ import pytest
 import rerun as rr
 
 from conftest import run_bench
-from flatloops.case import run_case
-from flatloops.io import finite_or_none
+from flatloops.runner.case import run_case
+from flatloops.util.io import finite_or_none
 
 
 def read_series(path) -> dict[str, np.ndarray]:

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from bench.thresholds import violations
-from flatloops.case import run_case
 from flatloops.controllers import ControlOutput, Setup, SuccessiveLoops
-from flatloops.loops import Gains, lyapunov_gain_condition
-from flatloops.metrics import SETTLING_BAND, compute_metrics, settling_time
+from flatloops.method import Gains, lyapunov_gain_condition
 from flatloops.models import PinocchioArm
-from flatloops.sim import simulate
+from flatloops.runner.case import run_case
+from flatloops.runner.metrics import SETTLING_BAND, compute_metrics, settling_time
+from flatloops.runner.sim import simulate
 
 
 class DroppedRateTerm(SuccessiveLoops):
@@ -64,7 +64,7 @@ K2 = np.array([40.0, 40.0, 40.0])
 
 
 def regulation_run(arm, controller_cls=SuccessiveLoops, model_cls=PinocchioArm):
-    from flatloops.paths import asset_path
+    from flatloops.parameters.mjcf import asset_path
 
     plant = arm.make_plant()
     controller = controller_cls(Setup.for_model(model_cls(asset_path("planar_arm.xml")), Gains.of(K1, K2, 3)))
@@ -125,7 +125,7 @@ def test_ci_thresholds_hold_on_every_trajectory(nominal_arm_runs, number):
 @pytest.mark.parametrize("number", [3, 7])
 @pytest.mark.parametrize("mutant", ["dropped rate term", "no coriolis", "sign error"])
 def test_ci_thresholds_catch_a_broken_controller(arm, number, mutant):
-    from flatloops.paths import asset_path
+    from flatloops.parameters.mjcf import asset_path
 
     controller_cls, model_cls = {
         "dropped rate term": (DroppedRateTerm, PinocchioArm),

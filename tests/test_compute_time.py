@@ -9,11 +9,11 @@ import time
 import numpy as np
 import pytest
 
-from flatloops.case import run_case
-from flatloops.compute_time import TIMING_FIELDS, SolverReport, real_time, summary, without_timing
 from flatloops.controllers import SuccessiveLoops
-from flatloops.evaluation import evaluate, matrix, run_row, run_rows
-from flatloops.results import compute_columns
+from flatloops.runner.case import run_case
+from flatloops.runner.evaluation import evaluate, matrix, run_row, run_rows
+from flatloops.runner.results import compute_columns
+from flatloops.util.compute_time import TIMING_FIELDS, SolverReport, real_time, summary, without_timing
 
 BUSY = 300e-6  # [s] the busy law's time per step
 SLEEP = 1.5e-3  # [s] the sleeping law's, over the 1 ms period

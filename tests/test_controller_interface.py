@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 
 from conftest import REPO, run_bench
-from flatloops.compute_time import without_timing
 from flatloops.controllers import Controller, ControlOutput, LoopedBatch, Setup, SuccessiveLoops, resolve
 from flatloops.errors import InvalidParameter
-from flatloops.evaluation import evaluate
 from flatloops.plants.base import MujocoPlant
+from flatloops.runner.evaluation import evaluate
 from flatloops.testing import check_controller
 from flatloops.trajectories import Reference
+from flatloops.util.compute_time import without_timing
 
 EXAMPLE = REPO / "examples" / "flatloops-pid"
 
@@ -147,7 +147,7 @@ def _reachable(roots) -> list:
 
 @pytest.mark.parametrize("system", ["arm", "auv", "ur5"])
 def test_a_controller_cannot_reach_the_plant_through_its_arguments(system):
-    from flatloops.case import run_case
+    from flatloops.runner.case import run_case
 
     Spy.seen = []
     result = run_case(system, 3, duration=0.01, controller=Spy)
@@ -184,7 +184,7 @@ class BareArray(Controller):
 
 
 def test_a_bare_array_is_an_input_and_the_diagnostic_metrics_are_absent():
-    from flatloops.case import run_case
+    from flatloops.runner.case import run_case
 
     m = run_case("arm", 1, duration=4.0, controller=BareArray).metrics
     assert m.status == "ok" and np.isfinite(m.rms_e13)
@@ -333,8 +333,8 @@ def test_evaluate_refuses_bad_input_before_running():
 
 
 def test_evaluate_gives_the_controller_its_parameters():
-    from flatloops.case import run_case
-    from flatloops.io import finite_or_none
+    from flatloops.runner.case import run_case
+    from flatloops.util.io import finite_or_none
 
     (row,) = evaluate("flatness-i", trajectories=[3], duration=2.0, params={"k0": 2.5})
     assert row["params"] == {"k0": 2.5}

@@ -6,14 +6,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from flatloops.case import run_case
 from flatloops.controllers import CONTROLLERS, Setup, build_controller, matched_gains, resolve
 from flatloops.errors import InvalidParameter
-from flatloops.loops import Gains, lyapunov_gain_condition
-from flatloops.metrics import compute_metrics
+from flatloops.method import Gains, lyapunov_gain_condition
 from flatloops.models import AUVModel
-from flatloops.paths import asset_path
-from flatloops.sim import simulate
+from flatloops.parameters.mjcf import asset_path
+from flatloops.runner.case import run_case
+from flatloops.runner.metrics import compute_metrics
+from flatloops.runner.sim import simulate
 from flatloops.systems import SYSTEMS
 from flatloops.trajectories import Reference
 

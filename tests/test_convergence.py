@@ -1,6 +1,6 @@
 """Every plant's physics step is a measured choice: halving each system's default moves
 flatness's nominal error by less than 1 %, the undamped plants keep their energy to the
-documented tolerance there, --physics-dt refines the step, and the README's table is the
+documented tolerance there, --physics-dt refines the step, and the documentation's table (docs/metrics.md) is the
 command's output."""
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ import pytest
 
 from bench.convergence import TOLERANCE, change, rms_at
 from conftest import REPO, run_bench
-from flatloops.case import run_case
 from flatloops.errors import InvalidParameter
+from flatloops.runner.case import run_case
 from flatloops.systems import SYSTEMS
 
 
@@ -54,7 +54,7 @@ def _energy_drift(system: str, seconds: float = 5.0) -> float:
 
 
 #: measured over 5 s at the default step: arm 1.1e-10, flexarm 9.4e-5, flexarm-stiff 1.1e-2
-#: (3.0e-2 at 1 ms); the bounds are twice these (the README's Physics step section)
+#: (3.0e-2 at 1 ms); the bounds are twice these (docs/metrics.md, Physics step)
 ENERGY_TOLERANCE = {"arm": 2.2e-10, "flexarm": 1.9e-4, "flexarm-stiff": 2.3e-2}
 
 
@@ -81,8 +81,8 @@ def test_physics_dt_refines_the_step_to_a_divisor_of_the_period_and_bad_values_a
     assert (tmp_path / "runs" / "arm-traj3-d0.5s-dt0.25ms.json").exists()
 
 
-def _readme_rows() -> dict[tuple[str, int], list[str]]:
-    text = (REPO / "README.md").read_text()
+def _documented_rows() -> dict[tuple[str, int], list[str]]:
+    text = (REPO / "docs" / "metrics.md").read_text()
     block = re.search(r"<!-- convergence -->\n(.*?)<!-- /convergence -->", text, re.S).group(1)
     rows = {}
     for line in block.splitlines()[2:]:
@@ -91,10 +91,10 @@ def _readme_rows() -> dict[tuple[str, int], list[str]]:
     return rows
 
 
-def test_the_readme_table_is_the_command_s_and_covers_every_trajectory_of_every_system():
+def test_the_documented_table_is_the_command_s_and_covers_every_trajectory_of_every_system():
     from bench.convergence import markdown
 
-    rows = _readme_rows()
+    rows = _documented_rows()
     assert set(rows) == {(name, n) for name in SYSTEMS.keys() for n in SYSTEMS.get(name).trajectories.keys()}
     fresh = {("arm", 3): [rms_at("arm", 3, h) for h in (1e-3, 5e-4, 2.5e-4)]}
     line = markdown(fresh).splitlines()[2]

@@ -11,9 +11,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import flatloops  # noqa: F401  (registers flatloops/<System>-v0)
-from flatloops.case import run_case
 from flatloops.controllers import build_controller
 from flatloops.errors import InvalidParameter
+from flatloops.runner.case import run_case
 from flatloops.trajectories import Reference
 from flatloops.trajectories.base import Reference4
 

@@ -9,7 +9,7 @@ import os
 import pytest
 
 from conftest import run_bench
-from flatloops.compute_time import without_timing
+from flatloops.util.compute_time import without_timing
 
 pytest.importorskip("ray")
 

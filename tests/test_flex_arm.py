@@ -12,14 +12,14 @@ import pinocchio as pin
 import pytest
 
 from conftest import run_bench
-from flatloops.case import prepare_case, run_case
 from flatloops.controllers import SuccessiveLoops
 from flatloops.errors import InvalidParameter
-from flatloops.loops import successive_loops
+from flatloops.method.loops import successive_loops
 from flatloops.models.flex_arm import FlexArmModel
-from flatloops.paths import asset_path
+from flatloops.parameters.mjcf import asset_path
 from flatloops.plants.flex_arm import ROTOR_INERTIA, SOFT, STIFF, FlexArmPlant
-from flatloops.sim import simulate
+from flatloops.runner.case import prepare_case, run_case
+from flatloops.runner.sim import simulate
 from flatloops.systems import SYSTEMS
 from flatloops.trajectories.flex_arm import FLEX_ARM_TRAJECTORIES
 
@@ -213,7 +213,7 @@ class SignError(SuccessiveLoops):
 @pytest.mark.parametrize("mutant", ["dropped derivative term", "stiffness +10 %", "sign error"])
 def test_ci_thresholds_catch_a_broken_four_stage_law(mutant):
     from bench.thresholds import violations
-    from flatloops.metrics import compute_metrics
+    from flatloops.runner.metrics import compute_metrics
 
     system = SYSTEMS.get("flexarm")
     case = prepare_case(system, 3, 10.0)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from flatloops.case import run_case
+from flatloops.runner.case import run_case
 
 BASELINES = ["rigid-ctc", "composite", "flat-ff-pd"]
 

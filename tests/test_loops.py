@@ -8,8 +8,8 @@ import pytest
 
 from flatloops.controllers import Setup, SuccessiveLoops
 from flatloops.errors import InvalidParameter
-from flatloops.kinematics import Identity, PlanarYaw
-from flatloops.loops import Gains, lyapunov_gain_condition
+from flatloops.method import Gains, lyapunov_gain_condition
+from flatloops.method.kinematics import Identity, PlanarYaw
 from flatloops.models import PinocchioArm
 from flatloops.trajectories import Reference
 

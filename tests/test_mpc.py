@@ -9,11 +9,11 @@ import pinocchio as pin
 import pytest
 
 from conftest import run_bench
-from flatloops.case import run_case, start_case
 from flatloops.controllers import Setup, resolve
 from flatloops.controllers.mpc import matched_weights, reference_grid, state_weights
 from flatloops.errors import InvalidParameter
 from flatloops.models import AUVModel
+from flatloops.runner.case import run_case, start_case
 from flatloops.trajectories.preview import Preview
 
 crocoddyl = pytest.importorskip("crocoddyl")
@@ -207,8 +207,8 @@ def test_mpc_runs_through_the_command_line_and_evaluate_with_the_rows_of_run_cas
                      cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "controller mpc" in proc.stdout and "controller step [us]" in proc.stdout
-    from flatloops.compute_time import without_timing
-    from flatloops.evaluation import evaluate, run_row
+    from flatloops.runner.evaluation import evaluate, run_row
+    from flatloops.util.compute_time import without_timing
 
     (row,) = evaluate("mpc", "arm", trajectories=[3], duration=0.5)
     alone = run_row({"system": "arm", "controller": "mpc", "scenario": "nominal", "trajectory": 3, "seed": 0},

@@ -12,8 +12,8 @@ import pytest
 
 from flatloops import native
 from flatloops.models.rnea_jets import CompiledRneaJets, RneaJets, rnea_jets
-from flatloops.paths import asset_path
-from flatloops.robots import urdf_path
+from flatloops.parameters.mjcf import asset_path
+from flatloops.parameters.robots import urdf_path
 
 
 def _models():
@@ -73,7 +73,7 @@ def test_the_kernel_is_built_once_into_the_cache(tmp_path, monkeypatch):
 def _fallback(env: dict) -> subprocess.CompletedProcess:
     code = ("import pinocchio as pin\n"
             "from flatloops.models.rnea_jets import RneaJets, rnea_jets\n"
-            "from flatloops.paths import asset_path\n"
+            "from flatloops.parameters.mjcf import asset_path\n"
             "m = pin.buildModelFromMJCF(str(asset_path('planar_arm.xml')))\n"
             "assert all(type(rnea_jets(m)) is RneaJets for _ in range(3))\n")
     return subprocess.run([sys.executable, "-c", code], env={**os.environ, **env}, capture_output=True,
@@ -95,7 +95,7 @@ def test_without_the_kernel_numpy_runs_and_says_so_once(tmp_path, env, reason):
 
 def test_the_flex_arm_runs_the_same_with_either_implementation(library):
     """Metrics of a short closed-loop run, compiled vs NumPy jets: equal to round-off."""
-    from flatloops.case import run_case
+    from flatloops.runner.case import run_case
     from flatloops.systems import SYSTEMS
 
     system = SYSTEMS.get("flexarm")

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flatloops.case import run_case
 from flatloops.plants import callbacks, native_hydrodynamics
 from flatloops.plants.auv import AUVPlant
 from flatloops.plants.hydrodynamics import Sinusoids
+from flatloops.runner.case import run_case
 from flatloops.systems import SYSTEMS
 
 

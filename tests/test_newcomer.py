@@ -78,7 +78,7 @@ def _rows(path):
 
 
 def test_a_class_name_labels_its_rows_in_the_suite_the_sweep_the_run_and_evaluate(folder):
-    from flatloops.evaluation import evaluate
+    from flatloops.runner.evaluation import evaluate
 
     suite = run_bench("suite", "--systems", "arm", "--controllers", "authored:PDPlus", "--scenarios",
                       "nominal", "--trajs", "3", "--duration", "3.5", "--out", "s", cwd=folder)
@@ -114,7 +114,7 @@ def test_the_same_controller_twice_and_a_builtin_name_are_refused(folder):
 
 def test_one_scenario_syntax_everywhere(folder):
     from flatloops.envs.tracking import TrackingEnv
-    from flatloops.evaluation import evaluate
+    from flatloops.runner.evaluation import evaluate
 
     listed = run_bench("arm", "--traj", "3", "--scenario", "mismatch,noise", cwd=folder)
     assert listed.returncode == 2 and "compose scenarios with '+' ('mismatch+noise')" in listed.stderr
@@ -135,8 +135,8 @@ def test_one_scenario_syntax_everywhere(folder):
 
 
 def test_evaluate_takes_what_a_single_run_takes_and_refuses_what_the_cli_refuses(folder):
-    from flatloops.case import run_case
-    from flatloops.evaluation import evaluate
+    from flatloops.runner.case import run_case
+    from flatloops.runner.evaluation import evaluate
 
     (row,) = evaluate("flatness", trajectories=[3], duration=3.5, k1=3, k2=[10, 12, 14], rate=500)
     result = run_case("arm", 3, 3.5, 500, 3, [10, 12, 14])
@@ -158,9 +158,9 @@ def test_evaluate_takes_what_a_single_run_takes_and_refuses_what_the_cli_refuses
 def test_a_bare_array_columns_law_is_vectorised_and_a_non_elementwise_one_is_caught(folder):
     from authored import NotElementwise, PDPlus
 
-    from flatloops.batch_rows import simulate_started
-    from flatloops.case import run_case, start_case
     from flatloops.controllers.vectorised import ColumnsMismatch
+    from flatloops.runner.batch_rows import simulate_started
+    from flatloops.runner.case import run_case, start_case
 
     def batch(cls, trajectories):
         counts: dict = {}
@@ -211,8 +211,8 @@ def test_a_controller_raising_at_t0_is_one_line_and_exit_3_and_debug_shows_the_t
 
 
 def test_never_settled_is_not_not_given(folder):
-    from flatloops.case import run_case
-    from flatloops.results import load
+    from flatloops.runner.case import run_case
+    from flatloops.runner.results import load
 
     never = run_case("arm", 3, 0.1).metrics  # 0.1 s: far too short to settle
     assert never.settled is False and never.settling_time is None
@@ -248,7 +248,7 @@ def test_a_closed_pipe_ends_quietly_and_the_files_are_still_written(folder):
 @pytest.mark.parametrize("suite", ["suite", "suite-robots", "suite-flex"])
 def test_plot_draws_every_committed_suite(folder, suite):
     pytest.importorskip("matplotlib")
-    proc = run_bench("plot", "--results", str(REPO / "docs" / suite), "--out", f"{suite}.png", cwd=folder)
+    proc = run_bench("plot", "--results", str(REPO / "results" / suite), "--out", f"{suite}.png", cwd=folder)
     assert proc.returncode == 0, proc.stderr
     assert (folder / f"{suite}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -324,14 +324,14 @@ def test_a_sweep_resumes_its_own_matrix_only(folder):
 
 
 def test_the_commit_is_dirty_for_a_change_of_the_code_not_of_the_results(tmp_path):
-    """Regenerating a committed suite in place rewrites docs/: its rows still name a clean
+    """Regenerating a committed suite in place rewrites results/: its rows still name a clean
     commit; a change of the code marks them -dirty."""
     tree = tmp_path / "tree"
     subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(tree), "HEAD"], check=True,
                    capture_output=True, timeout=120)
     try:
         def commit() -> str:
-            code = "from flatloops.provenance import _commit; print(_commit())"
+            code = "from flatloops.util.provenance import _commit; print(_commit())"
             return subprocess.run([sys.executable, "-c", code], cwd=tree, capture_output=True, text=True,
                                   env={**os.environ, "PYTHONPATH": str(tree)}, timeout=60).stdout.strip()
 
@@ -339,7 +339,7 @@ def test_the_commit_is_dirty_for_a_change_of_the_code_not_of_the_results(tmp_pat
                               check=True).stdout.strip()
         assert commit() == head
         (tree / "README.md").write_text("changed\n")
-        (tree / "docs" / "suite" / "results.jsonl").unlink()
+        (tree / "results" / "suite" / "results.jsonl").unlink()
         assert commit() == head  # results and docs are not the code
         (tree / "flatloops" / "metrics.py").write_text((tree / "flatloops" / "metrics.py").read_text() + "\n")
         assert commit() == head + "-dirty"

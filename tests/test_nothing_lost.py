@@ -19,10 +19,10 @@ import rerun as rr
 
 from bench.cli import main
 from conftest import run_bench
-from flatloops.compute_time import without_timing
-from flatloops.evaluation import case_key
-from flatloops.io import remove_stale_temporaries, temporary_path
-from flatloops.results import read_results
+from flatloops.runner.results import read_results
+from flatloops.runner.rows import case_key
+from flatloops.util.compute_time import without_timing
+from flatloops.util.io import remove_stale_temporaries, temporary_path
 
 MATRIX = ["--systems", "arm", "--controllers", "flatness,pd", "--scenarios", "nominal,noise", "--seeds", "2",
           "--trajs", "1-8", "--duration", "1", "--jobs", "2", "--batch-size", "4"]  # 48 runs, 12 batches
@@ -116,9 +116,9 @@ def _interrupt_self(*_args, **_kwargs) -> None:
 
 @pytest.mark.parametrize("moment", ["simulation", "recording", "json"])
 def test_ctrl_c_at_any_moment_leaves_a_recording_and_json_of_the_same_run(tmp_path, monkeypatch, moment):
-    import flatloops.io
-    import flatloops.record
-    import flatloops.sim
+    import flatloops.runner.record
+    import flatloops.runner.sim
+    import flatloops.util.io
 
     monkeypatch.chdir(tmp_path)
     argv = ["arm", "--traj", "3", "--duration", "1", "--out", "pair.rrd"]
@@ -126,7 +126,7 @@ def test_ctrl_c_at_any_moment_leaves_a_recording_and_json_of_the_same_run(tmp_pa
     first = json.loads(Path("pair.json").read_text())
     assert first["run_id"] == _recording_id(Path("pair.rrd"))
     if moment == "simulation":
-        original = flatloops.sim.Episode.apply
+        original = flatloops.runner.sim.Episode.apply
 
         def apply(self, out):
             if self.k == 300:  # what SIGINT's default handler raises, raised where it lands:
@@ -136,23 +136,23 @@ def test_ctrl_c_at_any_moment_leaves_a_recording_and_json_of_the_same_run(tmp_pa
                 raise KeyboardInterrupt
             return original(self, out)
 
-        monkeypatch.setattr(flatloops.sim.Episode, "apply", apply)
+        monkeypatch.setattr(flatloops.runner.sim.Episode, "apply", apply)
     elif moment == "recording":
-        original_log = flatloops.record.log_run
+        original_log = flatloops.runner.record.log_run
 
         def log_run(*args, **kwargs):
             _interrupt_self()
             return original_log(*args, **kwargs)
 
-        monkeypatch.setattr(flatloops.record, "log_run", log_run)
+        monkeypatch.setattr(flatloops.runner.record, "log_run", log_run)
     else:
-        original_write = flatloops.io.write_text
+        original_write = flatloops.util.io.write_text
 
         def write_text(*args, **kwargs):
             _interrupt_self()
             return original_write(*args, **kwargs)
 
-        monkeypatch.setattr(flatloops.io, "write_text", write_text)
+        monkeypatch.setattr(flatloops.util.io, "write_text", write_text)
     assert main([*argv, "--k1", "4"]) == 130
     second = json.loads(Path("pair.json").read_text())
     assert second["run_id"] == _recording_id(Path("pair.rrd"))  # the same run, whichever it is
@@ -189,7 +189,7 @@ def test_a_run_without_a_steady_part_says_so_and_check_fails(tmp_path):
     from dataclasses import replace
 
     from bench.thresholds import violations
-    from flatloops.case import run_case
+    from flatloops.runner.case import run_case
 
     # a run of the thresholds' 10 s that ended (diverged) before its steady part: the check fails
     metrics = replace(run_case("arm", 3, duration=1.0).metrics, duration=10.0)

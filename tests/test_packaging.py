@@ -38,7 +38,7 @@ def test_wheel_holds_assets_thresholds_and_all_modules(wheel):
 def test_installed_package_finds_its_models_outside_the_source_tree(wheel, tmp_path):
     site = tmp_path / "site"
     zipfile.ZipFile(wheel).extractall(site)
-    code = "from flatloops.paths import asset_path; print(asset_path('planar_arm.xml'))"
+    code = "from flatloops.parameters.mjcf import asset_path; print(asset_path('planar_arm.xml'))"
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
                          env={"PYTHONPATH": str(site), "PATH": ""}, check=True).stdout.strip()
     assert Path(out) == site / "flatloops" / "assets" / "planar_arm.xml"
@@ -49,8 +49,8 @@ def test_rerun_is_imported_only_to_record(tmp_path):
     imports do without it; recording loads it."""
     code = ("import sys\n"
             "import bench.cli, bench.suite\n"
-            "from flatloops.case import run_case, record_case\n"
-            "from flatloops.evaluation import run_row\n"
+            "from flatloops.runner.case import run_case, record_case\n"
+            "from flatloops.runner.evaluation import run_row\n"
             "r = run_case('arm', 3, duration=0.2)\n"
             "case = {'system': 'auv', 'controller': 'pd', 'scenario': 'nominal', 'trajectory': 1}\n"
             "run_row(dict(case, seed=0), 0.2, None)\n"

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from conftest import run_bench
-from flatloops.case import run_case, start_case
 from flatloops.controllers import resolve
 from flatloops.errors import InvalidParameter
+from flatloops.runner.case import run_case, start_case
 from flatloops.systems import SYSTEMS
 
 PLANNER = textwrap.dedent('''
@@ -76,7 +76,7 @@ def test_the_preview_is_bitwise_what_step_receives_at_every_instant(system):
 
 
 def test_the_batched_path_gives_each_copy_its_own_preview():
-    from flatloops.batch_rows import simulate_started
+    from flatloops.runner.batch_rows import simulate_started
 
     Recorder.seen = []
     started = [start_case("arm", n, 0.2, controller=Recorder) for n in (1, 2, 3, 4)]
@@ -103,7 +103,7 @@ def test_a_setup_outside_a_run_previews_its_start():
 
 
 def test_a_planning_controller_runs_through_the_cli_the_suite_and_evaluate(tmp_path, monkeypatch):
-    from flatloops.evaluation import evaluate
+    from flatloops.runner.evaluation import evaluate
 
     (tmp_path / "planner.py").write_text(PLANNER)
     monkeypatch.syspath_prepend(str(tmp_path))

@@ -10,13 +10,13 @@ import pytest
 
 from bench.thresholds import violations
 from conftest import run_bench
-from flatloops.case import check_joint_limits
 from flatloops.controllers import Setup, SuccessiveLoops
 from flatloops.errors import InvalidParameter, UnknownName
-from flatloops.loops import Gains
+from flatloops.method import Gains
 from flatloops.models import PinocchioArm
-from flatloops.robots import joint_limits, robot_urdf, urdf_path
-from flatloops.sim import simulate
+from flatloops.parameters.robots import joint_limits, robot_urdf, urdf_path
+from flatloops.runner.case import check_joint_limits
+from flatloops.runner.sim import simulate
 from flatloops.systems import SYSTEMS
 from flatloops.trajectories.joint_space import MARGIN, Regulation, SlowSinusoids
 

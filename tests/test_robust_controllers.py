@@ -9,11 +9,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from flatloops.case import prepare_case, run_case
 from flatloops.controllers import Setup, SlotineLi
 from flatloops.controllers.adaptive import dynamic_parameters, slotine_li_regressor
 from flatloops.errors import InvalidParameter
-from flatloops.observers import ExtendedStateObserver
+from flatloops.method.observers import ExtendedStateObserver
+from flatloops.runner.case import prepare_case, run_case
 from flatloops.systems import SYSTEMS
 from flatloops.trajectories.base import Reference
 
@@ -242,7 +242,7 @@ def test_the_new_metrics_follow_their_definitions():
 def test_the_recording_holds_the_estimate_beside_the_injected_truth(tmp_path):
     import rerun as rr
 
-    from flatloops.case import record_case
+    from flatloops.runner.case import record_case
 
     result = run_case("arm", 1, duration=1.0, controller="flatness-dob", scenarios=("bias",))
     path = record_case(result, tmp_path / "dob.rrd")

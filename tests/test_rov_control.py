@@ -10,16 +10,16 @@ import numpy as np
 import pytest
 
 from bench.thresholds import violations
-from flatloops.allocation import MOMENT_WEIGHT, REGULARISATION, make_allocation
-from flatloops.attitude import EulerKinematics, check_attitude, rotation
-from flatloops.case import prepare_case, run_case
 from flatloops.controllers import Setup, SuccessiveLoops
 from flatloops.errors import InvalidParameter
-from flatloops.loops import Gains
+from flatloops.method import Gains
+from flatloops.method.allocation import MOMENT_WEIGHT, REGULARISATION, make_allocation
+from flatloops.method.attitude import EulerKinematics, check_attitude, rotation
 from flatloops.models.rov import ROVModel
+from flatloops.parameters.rov import THRUST_LIMIT, allocation_matrix
 from flatloops.plants.rov import ROVPlant
-from flatloops.rov_parameters import THRUST_LIMIT, allocation_matrix
-from flatloops.sim import simulate
+from flatloops.runner.case import prepare_case, run_case
+from flatloops.runner.sim import simulate
 from flatloops.systems import SYSTEMS
 
 ROV = SYSTEMS.get("rov")
@@ -114,8 +114,8 @@ def test_decay_check_catches_a_model_without_restoring_forces():
 def nominal_runs():
     """Flatness on the eight trajectories at the defaults, stepped as one vectorised batch (each
     copy bitwise its single run: test_batch.py)."""
-    from flatloops.batch import simulate_batch
-    from flatloops.case import start_case
+    from flatloops.runner.batch import simulate_batch
+    from flatloops.runner.case import start_case
 
     started = [start_case("rov", number) for number in ROV.trajectories.keys()]
     cases = [s.case for s in started]
@@ -245,11 +245,11 @@ def test_a_failed_thruster_costs_tracking_the_controller_is_not_told(nominal_run
     np.testing.assert_array_equal(failed.run.u[before], nominal_runs[2].run.u[before])
 
 
-def test_the_readme_table_is_what_bench_table_prints(nominal_runs):
+def test_the_documented_table_is_what_bench_table_prints(nominal_runs):
     from bench.table import markdown_table
     from conftest import REPO
 
-    text = (REPO / "README.md").read_text()
+    text = (REPO / "docs" / "systems" / "rov.md").read_text()
     block = text.split("<!-- table:rov -->\n")[1].split("<!-- /table:rov -->")[0]
     assert block.strip() == markdown_table("rov", {n: r.metrics for n, r in nominal_runs.items()})
 
@@ -257,7 +257,7 @@ def test_the_readme_table_is_what_bench_table_prints(nominal_runs):
 def test_batched_runs_with_a_failed_thruster_are_bitwise_the_single_runs():
     """The failure acts inside the C callback from its time, copy by copy in mujoco.batch's
     threads (every other scenario: test_batch.py): the batched rows are the single runs'."""
-    from flatloops.evaluation import run_rows
+    from flatloops.runner.evaluation import run_rows
 
     cases = [{"system": "rov", "controller": "flatness", "scenario": s, "trajectory": t, "seed": 0}
              for s, t in (("failure", 2), ("failure", 6), ("nominal", 2))]
@@ -270,7 +270,7 @@ def test_batched_runs_with_a_failed_thruster_are_bitwise_the_single_runs():
 
 
 def test_ci_thresholds_catch_a_model_without_restoring_forces():
-    from flatloops.metrics import compute_metrics
+    from flatloops.runner.metrics import compute_metrics
 
     controller = SuccessiveLoops(Setup.for_model(NoRestoring(), ROV.default_gains()))
     with ROVPlant() as plant:

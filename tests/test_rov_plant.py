@@ -11,17 +11,17 @@ import mujoco
 import numpy as np
 import pytest
 
-from flatloops.attitude import euler_from_quaternion, quaternion_from_euler
-from flatloops.plants import native_hydrodynamics, native_rov
-from flatloops.plants.rov import ROVPlant
-from flatloops.plants.rov_hydrodynamics import ThrusterFailure, Waves
-from flatloops.rov_parameters import (
+from flatloops.method.attitude import euler_from_quaternion, quaternion_from_euler
+from flatloops.parameters.rov import (
     BLUEROV2_HEAVY_6DOF,
     THRUST_LIMIT,
     THRUSTER_AXES,
     THRUSTER_POSITIONS,
     allocation_matrix,
 )
+from flatloops.plants import native_hydrodynamics, native_rov
+from flatloops.plants.rov import ROVPlant
+from flatloops.plants.rov_hydrodynamics import ThrusterFailure, Waves
 
 P = BLUEROV2_HEAVY_6DOF
 

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flatloops.case import run_case
 from flatloops.controllers import Setup, SuccessiveLoops
 from flatloops.errors import InvalidParameter, UnknownName
-from flatloops.loops import Gains
-from flatloops.paths import asset_path
+from flatloops.method import Gains
+from flatloops.parameters.mjcf import asset_path
+from flatloops.runner.case import run_case
+from flatloops.runner.sim import Noise, simulate
 from flatloops.scenarios import SCENARIOS, compose, parse_scenario, parse_scenario_list
-from flatloops.sim import Noise, simulate
 from flatloops.systems import SYSTEMS
 
 PLANT_SCENARIOS = ["mismatch", "disturbance", "saturation"]

@@ -20,8 +20,9 @@ from bench.suite import parse_trajectories
 from bench.thresholds import ci_cases, expected_status, thresholds_for, violations
 from conftest import run_bench
 from flatloops.errors import InvalidParameter
-from flatloops.evaluation import case_key, matrix, run_rows
-from flatloops.metrics import Metrics
+from flatloops.runner.evaluation import matrix, run_rows
+from flatloops.runner.metrics import Metrics
+from flatloops.runner.rows import case_key
 
 SMALL = ["--systems", "arm", "--controllers", "flatness,backstepping,ctc,pd", "--scenarios", "nominal",
          "--trajs", "1-8", "--duration", "2", "--jobs", "2"]
@@ -152,8 +153,8 @@ def _run_task(task):
 def ci_matrix_rows():
     """Every CI case and its row, on the suite's batched path (rows bitwise those of single runs
     but for wall_time, tested in test_batch.py): 3x quicker than one run at a time."""
-    from flatloops.batch_rows import plan
-    from flatloops.evaluation import case_conditions
+    from flatloops.runner.batch_rows import plan
+    from flatloops.runner.evaluation import case_conditions
 
     cases = ci_cases()
     tasks = []
@@ -204,7 +205,7 @@ def test_ci_matrix_metrics_are_bitwise_the_stored_ones_under_their_versions(ci_m
     controller interface, whose rewrite they proved bitwise equal, and again under the locked
     test environment): bitwise under the versions the file names, to 1e-9 relative (round-off of
     another mujoco, pin, numpy or Python) under any others."""
-    from flatloops.provenance import provenance
+    from flatloops.util.provenance import provenance
 
     stored = json.loads((Path(__file__).parent / "data" / "ci_matrix_figures.json").read_text())
     fresh = {case_key(row): row["metrics"] for _, row in ci_matrix_rows
@@ -227,9 +228,9 @@ def test_ci_matrix_metrics_are_bitwise_the_stored_ones_under_their_versions(ci_m
 def test_results_load_as_a_dataframe_gives_the_leaderboard_medians():
     """One call: the committed default suite as a DataFrame; its median rms e13 per group is the
     one the leaderboard prints (computed here by pandas, there by NumPy from the JSON rows)."""
-    from flatloops.results import load
+    from flatloops.runner.results import load
 
-    suite = Path(__file__).parent.parent / "docs" / "suite"
+    suite = Path(__file__).parent.parent / "results" / "suite"
     frame = load(suite)
     rows = [json.loads(line) for line in (suite / "results.jsonl").read_text().splitlines()]
     assert len(frame) == len(rows) and {"rms_e13", "peak_u_1", "peak_u_3", "tv_u", "bias_e13"} <= set(frame)
@@ -243,7 +244,7 @@ def test_results_load_as_a_dataframe_gives_the_leaderboard_medians():
 
 
 def test_results_load_refuses_what_is_not_there(tmp_path):
-    from flatloops.results import load
+    from flatloops.runner.results import load
 
     with pytest.raises(InvalidParameter, match="no results at"):
         load(tmp_path)
@@ -286,8 +287,8 @@ def test_param_reaches_the_controllers_that_declare_it_and_only_them(tmp_path):
     """``suite --param``: smc's rows are the single runs with that parameter, flatness's the
     runs without it (it declares none); the manifest keeps it, so resuming with another value
     is refused; the leaderboard says what ran."""
-    from flatloops.case import run_case
-    from flatloops.io import finite_or_none
+    from flatloops.runner.case import run_case
+    from flatloops.util.io import finite_or_none
 
     out = tmp_path / "s"
     argv = ["--systems", "arm", "--controllers", "flatness,smc", "--scenarios", "nominal", "--trajs", "1-4",
@@ -308,7 +309,7 @@ def test_param_reaches_the_controllers_that_declare_it_and_only_them(tmp_path):
     assert json.loads((out / "suite.json").read_text())["settings"]["params"] == {"boundary_layer": 0.004}
     assert "Controller parameters: boundary_layer = 0.004 (smc)." in (out / "leaderboard.md").read_text()
     if importlib.util.find_spec("pandas"):
-        from flatloops.results import load
+        from flatloops.runner.results import load
 
         frame = load(out)
         assert (frame[frame.controller == "smc"].param_boundary_layer == 0.004).all()

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from conftest import run_bench
-from flatloops.case import run_case
-from flatloops.compute_time import without_timing
-from flatloops.io import finite_or_none
-from flatloops.sweeps import grid_points, random_points, run_point
+from flatloops.runner.case import run_case
+from flatloops.runner.sweeps import grid_points, random_points, run_point
+from flatloops.util.compute_time import without_timing
+from flatloops.util.io import finite_or_none
 
 
 def _case(point, controller="flatness", system="arm", trajectory=3, seed=0):
@@ -54,8 +54,8 @@ def test_a_points_parameters_and_the_fixed_ones_are_the_runs_parameters():
 def test_a_batched_parameter_sweep_is_the_one_run_rows(monkeypatch):
     """Copies with different parameter values step in one batch (the values stacked as columns)
     and give the rows of the runs one by one."""
-    from flatloops import batch_rows
-    from flatloops.sweeps import run_points, sweep_cases
+    from flatloops.runner import batch_rows
+    from flatloops.runner.sweeps import run_points, sweep_cases
 
     batches = []
     simulate = batch_rows._simulate

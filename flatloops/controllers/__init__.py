@@ -26,19 +26,9 @@ registered by an installed package under the entry-point group ``flatloops.contr
 
 from __future__ import annotations
 
-from flatloops.compute_time import SolverReport
 from flatloops.controllers.adaptive import SlotineLi
 from flatloops.controllers.backstepping import Backstepping, matched_gains
-from flatloops.controllers.base import (
-    Controller,
-    ControlOutput,
-    LoopedBatch,
-    Parameter,
-    Setup,
-    SystemInfo,
-    as_output,
-    system_info,
-)
+from flatloops.controllers.base import Controller, Parameter, Setup, SystemInfo, system_info
 from flatloops.controllers.ctc import ComputedTorque
 from flatloops.controllers.disturbance_observer import DisturbanceObserverLoops
 from flatloops.controllers.elastic import Composite, FlatFeedforwardPD, RigidComputedTorque
@@ -46,8 +36,11 @@ from flatloops.controllers.flatness import SuccessiveLoops
 from flatloops.controllers.integral import IntegralSuccessiveLoops
 from flatloops.controllers.loading import CONTROLLERS, ENTRY_POINT_GROUP, ControllerSpec, resolve
 from flatloops.controllers.mpc import MPC
+from flatloops.controllers.output import ControlOutput, as_output
 from flatloops.controllers.pd import PD
 from flatloops.controllers.sliding_mode import SlidingMode
+from flatloops.controllers.vectorised import LoopedBatch
+from flatloops.util.compute_time import SolverReport
 
 for _cls in (SuccessiveLoops, Backstepping, ComputedTorque, PD, IntegralSuccessiveLoops,
              DisturbanceObserverLoops, SlidingMode, SlotineLi, RigidComputedTorque, Composite,

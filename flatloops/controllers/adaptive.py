@@ -40,8 +40,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from flatloops.columns import matvec
 from flatloops.controllers.base import Controller, ControlOutput, Parameter
+from flatloops.method.columns import matvec
 
 
 def dynamic_parameters(model: pin.Model) -> np.ndarray:
@@ -94,7 +94,7 @@ class SlotineLi(Controller):
             y = slotine_li_regressor(self.pin_model, self.pin_data, q, dq, dq_r, ddq_r)
             u = y @ theta - self.k2 * (self.mass_matrix(q) @ s)
             self.theta = theta - (self.period * self.gamma) * (y.T @ s)
-        else:  # columns: the regressor and M per copy, the products per copy (flatloops.columns)
+        else:  # columns: the regressor and M per copy, the products per copy (flatloops.method.columns)
             rows = [np.ascontiguousarray(x.T) for x in (q, dq, dq_r, ddq_r)]
             y = np.array([slotine_li_regressor(self.pin_model, self.pin_data, *args)
                           for args in zip(*rows, strict=True)])

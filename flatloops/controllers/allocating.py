@@ -1,15 +1,15 @@
 """The thrust allocation as an option of the built-in laws (``--param allocation=qp``).
 
 On a system whose thrusters outnumber its axes (the ROV) a law computes the generalized force
-and its model turns it into thrusts (:mod:`flatloops.allocation`): ``pinv``, the pseudo-inverse
+and its model turns it into thrusts (:mod:`flatloops.method.allocation`): ``pinv``, the pseudo-inverse
 clipped to the limits (the default), or ``qp``, the bounded least squares. On the other systems
 every axis has its actuator and only ``pinv`` (which is then the identity) is allowed.
 """
 
 from __future__ import annotations
 
-from flatloops.allocation import ALLOCATIONS
 from flatloops.controllers.base import Parameter
+from flatloops.method.allocation import ALLOCATIONS
 
 
 def _check(value: str, setup) -> str | None:

@@ -24,8 +24,8 @@ import numpy as np
 from flatloops.controllers.base import ControlOutput
 from flatloops.controllers.flatness import SuccessiveLoops, _output
 from flatloops.errors import InvalidParameter
-from flatloops.gains import Gains
-from flatloops.loops import successive_loops
+from flatloops.method.gains import Gains
+from flatloops.method.loops import successive_loops
 
 
 def matched_gains(gains: Gains) -> Gains:

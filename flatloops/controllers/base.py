@@ -60,7 +60,7 @@ those metrics are reported as absent (``null``), never invented.
 
 Compute time. The runner times every call of ``step`` (CPU and wall); each row's ``compute``
 says what the law cost per step and whether it kept up with its rate
-(:mod:`flatloops.compute_time`). A controller that solves an optimisation problem may report
+(:mod:`flatloops.util.compute_time`). A controller that solves an optimisation problem may report
 each solve's iterations and status in ``ControlOutput.solver``.
 
 A controller may keep internal state (an integrator, an observer, an adaptive estimate): it is
@@ -75,15 +75,16 @@ the rigid systems, 2n on the elastic arms (link angles, then rotor angles; their
 Labels. Rows, tables, files and thresholds name a controller by one label: a built-in's name,
 else the ``name`` set in the class's own body (never inherited), else ``module:qualname``,
 however it was given (``module:attribute``, an entry point, the class to
-:func:`~flatloops.evaluation.evaluate`). A controller that raises
+:func:`~flatloops.runner.evaluation.evaluate`). A controller that raises
 is one line with the time (exit code 3); ``FLATLOOPS_DEBUG=1`` or ``--debug`` adds its full
-traceback (:mod:`flatloops.debug`).
+traceback (:mod:`flatloops.util.debug`).
 
-Batches. The suite and sweeps step many copies of a system at once (:mod:`flatloops.batch`).
+Batches. The suite and sweeps step many copies of a system at once (:mod:`flatloops.runner.batch`).
 They ask the controller class for :meth:`Controller.batch` over the copies' controllers; the
-default, :class:`LoopedBatch`, calls each copy's ``step`` in turn, so the per-run ``step`` is
-all a user writes. A class whose ``step`` is written elementwise can say so with ``columns =
-True`` (and name its per-copy values in ``column_constants`` and ``column_state``): it is then
+default, :class:`~flatloops.controllers.LoopedBatch`, calls each copy's ``step`` in turn, so
+the per-run ``step`` is all a user writes. A class whose ``step`` is written elementwise can
+say so with ``columns = True`` (and name its per-copy values in ``column_constants`` and
+``column_state``): it is then
 called once for all copies with states of shape (n, copies) (see
 :mod:`flatloops.controllers.vectorised`; the built-in laws do so), and may return a bare array
 of shape (n, copies) or a :class:`ControlOutput`. ``columns`` is read from the class's own body,
@@ -98,13 +99,12 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import NamedTuple
 
 import numpy as np
 
-from flatloops.compute_time import SolverReport
+from flatloops.controllers.output import ControlOutput
 from flatloops.errors import InvalidParameter
-from flatloops.gains import Gains
+from flatloops.method.gains import Gains
 from flatloops.models.base import TriangularModel
 from flatloops.trajectories.base import Reference
 from flatloops.trajectories.preview import Preview, constant
@@ -126,7 +126,7 @@ class SystemInfo:
         input_matrix: where the inputs are not one per axis (the ROV's eight thrusters for its
             six axes), :math:`B` of :math:`\tau = B u`, shape (n, inputs): column i is the
             body-frame force [N] and moment [N m] of one newton of thrust i (its position and
-            axis; ``flatloops.rov_parameters``). With ``u_limits`` it is all an allocation
+            axis; ``flatloops.parameters.rov``). With ``u_limits`` it is all an allocation
             needs. None where every input drives its own axis (:math:`B = I`).
     """
 
@@ -226,30 +226,6 @@ def system_info(system, rate: float, u_limits=None) -> SystemInfo:
                       limits, 1.0 / rate, matrix)
 
 
-class ControlOutput(NamedTuple):
-    r"""What :meth:`Controller.step` returns: the input and optional diagnostics.
-
-    Attributes:
-        u: the control input, shape (n,) [N m or N], finite.
-        x46_star: the virtual control :math:`x_{46}^*` (the setpoint of stage 2), or None.
-        x46_star_dot: its time derivative :math:`\dot x_{46}^*`, or None.
-        lyapunov: a Lyapunov value V >= 0 of the controller's own, or None.
-        estimates: the controller's internal estimates by name (a disturbance, parameters),
-            arrays of a fixed shape per name, or None; they go into the recording beside the
-            truth the scenario injected, where it has one.
-        solver: how this step's optimisation went, for controllers that solve one (a
-            :class:`~flatloops.compute_time.SolverReport`: iterations, status), or None; the
-            row's ``compute`` counts them.
-    """
-
-    u: np.ndarray
-    x46_star: np.ndarray | None = None
-    x46_star_dot: np.ndarray | None = None
-    lyapunov: float | None = None
-    estimates: dict[str, np.ndarray] | None = None
-    solver: SolverReport | None = None
-
-
 @dataclass(frozen=True)
 class Parameter:
     """A parameter a controller declares in :attr:`Controller.parameters`.
@@ -319,7 +295,7 @@ class Controller:
     description: str = ""
     systems: tuple[str, ...] | None = None
     #: whether ``python -m bench suite`` runs it when no ``--controllers`` are named (the MPC
-    #: baselines have a suite of their own, docs/suite-mpc, so the default one stays quick)
+    #: baselines have a suite of their own, results/suite-mpc, so the default one stays quick)
     in_default_suite: bool = True
     parameters: Mapping[str, Parameter] = MappingProxyType({})  #: what ``--param`` may set
     #: whether this class's ``step`` also takes columns (states of shape (n, copies)), which
@@ -350,44 +326,7 @@ class Controller:
     def batch(cls, controllers: Sequence[Controller]):
         """A batched form of ``controllers`` (one per copy, all of this class): vectorised
         where the class declares ``columns`` (:mod:`flatloops.controllers.vectorised`), else
-        the :class:`LoopedBatch` over the copies. Override for a batch of your own."""
+        the :class:`~flatloops.controllers.LoopedBatch` over the copies. Override for a batch of your own."""
         from flatloops.controllers.vectorised import batch_of
 
         return batch_of(controllers)
-
-
-class LoopedBatch:
-    """The fallback batch: ``step`` calls every copy's own ``step`` and stacks the results.
-
-    Args:
-        controllers: one controller per copy.
-    """
-
-    def __init__(self, controllers: Sequence[Controller]):
-        self.controllers = list(controllers)
-
-    def step(self, t: float, x13: np.ndarray, x46: np.ndarray, ref: Reference) -> ControlOutput:
-        """Inputs for all copies: ``x13``, ``x46`` and each field of ``ref`` have shape
-        (copies, n); the outputs are stacked along the first axis (a diagnostic is None when
-        a copy did not give it)."""
-        outs = [as_output(c.step(t, x13[i], x46[i], Reference(ref.p[i], ref.v[i], ref.a[i])))
-                for i, c in enumerate(self.controllers)]
-
-        def stack(field):
-            values = [getattr(o, field) for o in outs]
-            return None if any(v is None for v in values) else np.array(values, dtype=float)
-
-        estimates = None
-        if all(o.estimates is not None for o in outs):
-            estimates = {k: np.array([o.estimates[k] for o in outs], dtype=float) for k in outs[0].estimates}
-        return ControlOutput(stack("u"), stack("x46_star"), stack("x46_star_dot"), stack("lyapunov"),
-                             estimates)
-
-
-def as_output(out) -> ControlOutput:
-    """``out`` as a :class:`ControlOutput` (a bare array is the input alone)."""
-    if type(out) is ControlOutput:
-        return out
-    if isinstance(out, ControlOutput):  # a subclass
-        return ControlOutput(*out)
-    return ControlOutput(np.asarray(out, dtype=float))

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from flatloops.controllers.base import ControlOutput
 from flatloops.controllers.flatness import SuccessiveLoops
-from flatloops.loops import lyapunov, outer_loop
+from flatloops.method.loops import lyapunov, outer_loop
 
 
 class ComputedTorque(SuccessiveLoops):

@@ -1,6 +1,6 @@
 r"""``flatness-dob``: the successive loops with a disturbance estimate fed back in the last stage.
 
-An extended-state observer (:class:`flatloops.observers.ExtendedStateObserver`, Han 2009 with
+An extended-state observer (:class:`flatloops.method.observers.ExtendedStateObserver`, Han 2009 with
 Gao's bandwidth tuning) estimates the lumped disturbance :math:`\sigma` of the last stage,
 :math:`\dot x_n = f_n + g_n u + \sigma` (an input disturbance d gives :math:`\sigma = g_n d`;
 what the model gets wrong is lumped in), from the measured :math:`x_n` and the model's
@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from flatloops.columns import solve
 from flatloops.controllers.base import ControlOutput, Parameter
 from flatloops.controllers.flatness import SuccessiveLoops
-from flatloops.loops import successive_loops
-from flatloops.observers import ExtendedStateObserver, nyquist_rate
+from flatloops.method.columns import solve
+from flatloops.method.loops import successive_loops
+from flatloops.method.observers import ExtendedStateObserver, nyquist_rate
 
 
 def _default_bandwidth(setup) -> float:

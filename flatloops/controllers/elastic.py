@@ -27,8 +27,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from flatloops.columns import matvec, per_copy
 from flatloops.controllers.base import Controller, ControlOutput
+from flatloops.method.columns import matvec, per_copy
 
 FLEX_SYSTEMS = ("flexarm", "flexarm-stiff")
 

@@ -5,8 +5,8 @@ r"""``flatness``: flatness-based control in successive loops (paper Eq. 40-41 an
     x_{46}^* = R^T(\dot x_{13}^d - K_1 e_{13}), \qquad
     u = g(x)^{-1} \big(\dot x_{46}^* - f(x) - K_2 e_{46}\big)
 
-with the analytic :math:`\dot x_{46}^*` of :func:`flatloops.loops.outer_loop` (see
-:mod:`flatloops.loops` for the symbols and the closed loop).
+with the analytic :math:`\dot x_{46}^*` of :func:`flatloops.method.loops.outer_loop` (see
+:mod:`flatloops.method.loops` for the symbols and the closed loop).
 """
 
 from __future__ import annotations
@@ -15,15 +15,15 @@ import numpy as np
 
 from flatloops.controllers.allocating import ALLOCATION, allocated_model
 from flatloops.controllers.base import Controller, ControlOutput, Setup
-from flatloops.gains import Gains
-from flatloops.loops import outer_loop, successive_loops
+from flatloops.method.gains import Gains
+from flatloops.method.loops import outer_loop, successive_loops
 
 _output = tuple.__new__  # builds the NamedTuple without its Python-level __new__ (every step)
 
 
 class SuccessiveLoops(Controller):
     """The successive loops of the paper for any triangular model, of two stages (the case
-    studies) or more (:func:`flatloops.loops.successive_loops`).
+    studies) or more (:func:`flatloops.method.loops.successive_loops`).
 
     Uses ``setup.model`` (the nominal model) and ``setup.gains`` as :math:`K_1, K_2`.
     Reports :math:`x_{46}^*`, :math:`\\dot x_{46}^*` and V (Eq. 45).

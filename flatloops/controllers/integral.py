@@ -10,7 +10,7 @@ give, with :math:`z_0 = \xi` and gain :math:`K_0`,
     \alpha_0 = x_1^d - K_0 \xi, \qquad
     \alpha_0^{(k)} = x_1^{d\,(k)} - K_0\,(x_1^{(k-1)} - x_1^{d\,(k-1)}) \quad (k \ge 1),
 
-and then stage 1 onwards exactly as :func:`flatloops.loops.successive_loops`, with
+and then stage 1 onwards exactly as :func:`flatloops.method.loops.successive_loops`, with
 :math:`\alpha_0` in place of the reference. With the exact model the closed loop is
 :math:`\dot z_0 = -K_0 z_0 + z_1`, :math:`\dot z_i = -K_i z_i + g_i z_{i+1}`: triangular, so its
 poles are exactly :math:`-K_0, -K_1, \dots, -K_n` (default :math:`K_0 = K_1`; parameter ``k0``
@@ -29,10 +29,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from flatloops.columns import squared_norm
 from flatloops.controllers.base import ControlOutput, Parameter
 from flatloops.controllers.flatness import SuccessiveLoops
-from flatloops.loops import successive_loops
+from flatloops.method.columns import squared_norm
+from flatloops.method.loops import successive_loops
 
 
 class IntegralSuccessiveLoops(SuccessiveLoops):

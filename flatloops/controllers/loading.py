@@ -30,6 +30,7 @@ from flatloops.registry import Registry
 
 #: The built-in controllers: name -> class (called with a :class:`~flatloops.controllers.Setup`).
 CONTROLLERS: Registry[str, Callable] = Registry("controller")
+#: the entry-point group under which an installed package registers controllers
 ENTRY_POINT_GROUP = "flatloops.controllers"
 
 
@@ -92,7 +93,7 @@ class ControllerSpec:
         except InvalidParameter:
             raise
         except Exception as exc:
-            from flatloops import debug
+            from flatloops.util import debug
 
             debug.show(exc, f"controller {self.label!r} failed to start")
             raise InvalidParameter(

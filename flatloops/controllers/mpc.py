@@ -47,10 +47,10 @@ from types import MappingProxyType
 
 import numpy as np
 
-from flatloops.compute_time import SolverReport
 from flatloops.controllers.base import Controller, ControlOutput, Parameter, Setup
 from flatloops.errors import InvalidParameter
 from flatloops.registry import Registry
+from flatloops.util.compute_time import SolverReport
 
 #: what ``pip install`` needs for ``mpc``
 EXTRA = 'pip install "flatloops[mpc]"'
@@ -178,7 +178,7 @@ class MPC(Controller):
     description = ("model-predictive control with the reference ahead: Crocoddyl box-FDDP on the "
                    "manipulators, CasADi SQP on the AUV (needs the mpc extra)")
     systems = tuple(PLANNERS.keys())
-    in_default_suite = False  # its own suite, docs/suite-mpc
+    in_default_suite = False  # its own suite, results/suite-mpc
     parameters = MappingProxyType({
         "solve_rate": Parameter("Hz", "re-solves per second (a divisor of the control rate)",
                                 lambda s: min(_kind(s).solve_rate, 1.0 / s.system.control_period),

@@ -52,14 +52,14 @@ class CasadiPlanner:
     """The horizon's problem of one AUV run (module docstring), re-solved by :meth:`solve`.
 
     Args:
-        params: the nominal :class:`~flatloops.auv_parameters.AUVParameters`.
+        params: the nominal :class:`~flatloops.parameters.auv.AUVParameters`.
         knots: N; ``spacing``: h [s]; ``iterations``: SQP (or IPOPT) iterations per warm solve.
         weights: ``(q, P)`` of :func:`~flatloops.controllers.mpc.matched_weights`, (3, 2), (3, 2, 2).
         u_limits: (3,) [N, N, N m], ``inf`` where unlimited.
         solver: ``qrqp`` (SQP with CasADi's active-set QP) or ``ipopt``.
 
     The problem's CasADi functions depend on these values only, and hold no state of a run (the
-    warm start is the planner's): planners of equal problems share them (:func:`_problem`), which
+    warm start is the planner's): planners of equal problems share them (``_problem``), which
     saves about 1 s and 45 MB a run after the first in a process.
     """
 

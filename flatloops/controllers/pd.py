@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from flatloops.columns import matvec
 from flatloops.controllers.base import ControlOutput
 from flatloops.controllers.flatness import SuccessiveLoops
-from flatloops.loops import lyapunov, outer_loop
+from flatloops.method.columns import matvec
+from flatloops.method.loops import lyapunov, outer_loop
 
 
 class PD(SuccessiveLoops):

@@ -31,9 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from flatloops.columns import squared_norm
 from flatloops.controllers.allocating import ALLOCATION, allocated_model
 from flatloops.controllers.base import Controller, ControlOutput, Parameter
+from flatloops.method.columns import squared_norm
 
 
 def _default_layer(setup) -> float:

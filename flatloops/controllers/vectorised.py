@@ -2,14 +2,14 @@ r"""The vectorised batch of a law: many copies in one call of ``step`` (flatness
 backstepping, ctc, pd, smc, flatness-i, flatness-dob and adaptive, on every system they support).
 
 The laws are written for one run's vectors; their models accept the same vectors as columns,
-shape (n, copies) (:mod:`flatloops.columns`), so a batch is one prototype controller whose
+shape (n, copies) (:mod:`flatloops.method.columns`), so a batch is one prototype controller whose
 ``step`` is called once with every copy's measurement as a column and every per-copy value
 stacked the same way: per copy the very operations of a single run, so the batch is bitwise
 equal to calling each copy in turn (tested on every system and scenario).
 
 :meth:`Controller.batch <flatloops.controllers.base.Controller.batch>` gives this batch to a
 class that opts in with ``columns = True`` in its own body (not inherited: a subclass that
-changes ``step`` is looped, :class:`~flatloops.controllers.base.LoopedBatch`, until it says its
+changes ``step`` is looped, :class:`LoopedBatch`, until it says its
 ``step`` takes columns too) and names what differs between copies:
 
 - ``column_constants``: attributes fixed for a run (``k0``, the actuator limits, PD's inertia
@@ -22,7 +22,7 @@ changes ``step`` is looped, :class:`~flatloops.controllers.base.LoopedBatch`, un
   everything that can raise, as the built-ins do).
 
 Vectors and numbers stack along a trailing copies axis, matrices (``m0``) along a leading one
-(what :func:`flatloops.columns.matvec` takes).
+(what :func:`flatloops.method.columns.matvec` takes).
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from flatloops.controllers.base import ControlOutput, LoopedBatch, as_output
+from flatloops.controllers.output import ControlOutput, as_output
 from flatloops.errors import FlatloopsError
 from flatloops.trajectories.base import Reference
 
@@ -55,6 +55,34 @@ def takes_columns(controllers: Sequence) -> bool:
     if model is None:  # a law without a model: its step alone decides
         return True
     return getattr(model, "columns", False) and all(c.model.same_as(model) for c in controllers)
+
+
+class LoopedBatch:
+    """The fallback batch: ``step`` calls every copy's own ``step`` and stacks the results.
+
+    Args:
+        controllers: one controller per copy.
+    """
+
+    def __init__(self, controllers: Sequence):
+        self.controllers = list(controllers)
+
+    def step(self, t: float, x13: np.ndarray, x46: np.ndarray, ref: Reference) -> ControlOutput:
+        """Inputs for all copies: ``x13``, ``x46`` and each field of ``ref`` have shape
+        (copies, n); the outputs are stacked along the first axis (a diagnostic is None when
+        a copy did not give it)."""
+        outs = [as_output(c.step(t, x13[i], x46[i], Reference(ref.p[i], ref.v[i], ref.a[i])))
+                for i, c in enumerate(self.controllers)]
+
+        def stack(field):
+            values = [getattr(o, field) for o in outs]
+            return None if any(v is None for v in values) else np.array(values, dtype=float)
+
+        estimates = None
+        if all(o.estimates is not None for o in outs):
+            estimates = {k: np.array([o.estimates[k] for o in outs], dtype=float) for k in outs[0].estimates}
+        return ControlOutput(stack("u"), stack("x46_star"), stack("x46_star_dot"), stack("lyapunov"),
+                             estimates)
 
 
 def batch_of(controllers: Sequence):
@@ -114,7 +142,7 @@ class ColumnBatch:
 
     def step(self, t, x13: np.ndarray, x46: np.ndarray, ref: Reference) -> ControlOutput:
         """Inputs of all copies; arguments and results one row per copy (the batch
-        interface of :class:`~flatloops.controllers.base.LoopedBatch`)."""
+        interface of :class:`LoopedBatch`)."""
         out = self.proto.step(t, x13.T, x46.T, type(ref)(*(f.T for f in ref)))
         out = as_output(out)  # a bare array is the input alone
         u, star, star_dot, v, estimates = out.u, out.x46_star, out.x46_star_dot, out.lyapunov, out.estimates

@@ -1,6 +1,6 @@
 """Gymnasium environments of the benchmark: ``flatloops/<System>-v0`` for every system.
 
-They are registered with Gymnasium when :mod:`flatloops` is imported (if Gymnasium is
+They are registered with Gymnasium when ``flatloops`` is imported (if Gymnasium is
 installed: ``pip install "flatloops[gym]"``), or by :func:`register_envs`. See
 :mod:`flatloops.envs.tracking` for the spaces, the reward and the episode.
 """

@@ -3,7 +3,7 @@ hold, scenarios and seeds as ``python -m bench``, stepped by an agent.
 
 ``gymnasium.make("flatloops/Arm-v0", trajectory=3, scenario="mismatch", seed=0)`` (likewise
 ``AUV-v0``, ``UR5-v0``, ``Panda-v0``) builds :class:`TrackingEnv`. It is the benchmark, not a
-copy of it: both step :class:`flatloops.sim.Episode`, so driving the environment with a
+copy of it: both step :class:`flatloops.runner.sim.Episode`, so driving the environment with a
 flatloops controller gives the benchmark's metrics for that case (a test holds them equal).
 
 Spaces, for a system with n inputs:
@@ -38,13 +38,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from flatloops.case import DEFAULT_RATE, prepare_case
 from flatloops.controllers import ControlOutput, Setup
 from flatloops.errors import InvalidParameter
-from flatloops.gains import Gains
-from flatloops.metrics import compute_metrics
+from flatloops.method.gains import Gains
+from flatloops.runner.case import DEFAULT_RATE, prepare_case
+from flatloops.runner.metrics import compute_metrics
+from flatloops.runner.sim import Episode, Noise
 from flatloops.scenarios import parse_scenario
-from flatloops.sim import Episode, Noise
 from flatloops.systems import SYSTEMS
 
 

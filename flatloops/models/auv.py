@@ -11,16 +11,16 @@ r"""The AUV as the controller sees it: paper Eq. 49-52 with the typos corrected.
     \end{pmatrix}, \qquad g_{46} = \mathrm{diag}(1/M_u, 1/M_v, 1/M_r)
 
 (Eq. 48-49 write :math:`D_u x_6|x_6|` for :math:`D_u x_4|x_4|` and "u r" for :math:`x_4 x_6`.)
-Built from its own :class:`~flatloops.auv_parameters.AUVParameters`, never from the plant.
+Built from its own :class:`~flatloops.parameters.auv.AUVParameters`, never from the plant.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from flatloops.auv_parameters import BLUEROV2_HEAVY, AUVParameters
-from flatloops.kinematics import PlanarYaw
+from flatloops.method.kinematics import PlanarYaw
 from flatloops.models.base import TriangularModel
+from flatloops.parameters.auv import BLUEROV2_HEAVY, AUVParameters
 
 
 class AUVModel(TriangularModel):

@@ -14,8 +14,8 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from flatloops.columns import matvec
-from flatloops.kinematics import Stage1Map
+from flatloops.method.columns import matvec
+from flatloops.method.kinematics import Stage1Map
 
 
 class TriangularModel(ABC):
@@ -24,9 +24,9 @@ class TriangularModel(ABC):
     Attributes:
         n: dimension of :math:`x_{13}`, :math:`x_{46}` and :math:`u`.
         stage1: the map :math:`R` of stage 1.
-        stages: the number of stages of the chain (2 here; see :mod:`flatloops.loops` for more).
+        stages: the number of stages of the chain (2 here; see :mod:`flatloops.method.loops` for more).
 
-    The generic successive loops (:func:`flatloops.loops.successive_loops`) use a model through
+    The generic successive loops (:func:`flatloops.method.loops.successive_loops`) use a model through
     :meth:`stage_states` and :meth:`stage_inverse`; this class defines them for two stages.
     """
 
@@ -34,7 +34,7 @@ class TriangularModel(ABC):
     stage1: Stage1Map
     stages: int = 2
     #: whether the stage hooks also take columns, states of shape (n, copies), giving per column
-    #: the values of one vector bitwise (:mod:`flatloops.columns`; batched runs rely on it)
+    #: the values of one vector bitwise (:mod:`flatloops.method.columns`; batched runs rely on it)
     columns: bool = False
 
     def same_as(self, other: TriangularModel) -> bool:

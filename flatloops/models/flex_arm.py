@@ -5,7 +5,7 @@ links' dynamics from Pinocchio, built from the same MJCF file as the plant.
 
     M(q) \ddot q + C(q, \dot q)\dot q + G(q) = K(\theta - q), \qquad J\ddot\theta + K(\theta - q) = u
 
-In the triangular form of the successive loops (:func:`flatloops.loops.successive_loops`),
+In the triangular form of the successive loops (:func:`flatloops.method.loops.successive_loops`),
 :math:`x_1 = q`, :math:`x_2 = \dot q`, :math:`x_3 = \theta`, :math:`x_4 = \dot\theta`:
 
 =====  ==========================================  ===================
@@ -36,9 +36,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from flatloops.columns import per_copy
 from flatloops.errors import InvalidParameter
-from flatloops.kinematics import Identity
+from flatloops.method.columns import per_copy
+from flatloops.method.kinematics import Identity
 from flatloops.models.rnea_jets import rnea_jets
 
 LINK_JOINTS = ("shoulder", "elbow", "wrist")
@@ -56,7 +56,7 @@ class FlexArmModel:
     stages = 4
     input_method = "four-stage successive loops, RNEA jets"
     #: the hooks also take columns, states (2n, copies): Pinocchio and the jets once per copy,
-    #: the rest elementwise (flatloops.columns)
+    #: the rest elementwise (flatloops.method.columns)
     columns = True
 
     def __init__(self, mjcf: str | Path, stiffness, rotor_inertia):

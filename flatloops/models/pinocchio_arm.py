@@ -9,7 +9,7 @@ Paper Eq. 36-37 with :math:`x_{13} = q`, :math:`x_{46} = \dot q`:
 :math:`M^{-1}` from ``pinocchio.computeMinverse`` and :math:`C + G` from
 ``pinocchio.nonLinearEffects`` (for the planar arm :math:`G = 0`; for UR5 and Panda gravity
 acts). :math:`u = g^{-1}(a - f)` equals :math:`M a + C + G`, which ``pinocchio.rnea`` returns
-in one pass: :meth:`input_for` uses it, and a test holds it to the literal
+in one pass: :meth:`PinocchioArm.input_for` uses it, and a test holds it to the literal
 :math:`g^{-1}(a - f)` to round-off.
 """
 
@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from flatloops.columns import per_copy
-from flatloops.kinematics import Identity
+from flatloops.method.columns import per_copy
+from flatloops.method.kinematics import Identity
 from flatloops.models.base import TriangularModel
 
 

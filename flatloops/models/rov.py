@@ -9,13 +9,13 @@ r"""The BlueROV2 Heavy in six degrees of freedom as the controller sees it (Foss
 with :math:`x_{13} = \eta = (x, y, z, \phi, \theta, \psi)` [m, rad] (NED, Euler zyx),
 :math:`x_{46} = \nu = (u, v, w, p, q, r)` [m/s, rad/s] (body FRD), :math:`u` the eight thrusts
 [N] and :math:`\tau` the generalized force [N, N m] (:mod:`flatloops.plants.rov_hydrodynamics`
-for the terms). Stage 1 is :class:`~flatloops.attitude.EulerKinematics`; stage 2 the
+for the terms). Stage 1 is :class:`~flatloops.method.attitude.EulerKinematics`; stage 2 the
 generalized force through the diagonal inertia, and the thrusts from an allocation
-(:mod:`flatloops.allocation`): :meth:`input_for` is :math:`u = \mathrm{alloc}(M a - M f)`, so
+(:mod:`flatloops.method.allocation`): :meth:`ROVModel.input_for` is :math:`u = \mathrm{alloc}(M a - M f)`, so
 every law written for :math:`u = g^{-1}(a - f)` runs on this vehicle unchanged, and
-:meth:`allocate` turns any generalized force into thrusts (the PD's).
+:meth:`ROVModel.allocate` turns any generalized force into thrusts (the PD's).
 
-Built from its own :class:`~flatloops.rov_parameters.ROVParameters`, never from the plant: it
+Built from its own :class:`~flatloops.parameters.rov.ROVParameters`, never from the plant: it
 knows no current, no wave force and no thruster failure.
 """
 
@@ -25,11 +25,11 @@ import copy
 
 import numpy as np
 
-from flatloops.allocation import Allocation, make_allocation
-from flatloops.attitude import EulerKinematics
-from flatloops.columns import cos_sin, matvec
+from flatloops.method.allocation import Allocation, make_allocation
+from flatloops.method.attitude import EulerKinematics
+from flatloops.method.columns import cos_sin, matvec
 from flatloops.models.base import TriangularModel
-from flatloops.rov_parameters import (
+from flatloops.parameters.rov import (
     BLUEROV2_HEAVY_6DOF,
     THRUST_LIMIT,
     THRUSTERS,

@@ -24,7 +24,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from flatloops.io import temporary_path
+from flatloops.util.io import temporary_path
 
 FLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
 _SOURCES = Path(__file__).resolve().parent

@@ -8,7 +8,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from flatloops.paths import asset_path
+from flatloops.parameters.mjcf import asset_path
 from flatloops.plants.serial import PAYLOAD_RADIUS, SerialArmPlant, SerialArmSpec, build_model
 
 ASSET = "planar_arm.xml"

@@ -16,9 +16,9 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from flatloops.auv_parameters import BLUEROV2_HEAVY, AUVParameters
-from flatloops.columns import cos_sin
-from flatloops.paths import asset_path
+from flatloops.method.columns import cos_sin
+from flatloops.parameters.auv import BLUEROV2_HEAVY, AUVParameters
+from flatloops.parameters.mjcf import asset_path
 from flatloops.plants import callbacks, native_hydrodynamics
 from flatloops.plants.base import MujocoPlant, load_model
 from flatloops.plants.hydrodynamics import HeaveParameters, Hydrodynamics
@@ -37,8 +37,9 @@ class AUVPlant(MujocoPlant):
         buoyancy: False switches buoyancy off (the hull sinks).
         hydrodynamics: False leaves the bare rigid body (for tests that show what the callback does).
         model: compiled model; default: the ``auv.xml`` asset.
-        ctrl_limits: thrust saturation |Fu|, |Fv| [N], |Fr| [N m] (MuJoCo ctrlrange).
-        current, external_force: environmental disturbances (see :class:`Hydrodynamics`).
+        ctrl_limits: thrust saturation ``|Fu|``, ``|Fv|`` [N], ``|Fr|`` [N m] (MuJoCo ctrlrange).
+        current, external_force: environmental disturbances (see
+            :class:`~flatloops.plants.hydrodynamics.Hydrodynamics`).
     """
 
     def __init__(self, params: AUVParameters = BLUEROV2_HEAVY, heave: HeaveParameters | None = None,

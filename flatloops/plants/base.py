@@ -68,7 +68,7 @@ class MujocoPlant:
         model: the compiled MuJoCo model (its actuator ranges may be changed).
         joints: names of the joints whose positions and velocities make the measured state.
         actuators: names of the actuators, in the order of the control vector.
-        ctrl_limits: symmetric actuator limits |u_i| <= limit_i enforced by MuJoCo's ctrlrange
+        ctrl_limits: symmetric actuator limits ``|u_i| <= limit_i`` enforced by MuJoCo's ctrlrange
             (saturation the controller does not know of); None: unlimited.
     """
 

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from flatloops.errors import InvalidParameter
-from flatloops.paths import asset_path
+from flatloops.parameters.mjcf import asset_path
 from flatloops.plants.serial import SerialArmPlant, SerialArmSpec, build_model
 
 ASSET = "flex_arm.xml"

@@ -33,8 +33,8 @@ from dataclasses import dataclass, fields
 
 import mujoco
 
-from flatloops.auv_parameters import AUVParameters
 from flatloops.errors import InvalidParameter
+from flatloops.parameters.auv import AUVParameters
 
 
 @dataclass(frozen=True)
@@ -83,7 +83,7 @@ class Sinusoids:
 
 
 class Hydrodynamics:
-    """The passive-force callback of one AUV model (see the module docstring).
+    r"""The passive-force callback of one AUV model (see the module docstring).
 
     Args:
         model: the compiled ``auv.xml`` (it is kept, so its address stays this model's).

@@ -54,7 +54,8 @@ def library() -> ctypes.CDLL | None:
 
 
 def layout(hydro) -> list[float] | None:
-    """The numeric field's contents for ``hydro`` (a :class:`Hydrodynamics`), in the C file's
+    """The numeric field's contents for ``hydro`` (a
+    :class:`~flatloops.plants.hydrodynamics.Hydrodynamics`), in the C file's
     order; None when its external force cannot be expressed (not None and not
     :class:`Sinusoids`)."""
     force = hydro.external_force

@@ -28,7 +28,8 @@ def library() -> ctypes.CDLL | None:
 
 
 def layout(hydro) -> list[float]:
-    """The numeric field's contents for ``hydro`` (a :class:`ROVHydrodynamics`), in the C file's
+    """The numeric field's contents for ``hydro`` (a
+    :class:`~flatloops.plants.rov_hydrodynamics.ROVHydrodynamics`), in the C file's
     order."""
     mass, inertia, added, lin, quad, weight, buoyancy, rb, diag = hydro._constants
     values = [float(LAYOUT), hydro.qpos_adr, hydro.dof_adr, *hydro.actuators,

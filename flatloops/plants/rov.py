@@ -19,8 +19,9 @@ import math
 import mujoco
 import numpy as np
 
-from flatloops.attitude import euler_from_quaternion, quaternion_from_euler, rotation, rotation_entries
-from flatloops.paths import asset_path
+from flatloops.method.attitude import euler_from_quaternion, quaternion_from_euler, rotation, rotation_entries
+from flatloops.parameters.mjcf import asset_path
+from flatloops.parameters.rov import BLUEROV2_HEAVY_6DOF, ROVParameters
 from flatloops.plants import callbacks, native_rov
 from flatloops.plants.base import MujocoPlant, load_model
 from flatloops.plants.rov_hydrodynamics import (
@@ -30,7 +31,6 @@ from flatloops.plants.rov_hydrodynamics import (
     Waves,
     model_thrusters,
 )
-from flatloops.rov_parameters import BLUEROV2_HEAVY_6DOF, ROVParameters
 
 ASSET = "rov.xml"
 LENGTH, BEAM, HEIGHT = 0.457, 0.575, 0.254  # frame [m]

@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import mujoco
 
 from flatloops.errors import InvalidParameter
-from flatloops.rov_parameters import THRUSTERS, ROVParameters, allocation_matrix
+from flatloops.parameters.rov import THRUSTERS, ROVParameters, allocation_matrix
 
 ACTUATORS = tuple(f"T{i + 1}" for i in range(THRUSTERS))
 
@@ -103,8 +103,8 @@ def model_thrusters(model: mujoco.MjModel) -> tuple[list[tuple[float, ...]], lis
 
 
 def model_allocation(model: mujoco.MjModel) -> tuple[tuple[float, ...], ...]:
-    """The allocation matrix as MuJoCo applies it (:func:`~flatloops.rov_parameters.
-    allocation_matrix` of the compiled model's thrusters)."""
+    """The allocation matrix as MuJoCo applies it
+    (:func:`~flatloops.parameters.rov.allocation_matrix` of the compiled model's thrusters)."""
     return allocation_matrix(*model_thrusters(model))
 
 

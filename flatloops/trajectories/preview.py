@@ -1,9 +1,10 @@
 r"""The whole reference of a run, for controllers that plan: ``setup.reference``.
 
 ``setup.reference(t)`` is the reference :math:`(x_{13}^d, \dot x_{13}^d, \ddot x_{13}^d, ...)`
-at any time ``t`` [s] in ``[0, setup.reference.duration]``: a :class:`~flatloops.trajectories.
-Reference` of vectors (shape (n,)) for one time, of arrays (shape (len(t), n)) for an array of
-times. It is analytic (the trajectory's own formulas, as every sample a run uses), and **bitwise**
+at any time ``t`` [s] in ``[0, setup.reference.duration]``: a
+:class:`~flatloops.trajectories.Reference` of vectors (shape (n,)) for one time, of arrays
+(shape (len(t), n)) for an array of times. It is analytic (the trajectory's own formulas, as
+every sample a run uses), and **bitwise**
 the sample ``step`` receives at each control instant: a time that is a control instant of the
 run is answered from the run's own samples, any other time by the trajectory.
 

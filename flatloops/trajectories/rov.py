@@ -1,7 +1,7 @@
 """The eight references of the six-degree-of-freedom ROV: (x, y, z, phi, theta, psi) in the NED
 world frame [m, rad] (z is the depth, down), Euler zyx angles. Each starts from rest at an offset
 from its reference, 5 m deep. Every heading stays within +-(pi - 0.5) rad and every pitch within
-+-75 deg (:func:`flatloops.attitude.check_attitude` refuses any other)."""
++-75 deg (:func:`flatloops.method.attitude.check_attitude` refuses any other)."""
 
 from __future__ import annotations
 

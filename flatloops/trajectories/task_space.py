@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from flatloops.robots import robot_urdf
+from flatloops.parameters.robots import robot_urdf
 from flatloops.trajectories.base import Reference
 from flatloops.trajectories.joint_space import UR5_TRAJECTORIES, JointSpace
 

@@ -20,7 +20,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from flatloops.columns import cos_sin
+from flatloops.method.columns import cos_sin
 
 
 class Stage1Map(ABC):

@@ -24,8 +24,8 @@ import copy
 
 import numpy as np
 
-from flatloops.columns import matvec
 from flatloops.errors import InvalidParameter
+from flatloops.method.columns import matvec
 from flatloops.registry import Registry
 
 MOMENT_WEIGHT = 25.0  #: w of the QP's weight W on the moment rows [N^2 / (N m)^2]

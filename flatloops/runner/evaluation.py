@@ -1,52 +1,32 @@
-"""Rows of results: the cases of a matrix, one row per run, and :func:`evaluate`, the suite
-from Python.
+"""The cases of a comparison matrix, their rows (:mod:`flatloops.runner.rows`), and
+:func:`evaluate`, the suite from Python.
 
-A *case* is ``{"system", "controller", "scenario", "trajectory", "seed"}`` (``scenario`` joins
-composed scenarios with ``+``; ``controller`` is the label of the controller, e.g. ``flatness``
-or ``mypkg.ctrl:MyController``). A *row* is the case plus ``status``, ``metrics`` (the
-:class:`~flatloops.metrics.Metrics` as a dict, non-finite numbers as None; None when the run
-could not start), ``failure`` (the reason, or None), ``wall_time`` [s], ``compute`` (what the
-controller's steps cost, :func:`flatloops.compute_time.summary`; None when no step ran) and
-``provenance`` (the versions that made it, :mod:`flatloops.provenance`). ``wall_time`` and
-``compute`` are measurements of the machine (:data:`~flatloops.compute_time.TIMING_FIELDS`);
-every other field of a row is the same, bitwise, however and wherever the case is run. The command line's
-``suite`` writes these rows to ``results.jsonl``; :func:`evaluate` returns them.
+The command line's ``suite`` writes these rows to ``results.jsonl``; :func:`evaluate` returns
+them.
 """
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
 
-from flatloops.compute_time import summary as compute_summary
 from flatloops.controllers import ControllerSpec, resolve
 from flatloops.controllers.loading import case_source
-from flatloops.errors import FlatloopsError, InvalidParameter
-from flatloops.io import file_stem, finite_or_none
-from flatloops.provenance import provenance
+from flatloops.errors import InvalidParameter
+from flatloops.runner.rows import case_key, row_from
+from flatloops.runner.sim import DEFAULT_RATE, check_timing
 from flatloops.scenarios import applies, compose, is_random, parse_scenario, parse_scenario_list
-from flatloops.sim import DEFAULT_RATE, check_timing
 from flatloops.systems import SYSTEMS
-
-
-def case_key(case: dict) -> str:
-    """``system/controller/scenario/trajectory/seed``: a case's identity in a results file (a
-    sweep case adds its point, ``.../k1=5,payload_mass=0.1``)."""
-    key = f"{case['system']}/{case['controller']}/{case['scenario']}/{case['trajectory']}/{case['seed']}"
-    if "point" in case:
-        from flatloops.sweeps import point_key
-
-        key += "/" + point_key(case["point"])
-    return key
+from flatloops.util.io import finite_or_none
 
 
 def matrix(systems, controllers, scenarios, trajectories, seeds: int, params=None) -> list[dict]:
     """Every case; a random scenario gets seeds 0..seeds-1, the others seed 0.
 
-    ``controllers`` are labels (strings) or :class:`ControllerSpec`; a controller that declares
-    the systems it supports gets cases on those only. ``params``: controller parameters by name;
+    ``controllers`` are labels (strings) or :class:`~flatloops.controllers.ControllerSpec`; a
+    controller that declares the systems it supports gets cases on those only. ``params``:
+    controller parameters by name;
     each case gets (as ``params``) those its controller declares (specs only).
     """
     params = params or {}
@@ -79,14 +59,14 @@ def run_row(case: dict, duration: float | None = None, record_dir: str | Path | 
     A run that cannot start (a controller that fails to build or returns the wrong shape at
     t = 0) gives a row with status ``error`` and the reason, not an exception.
     """
-    from flatloops.case import run_case
+    from flatloops.runner.case import run_case
 
     spec = resolve(case_source(case) if controller is None else controller)
     return row_from(case, lambda: run_case(**case_arguments(case, duration, spec)), record_dir)
 
 
 def case_arguments(case: dict, duration: float | None = None, controller=None) -> dict:
-    """The keyword arguments of :func:`~flatloops.case.run_case` (and ``start_case``) for a
+    """The keyword arguments of :func:`~flatloops.runner.case.run_case` (and ``start_case``) for a
     suite case (with its ``settings``, if any: gains, rate, matching, as :func:`evaluate` gives)."""
     settings = case.get("settings", {})
     given = {k: settings[k] for k in ("k1", "k2", "k_more", "rate", "match") if k in settings}
@@ -104,42 +84,11 @@ def case_conditions(case: dict):
 
 def run_rows(cases: list[dict], duration: float | None = None,
              record_dir: str | Path | None = None) -> list[dict]:
-    """The rows of suite ``cases`` in batches (:func:`flatloops.batch_rows.run_rows`), equal to
+    """The rows of suite ``cases`` in batches (:func:`flatloops.runner.batch_rows.run_rows`), equal to
     :func:`run_row`'s but for ``wall_time``."""
-    from flatloops import batch_rows
+    from flatloops.runner import batch_rows
 
     return batch_rows.run_rows(cases, duration, case_arguments, record_dir)
-
-
-def row_from(case: dict, run, record_dir: str | Path | None = None) -> dict:
-    """The row of ``case`` from ``run()`` (which returns a :class:`~flatloops.case.CaseResult`),
-    timed, written as a recording into ``record_dir`` if given; a run that cannot start
-    (:class:`~flatloops.errors.FlatloopsError`) is a row with status ``error`` and the reason."""
-    started = time.perf_counter()
-    try:
-        result = run()
-    except FlatloopsError as exc:
-        return error_row(case, exc, time.perf_counter() - started)
-    return result_row(case, result, time.perf_counter() - started, record_dir)
-
-
-def error_row(case: dict, exc: Exception, wall_time: float) -> dict:
-    """The row of a case that could not start."""
-    return dict(case, status="error", metrics=None, failure=str(exc), wall_time=wall_time,
-                compute=None, provenance=provenance())
-
-
-def result_row(case: dict, result, wall_time: float, record_dir: str | Path | None = None) -> dict:
-    """The row of ``case`` from its :class:`~flatloops.case.CaseResult`, recorded into
-    ``record_dir`` if given."""
-    from flatloops.case import record_case
-
-    row = dict(case, status=result.run.status, metrics=result.metrics.as_dict(),
-               failure=str(result.run.failure) if result.run.failure else None, wall_time=wall_time,
-               compute=compute_summary(result.run.compute, result.run.period), provenance=provenance())
-    if record_dir is not None:
-        record_case(result, Path(record_dir) / (file_stem(case_key(case)) + ".rrd"))
-    return finite_or_none(row)
 
 
 def evaluate(controller, system: str = "arm", trajectories=None, scenarios=("nominal",), seeds: int = 1,
@@ -230,7 +179,7 @@ def _plain(settings: dict) -> dict:
 
 def _check_gains(system, settings: dict) -> None:
     """Refuse gains of the wrong length or sign for ``system`` (as ``--k1`` does)."""
-    from flatloops.gains import Gains
+    from flatloops.method.gains import Gains
 
     more = settings.get("k_more")
     if more is not None and len(more) != system.stages - 2:
@@ -244,14 +193,14 @@ def _check_gains(system, settings: dict) -> None:
 def _evaluation_task(cases: list[dict], duration, spec) -> list[dict]:
     from functools import partial
 
-    from flatloops import batch_rows
+    from flatloops.runner import batch_rows
 
     return batch_rows.run_rows(cases, duration, partial(case_arguments, controller=spec))
 
 
 def _run_evaluation(cases: list[dict], duration, spec, jobs: int) -> list[dict]:
     """The rows of ``cases`` in the suite's batches, on ``jobs`` processes, in order."""
-    from flatloops.batch_rows import plan
+    from flatloops.runner.batch_rows import plan
 
     tasks = plan(cases, duration, case_conditions)
     if jobs == 1 or len(tasks) == 1:

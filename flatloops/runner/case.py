@@ -15,11 +15,11 @@ import numpy as np
 
 from flatloops.controllers import Setup, resolve, system_info
 from flatloops.errors import InvalidParameter
-from flatloops.gains import Gains
-from flatloops.metrics import Metrics, compute_metrics
+from flatloops.method.gains import Gains
 from flatloops.plants.base import MujocoPlant
+from flatloops.runner.metrics import Metrics, compute_metrics
+from flatloops.runner.sim import DEFAULT_RATE, Noise, Run, control_times, simulate
 from flatloops.scenarios import Conditions, compose
-from flatloops.sim import DEFAULT_RATE, Noise, Run, control_times, simulate
 from flatloops.systems import SYSTEMS, System
 from flatloops.trajectories.base import Reference, Trajectory
 from flatloops.trajectories.preview import Preview
@@ -92,7 +92,7 @@ def run_case(
         params: the controller's own parameters by name (``{"boundary_layer": 0.1}``), checked
             against what it declares (:attr:`~flatloops.controllers.Controller.parameters`).
         conditions: perturbations beyond the named scenarios (a sweep's magnitudes,
-            :mod:`flatloops.sweeps`), composed with them.
+            :mod:`flatloops.runner.sweeps`), composed with them.
         physics_dt: the largest physics step [s] (shortened to divide the control period);
             default: the system's (:attr:`~flatloops.systems.System.physics_dt`).
 
@@ -111,7 +111,7 @@ def run_case(
 @dataclass
 class StartedCase:
     """A case with its plant, reference and controller built, ready to simulate (alone with
-    :func:`~flatloops.sim.simulate`, or with others in :func:`~flatloops.batch.simulate_batch`);
+    :func:`~flatloops.runner.sim.simulate`, or with others in :func:`~flatloops.runner.batch.simulate_batch`);
     :meth:`finish` turns its run into the :class:`CaseResult`. :func:`start_case` makes it."""
 
     system: System
@@ -234,7 +234,7 @@ def check_joint_limits(number: int, t: np.ndarray, p: np.ndarray, lower, upper, 
 def record_case(result: CaseResult, path: str | Path, summary: str = "",
                 recording_id: str | None = None) -> Path:
     """Write the Rerun recording of ``result`` to ``path``."""
-    from flatloops.record import SCENE_HZ, Scene, write_recording  # rerun loads only to record
+    from flatloops.runner.record import SCENE_HZ, Scene, write_recording  # rerun loads only to record
 
     run, plant = result.run, result.plant
     stride = max(1, round(run.rate / SCENE_HZ))

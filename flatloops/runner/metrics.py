@@ -17,7 +17,7 @@ Definitions (``Run`` samples at the control instants :math:`t_k`, period :math:`
   :math:`\\sum_k |u_k|^2 T` over the applied inputs;
 - ``tv_u`` [N m/s or N/s]: the total variation of the input per second over the steady part,
   :math:`\\sum_k \\|u_{k+1} - u_k\\|_1 / (t_{last} - t_{first})` (chattering: a smooth law
-  at the reference's own bandwidth gives a small value, switching gives ~ 2 |u| per period);
+  at the reference's own bandwidth gives a small value, switching gives ~ 2 ``|u|`` per period);
 - ``saturated``: the fraction of applied inputs with some axis at or beyond its actuator limit
   (``Run.u_limits``; 0 where the actuators are unlimited);
 - ``bias_e13`` [rad or m]: :math:`\\|\\overline{e_{13}}\\|_2`, the norm of the mean error over
@@ -53,12 +53,12 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from flatloops.sim import Run
+from flatloops.runner.sim import Run
 
-STEADY_AFTER = 3.0  # [s]
-SETTLING_BAND = 0.02
-V_ROUNDOFF = 1e-12
-FLOOR_BAND = 2.0
+STEADY_AFTER = 3.0  #: the default start of the steady part [s]
+SETTLING_BAND = 0.02  #: the settling band, a fraction of the initial error
+V_ROUNDOFF = 1e-12  #: a rise of V below this times V(0) is round-off
+FLOOR_BAND = 2.0  #: V counts as at its floor within this factor of it
 
 
 @dataclass(frozen=True)

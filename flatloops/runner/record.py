@@ -17,7 +17,7 @@ milliseconds per run. Entity paths, for system ``S`` with ``n`` axes:
   centre (AUV, ROV), as the paper's Figs. 11-18 b; the ROV's with an arrow per thruster
   (``S/scene/thrust``, 1 cm per newton) in its NED frame (z down);
 - ``S/summary``: the run's settings and metrics as a Markdown table, and the versions that made
-  it (``S/provenance`` holds them as JSON, :mod:`flatloops.provenance`).
+  it (``S/provenance`` holds them as JSON, :mod:`flatloops.util.provenance`).
 
 The file is written under a temporary name and renamed when complete, with Ctrl-C held off
 meanwhile, so the named file is always a whole recording.
@@ -35,13 +35,13 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from flatloops.interrupts import deferred_interrupt
-from flatloops.io import temporary_path
-from flatloops.provenance import describe, provenance
-from flatloops.sim import Run
+from flatloops.runner.sim import Run
+from flatloops.util.interrupts import deferred_interrupt
+from flatloops.util.io import temporary_path
+from flatloops.util.provenance import describe, provenance
 
 APP_ID = "flatloops"
-SCENE_HZ = 50.0
+SCENE_HZ = 50.0  #: the rate of the 3D scene in a recording [Hz]
 MEASURED = [31, 119, 180]  # blue, as the paper's figures
 SETPOINT = [214, 39, 40]  # red
 

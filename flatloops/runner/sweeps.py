@@ -6,7 +6,7 @@ quantity with its unit (a payload mass, a current speed, a noise level as a mult
 ``noise`` scenario's, a control rate, a delay), and the controller's own parameters
 (``Controller.parameters``: any other name, e.g. ``bandwidth`` of ``flatness-dob``). A sweep
 case is a suite case with scenario ``sweep`` and its ``point``; :func:`run_point` runs it
-through :func:`flatloops.case.run_case` (the point's magnitudes as
+through :func:`flatloops.runner.case.run_case` (the point's magnitudes as
 :class:`~flatloops.scenarios.Conditions`, its gains as the run's gains, its parameters and
 those held fixed as the controller's ``params``), and its row is the suite's row plus ``point``.
 """
@@ -71,6 +71,7 @@ def _current(system: str, value: float) -> Conditions:
     return Conditions({"current": (value, 0.0) if system == "auv" else (value, 0.0, 0.0)})
 
 
+#: the scenario magnitudes a sweep can vary, by name
 MAGNITUDES: Registry[str, Magnitude] = Registry("sweep magnitude")
 def _payload(system: str, value: float) -> Conditions:
     _manipulator("payload_mass", system)
@@ -136,11 +137,6 @@ def random_points(ranges: dict[str, tuple[float, float]], samples: int, seed: in
     return points
 
 
-def point_key(point: dict) -> str:
-    """``k1=5,payload_mass=0.1``: a point's part of its case key."""
-    return ",".join(f"{name}={point[name]:.12g}" for name in sorted(point))
-
-
 def sweep_cases(systems, controllers, points, trajectories, seeds: int, params=None) -> list[dict]:
     """Every (system, controller, point, trajectory, seed); seeds where the point has noise.
     ``params``: controller parameters held fixed; each case gets (as ``params``) those its
@@ -184,14 +180,14 @@ def parameters_of(case: dict) -> dict:
 def run_point(case: dict, duration: float | None = None, record_dir: str | Path | None = None) -> dict:
     """The row of one sweep case (the suite's row and ``point``); a case that cannot start (a
     magnitude that does not apply, a gain the controller refuses) is a row with status ``error``."""
-    from flatloops.case import run_case
-    from flatloops.evaluation import row_from
+    from flatloops.runner.case import run_case
+    from flatloops.runner.rows import row_from
 
     return row_from(case, lambda: run_case(**point_arguments(case, duration)), record_dir)
 
 
 def point_arguments(case: dict, duration: float | None = None) -> dict:
-    """The keyword arguments of :func:`~flatloops.case.run_case` for a sweep case (raises
+    """The keyword arguments of :func:`~flatloops.runner.case.run_case` for a sweep case (raises
     for a magnitude that does not apply to its system)."""
     point = case["point"]
     system = SYSTEMS.get(case["system"])
@@ -210,6 +206,6 @@ def point_conditions(case: dict) -> Conditions:
 def run_points(cases: list[dict], duration: float | None = None,
                record_dir: str | Path | None = None) -> list[dict]:
     """The rows of sweep ``cases`` in batches, equal to :func:`run_point`'s but for ``wall_time``."""
-    from flatloops import batch_rows
+    from flatloops.runner import batch_rows
 
     return batch_rows.run_rows(cases, duration, point_arguments, record_dir)

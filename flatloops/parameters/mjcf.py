@@ -18,7 +18,7 @@ def assets_dir() -> Path:
     spec = importlib.util.find_spec("flatloops.assets")
     if spec is not None and spec.submodule_search_locations:
         return Path(next(iter(spec.submodule_search_locations)))
-    return Path(__file__).resolve().parent.parent / "assets"
+    return Path(__file__).resolve().parents[2] / "assets"
 
 
 def asset_path(name: str) -> Path:

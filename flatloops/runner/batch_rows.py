@@ -1,14 +1,14 @@
 r"""Rows of many cases at once: the suite's and the sweep's cases in batches.
 
-:func:`run_rows` starts every case as :func:`~flatloops.case.run_case` would
-(:func:`~flatloops.case.start_case`), puts the cases that can step together in one
-:func:`~flatloops.batch.simulate_batch` (one system and controller class, the same control
+:func:`run_rows` starts every case as :func:`~flatloops.runner.case.run_case` would
+(:func:`~flatloops.runner.case.start_case`), puts the cases that can step together in one
+:func:`~flatloops.runner.batch.simulate_batch` (one system and controller class, the same control
 instants and delay, one MuJoCo data layout, at least :data:`MIN_COPIES` of them) and runs any
-other case alone. Each row equals the one of the one-run path (:func:`~flatloops.evaluation.run_row`,
-:func:`~flatloops.sweeps.run_point`) in every field but ``wall_time``, which for a batched case
+other case alone. Each row equals the one of the one-run path (:func:`~flatloops.runner.evaluation.run_row`,
+:func:`~flatloops.runner.sweeps.run_point`) in every field but ``wall_time``, which for a batched case
 is its share of the batch's time (the batch's time over its copies) plus its own start.
 
-:func:`plan` cuts a list of cases into such tasks for the executors (:mod:`bench.executors`):
+:func:`plan` cuts a list of cases into such tasks for the executors (``bench.executors``):
 cases of one system, controller, rate and delay, at most :func:`copies_per_task` a task (a
 memory bound: a 40-s AUV copy keeps about 3.5 MB of samples), the costliest first.
 """
@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from flatloops.batch import batchable, layout, simulate_batch
 from flatloops.controllers.vectorised import ColumnsMismatch
 from flatloops.errors import FlatloopsError
-from flatloops.sim import DEFAULT_RATE
+from flatloops.runner.batch import batchable, layout, simulate_batch
+from flatloops.runner.sim import DEFAULT_RATE
 
 #: below this many copies a batch is slower than running them one by one (``bench perf``)
 MIN_COPIES = 4
@@ -42,11 +42,11 @@ def run_rows(cases: list[dict], duration: float | None, arguments: Arguments,
              record_dir: str | Path | None = None, threads: int = 1,
              min_copies: int = MIN_COPIES) -> list[dict]:
     """The rows of ``cases``, in order (module docstring). ``arguments(case, duration)`` gives
-    the keyword arguments of :func:`~flatloops.case.start_case` for a case (it may raise
+    the keyword arguments of :func:`~flatloops.runner.case.start_case` for a case (it may raise
     :class:`~flatloops.errors.FlatloopsError`: an ``error`` row, as the one-run path gives);
     ``threads``: MuJoCo threads per batch."""
-    from flatloops.case import start_case
-    from flatloops.evaluation import error_row, result_row
+    from flatloops.runner.case import start_case
+    from flatloops.runner.rows import error_row, result_row
 
     rows: list[dict | None] = [None] * len(cases)
     groups: dict[tuple, list] = defaultdict(list)
@@ -96,8 +96,8 @@ def _simulate(members, threads: int, keep_states: bool):
 
 def simulate_started(started: list, threads: int = 1, keep_states: bool = False,
                      counts: dict | None = None):
-    """:func:`~flatloops.batch.simulate_batch` of cases started by
-    :func:`~flatloops.case.start_case` (alike: one system and controller class, the same
+    """:func:`~flatloops.runner.batch.simulate_batch` of cases started by
+    :func:`~flatloops.runner.case.start_case` (alike: one system and controller class, the same
     instants and delay): their runs, in order."""
     cases = [s.case for s in started]
     first = cases[0]
@@ -109,8 +109,8 @@ def simulate_started(started: list, threads: int = 1, keep_states: bool = False,
 
 
 def _alone(case: dict, duration, arguments: Arguments, record_dir) -> dict:
-    from flatloops.case import run_case
-    from flatloops.evaluation import row_from
+    from flatloops.runner.case import run_case
+    from flatloops.runner.rows import row_from
 
     def run():
         return run_case(**arguments(case, duration))

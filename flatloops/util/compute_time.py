@@ -7,7 +7,7 @@ physics or the records) with two clocks, read nested so that CPU <= wall:
 - **CPU**: :func:`time.thread_time`, the CPU time of the calling thread during the call [s]
   (work a controller hands to threads of its own shows in the wall time only).
 
-In a batch (:mod:`flatloops.batch`) a vectorised law (``columns = True``) is called once for all
+In a batch (:mod:`flatloops.runner.batch`) a vectorised law (``columns = True``) is called once for all
 copies: each copy is then given the call's time divided by the copies it served, and the row
 says ``amortised: true`` (a single run of that law costs more per step than its amortised
 share). A law batched copy by copy is timed copy by copy, as in a single run.

@@ -1,7 +1,7 @@
 r"""Arithmetic that serves one run or many at once, with the same bits per run.
 
 The laws and models are written for one run's vectors, shape (n,). A batch of runs
-(:mod:`flatloops.batch`) hands them the same vectors as columns, shape (n, copies): the copies
+(:mod:`flatloops.runner.batch`) hands them the same vectors as columns, shape (n, copies): the copies
 ride along a trailing axis, so that ``u, v, r = x46`` still unpacks the three components (now
 rows of ``copies`` values) and every elementwise operation is the one of the single run, value
 for value. Two kinds of operation are not elementwise, and are done here per copy with the very

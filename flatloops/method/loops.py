@@ -42,11 +42,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from flatloops.columns import squared_norm
-from flatloops.gains import Gains
-from flatloops.kinematics import Stage1Map
+from flatloops.method.columns import squared_norm
+from flatloops.method.gains import Gains
+from flatloops.method.kinematics import Stage1Map
 
-__all__ = ["Gains", "LoopsResult", "chain_gain_condition", "lyapunov", "lyapunov_gain_condition",
+__all__ = ["LoopsResult", "chain_gain_condition", "lyapunov", "lyapunov_gain_condition",
            "outer_loop", "successive_loops"]
 
 
@@ -63,7 +63,7 @@ def lyapunov(e13: np.ndarray, e46: np.ndarray) -> float:
     """:math:`V = \\tfrac12 (e_{13}^T e_{13} + e_{46}^T e_{46})` (paper Eq. 45, 60)."""
     if e13.ndim == 1:
         return 0.5 * (float(e13 @ e13) + float(e46 @ e46))
-    return 0.5 * (squared_norm(e13) + squared_norm(e46))  # per column (flatloops.columns)
+    return 0.5 * (squared_norm(e13) + squared_norm(e46))  # per column (flatloops.method.columns)
 
 
 def outer_loop(stage1: Stage1Map, k1: np.ndarray, x13, x46, p, v, a):
@@ -111,10 +111,12 @@ def successive_loops(model, gains, x13: np.ndarray, x46: np.ndarray, reference,
 
         \alpha_i = g_i^{-1}\big(\dot\alpha_{i-1} - f_i - K_i z_i\big), \qquad u = \alpha_n,
 
-    every :math:`\dot\alpha_{i-1}` analytic: the model's :meth:`stage_states` gives the jets of
-    the stage states (their derivatives along its own dynamics) and :meth:`stage_inverse` the jet
-    of :math:`\alpha_i` from the jet of the rate :math:`\dot\alpha_{i-1} - K_i z_i`. For two
-    stages this is Eq. 40-41 / 56-57 operation for operation.
+    every :math:`\dot\alpha_{i-1}` analytic: the model's
+    :meth:`~flatloops.models.TriangularModel.stage_states` gives the jets of the stage states
+    (their derivatives along its own dynamics) and
+    :meth:`~flatloops.models.TriangularModel.stage_inverse` the jet of :math:`\alpha_i` from the
+    jet of the rate :math:`\dot\alpha_{i-1} - K_i z_i`. For two stages this is Eq. 40-41 / 56-57
+    operation for operation.
 
     A *jet* is an array whose row k is the k-th time derivative; stage i (counted from 0) needs
     ``stages - i`` rows of its state and of :math:`\alpha_{i-1}`. Each stage is three array
@@ -122,8 +124,8 @@ def successive_loops(model, gains, x13: np.ndarray, x46: np.ndarray, reference,
 
     With ``backstepping`` the rate of stage i > 1 also has the cross term
     :math:`-g_{i-1}^T z_{i-1}` (the paper's Appendix, Eq. 66, for n stages; its jet from the
-    model's :meth:`coupling_transpose`), which makes :math:`\dot V = -\sum z_i^T K_i z_i` for
-    any gains.
+    model's :meth:`~flatloops.models.TriangularModel.coupling_transpose`), which makes
+    :math:`\dot V = -\sum z_i^T K_i z_i` for any gains.
 
     Args:
         model: a :class:`~flatloops.models.base.TriangularModel` (or any model with
@@ -132,7 +134,8 @@ def successive_loops(model, gains, x13: np.ndarray, x46: np.ndarray, reference,
             repeated over the rows of the stage's jet (``stages - i`` rows; cheaper per call).
         x13, x46: the measured configuration and velocity.
         reference: :math:`x_1^d` and its first ``stages`` time derivatives (rows).
-        states: the model's :meth:`stage_states` at ``(x13, x46)``, if the caller has them.
+        states: the model's :meth:`~flatloops.models.TriangularModel.stage_states` at
+            ``(x13, x46)``, if the caller has them.
         disturbance: an estimate :math:`\hat\sigma` of the lumped disturbance in the last
             stage's rate (:math:`\dot x_n = f_n + g_n u + \sigma`), subtracted from the rate
             that stage must follow, so that :math:`u = g_n^{-1}(\dot\alpha_{n-1} - f_n - K_n z_n

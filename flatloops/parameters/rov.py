@@ -43,7 +43,7 @@ THRUSTER_AXES = (
     (S, -S, 0.0), (S, S, 0.0), (-S, -S, 0.0), (-S, S, 0.0),
     (0.0, 0.0, -1.0), (0.0, 0.0, 1.0), (0.0, 0.0, 1.0), (0.0, 0.0, -1.0),
 )
-THRUST_LIMIT = 40.0  #: |f_i| <= 40 N (the thrust map of von Benzon et al.; T200 at 16 V: 51.5 / 40.2 N)
+THRUST_LIMIT = 40.0  #: ``|f_i| <= 40`` N (the thrust map of von Benzon et al.; T200 at 16 V: 51.5 / 40.2 N)
 THRUSTERS = 8
 
 

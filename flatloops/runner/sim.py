@@ -20,18 +20,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from flatloops import debug
-from flatloops.compute_time import ComputeLog, StepTimes
-from flatloops.controllers.base import ControlOutput, as_output
+from flatloops.controllers.output import ControlOutput, as_output
 from flatloops.errors import ControllerFailure, Divergence, InvalidParameter, RunFailure
 from flatloops.plants.base import MujocoPlant
 from flatloops.trajectories.base import Reference, Trajectory
+from flatloops.util import debug
+from flatloops.util.compute_time import ComputeLog, StepTimes
 
 _new = tuple.__new__
 
 DEFAULT_RATE = 1000.0  #: the control rate of a run unless told otherwise [Hz]
 
-#: V or |u|^2 beyond this counts as divergence (the run is lost long before).
+#: V or ``|u|^2`` beyond this counts as divergence (the run is lost long before).
 RUNAWAY = 1e16
 
 
@@ -67,7 +67,7 @@ class Run:
     u_limits: np.ndarray | None = None
     #: the scenario's constant input disturbance (added to every applied input), or None
     input_bias: np.ndarray | None = None
-    #: the time of each call of the controller's step (:mod:`flatloops.compute_time`), or None
+    #: the time of each call of the controller's step (:mod:`flatloops.util.compute_time`), or None
     #: where the runner did not call it (an environment's agent)
     compute: StepTimes | None = None
 

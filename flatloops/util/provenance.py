@@ -34,7 +34,7 @@ CODE = ("flatloops", "bench", "assets", "pyproject.toml")
 
 
 def _commit() -> str | None:
-    source = Path(__file__).resolve().parent.parent
+    source = Path(__file__).resolve().parents[2]
     git = ["git", "-C", str(source)]
     try:
         top = subprocess.run([*git, "rev-parse", "--show-toplevel"], capture_output=True, text=True,

@@ -18,12 +18,12 @@ from pathlib import Path
 from typing import NamedTuple
 
 from flatloops.errors import InvalidParameter
-from flatloops.io import write_json
-from flatloops.provenance import provenance
+from flatloops.util.io import write_json
+from flatloops.util.provenance import provenance
 
 RESULTS, MANIFEST = "results.jsonl", "suite.json"
 MANIFEST_FORMAT = "flatloops-suite/1"
-#: What every row has (see :mod:`flatloops.evaluation`).
+#: What every row has (see :mod:`flatloops.runner.evaluation`).
 ROW_KEYS = ("system", "controller", "scenario", "trajectory", "seed", "status", "metrics", "failure",
             "wall_time")
 
@@ -138,7 +138,7 @@ def load(folder: str | Path):
     try:
         import pandas as pd
     except ImportError:
-        raise InvalidParameter('flatloops.results.load needs pandas: pip install "flatloops[analysis]"'
+        raise InvalidParameter('flatloops.runner.results.load needs pandas: pip install "flatloops[analysis]"'
                                ) from None
     path = Path(folder)
     path = path / RESULTS if path.is_dir() else path
@@ -161,7 +161,7 @@ def load(folder: str | Path):
 
 
 def compute_columns(compute: dict | None) -> dict:
-    """A row's ``compute`` (:func:`flatloops.compute_time.summary`) as flat ``compute_NAME``
+    """A row's ``compute`` (:func:`flatloops.util.compute_time.summary`) as flat ``compute_NAME``
     columns; the solver's status counts as ``compute_solver_status`` (a JSON text)."""
     out = {}
     for name, value in (compute or {}).items():
@@ -178,7 +178,7 @@ def write_parquet(folder: str | Path, path: str | Path | None = None) -> Path:
     ``folder/results.parquet``), atomically (a temporary file beside it, renamed into place;
     stale ones from a killed writer are cleared as for every file flatloops writes). Needs pandas
     and pyarrow (``pip install "flatloops[analysis]"``)."""
-    from flatloops.io import temporary_path
+    from flatloops.util.io import temporary_path
 
     frame = load(folder)
     target = Path(path) if path is not None else Path(folder) / "results.parquet"

@@ -18,7 +18,7 @@ import tempfile
 from pathlib import Path
 
 from flatloops.errors import InvalidParameter
-from flatloops.interrupts import deferred_interrupt
+from flatloops.util.interrupts import deferred_interrupt
 
 
 def finite_or_none(value):

@@ -1,19 +1,19 @@
 r"""Many closed-loop runs of one system at once: the physics of every copy in
 :class:`mujoco.batch.Batch`, the controllers called once per control instant for all copies.
 
-:func:`simulate_batch` is :func:`flatloops.sim.simulate` for a list of runs that share the
+:func:`simulate_batch` is :func:`flatloops.runner.sim.simulate` for a list of runs that share the
 control instants (duration and rate), the delay and the state's layout, each with its own
 plant (its own model: mismatch, saturation, disturbances), reference, initial state, noise,
-input bias and controller. Copy i's :class:`~flatloops.sim.Run` is **bitwise equal** to the one
+input bias and controller. Copy i's :class:`~flatloops.runner.sim.Run` is **bitwise equal** to the one
 ``simulate`` returns for the same run (tested on every system, controller and scenario):
 
 - the physics: each copy keeps its own ``MjData`` (a persistent batch) on its plant's own
   ``MjModel`` (``Batch.set_models``; copies whose models are bitwise equal share one,
-  :func:`shared_models`), started from the state the plant's :meth:`reset` gives, so that
+  :func:`shared_models`), started from the state the plant's ``reset`` gives, so that
   MuJoCo's ``mj_step`` sees the same inputs as in a single run;
 - the loop: measurement (:meth:`~flatloops.plants.base.MujocoPlant.measure_rows`), noise, delay,
   input bias, the held disturbance, the divergence checks and the records are the
-  :class:`~flatloops.sim.Episode`'s, elementwise over a leading copies axis;
+  :class:`~flatloops.runner.sim.Episode`'s, elementwise over a leading copies axis;
 - the controllers: a class whose :meth:`~flatloops.controllers.Controller.batch` returns a
   vectorised form is called once for all copies (every built-in:
   :mod:`flatloops.controllers.vectorised`); any other is called copy by copy, each copy's own
@@ -37,15 +37,15 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from flatloops import debug
-from flatloops.compute_time import ComputeLog
-from flatloops.controllers.base import ControlOutput, LoopedBatch, as_output
-from flatloops.controllers.vectorised import ColumnsMismatch
+from flatloops.controllers.output import ControlOutput, as_output
+from flatloops.controllers.vectorised import ColumnsMismatch, LoopedBatch
 from flatloops.errors import ControllerFailure, Divergence, InvalidParameter, RunFailure
 from flatloops.plants import callbacks
 from flatloops.plants.base import MujocoPlant
-from flatloops.sim import RUNAWAY, Noise, Run, _why
+from flatloops.runner.sim import RUNAWAY, Noise, Run, _why
 from flatloops.trajectories.base import Reference
+from flatloops.util import debug
+from flatloops.util.compute_time import ComputeLog
 
 #: MjData fields a copy's state is carried in from its plant's reset
 STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart", "ctrl", "qfrc_applied", "xfrc_applied")
@@ -86,7 +86,7 @@ def shared_models(models: list[mujoco.MjModel]) -> list[mujoco.MjModel]:
 
 class BatchEpisode:
     """The runs of :func:`simulate_batch`, stepped one control instant at a time (the
-    :class:`~flatloops.sim.Episode` of many copies; arguments as there, one per copy)."""
+    :class:`~flatloops.runner.sim.Episode` of many copies; arguments as there, one per copy)."""
 
     def __init__(self, plants: list[MujocoPlant], references: list[Reference], t: np.ndarray, rate: float,
                  n: int, initial_states, noises, delay: int, labels, input_biases, nthread: int = 1,
@@ -145,7 +145,7 @@ class BatchEpisode:
             self.x46_star, self.x46_star_dot = (np.full((copies, size, n), np.nan) for _ in range(2))
             self.estimates: list[dict] = [{} for _ in range(copies)]
         self.samples = np.zeros(copies, int)  #: samples recorded per copy
-        self.compute = ComputeLog(size, copies)  #: the step times (:mod:`flatloops.compute_time`)
+        self.compute = ComputeLog(size, copies)  #: the step times (:mod:`flatloops.util.compute_time`)
         self.status = ["ok"] * copies
         self.failures: list[RunFailure | None] = [None] * copies
         self.active = np.arange(copies)  #: the copies still running
@@ -334,7 +334,7 @@ class BatchEpisode:
 
     # -- results ---------------------------------------------------------------------------
     def run(self, i: int) -> Run:
-        """Copy i's :class:`~flatloops.sim.Run` (without the states unless ``keep_states``)."""
+        """Copy i's :class:`~flatloops.runner.sim.Run` (without the states unless ``keep_states``)."""
         s = slice(0, int(self.samples[i]))
         ref = self._ref_fields
         r = self._ref_of[i]
@@ -365,8 +365,8 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
                    labels=None, input_biases=None, nthread: int = 1, keep_states: bool = False,
                    counts: dict | None = None) -> list[Run]:
     """Run ``controllers[i]`` on ``plants[i]`` along ``references[i]`` (sampled at ``t``) for
-    every copy i at once; the :class:`~flatloops.sim.Run` of each, bitwise equal to
-    :func:`~flatloops.sim.simulate`'s (module docstring). All controllers are of one class.
+    every copy i at once; the :class:`~flatloops.runner.sim.Run` of each, bitwise equal to
+    :func:`~flatloops.runner.sim.simulate`'s (module docstring). All controllers are of one class.
     ``counts``, if given, gets how many instants the law ran ``vectorised`` and ``alone``
     (copy by copy)."""
     copies = len(plants)

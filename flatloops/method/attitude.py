@@ -29,12 +29,12 @@ import math
 
 import numpy as np
 
-from flatloops.columns import cos_sin
 from flatloops.errors import InvalidParameter
-from flatloops.kinematics import Stage1Map
+from flatloops.method.columns import cos_sin
+from flatloops.method.kinematics import Stage1Map
 
-PITCH_LIMIT = math.radians(75.0)  #: the largest |pitch| of a reference [rad] (T is singular at 90 deg)
-HEADING_LIMIT = math.pi - 0.5  #: the largest |heading| of a reference [rad] (no wrap near +-pi)
+PITCH_LIMIT = math.radians(75.0)  #: the largest ``|pitch|`` of a reference [rad] (T is singular at 90 deg)
+HEADING_LIMIT = math.pi - 0.5  #: the largest ``|heading|`` of a reference [rad] (no wrap near +-pi)
 
 
 def rotation(phi: float, theta: float, psi: float) -> np.ndarray:
@@ -84,7 +84,7 @@ def check_attitude(number: int, t: np.ndarray, p: np.ndarray) -> None:
 def rotation_entries(phi, theta, psi):
     """The entries of R (row by row) and the sines and cosines ``(R, cf, sf, ct, st)``,
     elementwise: numbers for one run (``math``'s), arrays of one entry per copy for columns
-    (:mod:`flatloops.columns`)."""
+    (:mod:`flatloops.method.columns`)."""
     cf, sf = cos_sin(phi)
     ct, st = cos_sin(theta)
     cp, sp = cos_sin(psi)
