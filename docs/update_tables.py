@@ -1,12 +1,12 @@
-"""Rewrite what the README and the committed suites show from the committed rows.
+"""Rewrite what the documentation and the committed suites show from the committed rows.
 
-    python docs/update_readme.py
+    python docs/update_tables.py
 
-After regenerating a committed suite (``python -m bench suite ... --out docs/suite...``) or
+After regenerating a committed suite (``python -m bench suite ... --out results/suite...``) or
 changing how tables are made: each suite's ``leaderboard.md`` is rewritten from its rows
 (``bench.suite.board_text``, what the suite itself writes), and every generated block of the
-README (``<!-- NAME -->`` ... ``<!-- /NAME -->``) from the rows it shows. tests/test_readme.py
-fails whenever one of them is not what the code makes of the rows.
+documentation's pages and the README (``<!-- NAME -->`` ... ``<!-- /NAME -->``) from the rows it
+shows. tests/test_docs.py fails whenever one of them is not what the code makes of the rows.
 """
 
 from __future__ import annotations
@@ -18,10 +18,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from bench.leaderboard import compute_table, leaderboard, ratio_table  # noqa: E402
+from bench.leaderboard import compute_table, headline_table, leaderboard, ratio_table  # noqa: E402
 from bench.suite import board_text, read_rows  # noqa: E402
 
-SUITES = {name: REPO / "docs" / name for name in ("suite", "suite-robots", "suite-flex", "suite-mpc",
+SUITES = {name: REPO / "results" / name for name in ("suite", "suite-robots", "suite-flex", "suite-mpc",
                                                       "suite-rov")}
 
 
@@ -42,21 +42,30 @@ BLOCKS = {
     "leaderboard:rov": lambda: leaderboard(_rows("suite-rov")),
     "ratios:rov": lambda: ratio_table(_rows("suite-rov")),
     "compute:rov": lambda: compute_table(_rows("suite-rov")),
+    "headline": lambda: headline_table(_rows("suite", "suite-robots", "suite-flex", "suite-rov")),
 }
+
+
+#: the pages that hold generated blocks
+PAGES = [REPO / "README.md", *sorted((REPO / "docs").rglob("*.md"))]
 
 
 def main() -> None:
     for folder in SUITES.values():
         (folder / "leaderboard.md").write_text(board_text(read_rows(folder / "results.jsonl")))
-    readme = REPO / "README.md"
-    text = readme.read_text()
-    for name, make in BLOCKS.items():
-        pattern = re.compile(rf"(<!-- {re.escape(name)} -->\n)(.*?)(<!-- /{re.escape(name)} -->)", re.S)
-        if not pattern.search(text):
-            raise SystemExit(f"README has no {name} block")
-        body = make().strip()
-        text = pattern.sub(lambda m, body=body: m.group(1) + body + "\n" + m.group(3), text)
-    readme.write_text(text)
+    found = set()
+    for page in PAGES:
+        text = page.read_text()
+        for name, make in BLOCKS.items():
+            pattern = re.compile(rf"(<!-- {re.escape(name)} -->\n)(.*?)(<!-- /{re.escape(name)} -->)", re.S)
+            if pattern.search(text):
+                found.add(name)
+                body = make().strip()
+                text = pattern.sub(lambda m, body=body: m.group(1) + body + "\n" + m.group(3), text)
+        page.write_text(text)
+    missing = sorted(set(BLOCKS) - found)
+    if missing:
+        raise SystemExit(f"no page has the block(s) {', '.join(missing)}")
 
 
 if __name__ == "__main__":
