@@ -341,7 +341,8 @@ def test_the_commit_is_dirty_for_a_change_of_the_code_not_of_the_results(tmp_pat
         (tree / "README.md").write_text("changed\n")
         (tree / "results" / "suite" / "results.jsonl").unlink()
         assert commit() == head  # results and docs are not the code
-        (tree / "flatloops" / "metrics.py").write_text((tree / "flatloops" / "metrics.py").read_text() + "\n")
+        metrics = tree / "flatloops" / "runner" / "metrics.py"
+        metrics.write_text(metrics.read_text() + "\n")
         assert commit() == head + "-dirty"
     finally:
         subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(tree)],
