@@ -513,6 +513,9 @@ def _build_parser() -> tuple[_Parser, Registry]:
                       help="repetitions; the fastest counts (default: 3)")
     perf.add_argument("--systems", type=options.system_list, default=SYSTEMS.keys(), metavar="A,B",
                       help=f"comma-separated systems (default: {','.join(SYSTEMS.keys())})")
+    perf.add_argument("--envs", action="store_true",
+                      help="also measure the Gymnasium vector environment's steps per second (64 copies "
+                           "of the first system's) against SyncVectorEnv and Reacher-v5")
     perf.add_argument("--suite", action="store_true",
                       help="also run the default suite (batched) and print its wall time, steps per "
                            "second and peak memory")
@@ -531,8 +534,9 @@ def _build_parser() -> tuple[_Parser, Registry]:
     convergence = sub.add_parser(
         "convergence", help="each system's nominal error at its physics step, half and a quarter of it",
         description="Run flatness's nominal case of every trajectory at each system's physics step h, "
-                    "h/2 and h/4 and print the Markdown table of rms_e13 and its changes (the documentation's "
-                    "Physics step table). --check: exit 1 where halving h moves rms_e13 by 1 % or more.")
+                    "h/2 and h/4 and print the Markdown table of rms_e13 and its changes (the "
+                    "documentation's Physics step table). --check: exit 1 where halving h moves rms_e13 by "
+                    "1 % or more.")
     convergence.add_argument("--systems", type=options.system_list, default=SYSTEMS.keys(), metavar="A,B",
                              help=f"comma-separated systems (default: {','.join(SYSTEMS.keys())})")
     convergence.add_argument("--trajs", type=options.trajectory_range, default=None, metavar="1-8",

@@ -5,8 +5,8 @@ step h (:attr:`~flatloops.systems.System.physics_dt`), at h/2 and at h/4, and pr
 table of ``rms_e13`` with the relative change from h to h/2 and from h/2 to h/4 (relative to
 the finer value, or to :data:`ROUND_OFF` where the error is round-off). A system's
 default is converged when halving it moves ``rms_e13`` by less than :data:`TOLERANCE` on every
-trajectory; ``--check`` exits 1 where one does not. The documentation's Physics step table (docs/metrics.md) is this
-command's output.
+trajectory; ``--check`` exits 1 where one does not. The documentation's Physics step table
+(docs/metrics.md) is this command's output.
 """
 
 from __future__ import annotations

@@ -459,6 +459,10 @@ def main(args: argparse.Namespace) -> int:
         print("  each built-in controller's step [us] (and / flatness):")
         for label, seconds in costs.items():
             print(f"    {label:<48} {seconds * 1e6:8.2f}   ({seconds / costs['flatness']:.2f}x)")
+    if args.envs:
+        from bench.perf_envs import print_envs
+
+        print_envs(list(args.systems)[0], args.repeat)
     if args.suite:
         import shlex
 

@@ -1,7 +1,7 @@
 """Every plant's physics step is a measured choice: halving each system's default moves
 flatness's nominal error by less than 1 %, the undamped plants keep their energy to the
-documented tolerance there, --physics-dt refines the step, and the documentation's table (docs/metrics.md) is the
-command's output."""
+documented tolerance there, --physics-dt refines the step, and the documentation's table
+(docs/metrics.md) is the command's output."""
 
 from __future__ import annotations
 

@@ -26,6 +26,7 @@ def register_envs() -> list[str]:
         ids.append(env_id(system))
         if ids[-1] not in gymnasium.registry:
             gymnasium.register(id=ids[-1], entry_point="flatloops.envs.tracking:TrackingEnv",
+                               vector_entry_point="flatloops.envs.vector:TrackingVectorEnv",
                                kwargs={"system": name})
     return ids
 

@@ -94,6 +94,17 @@ class TrackingEnv(gym.Env):
         return self.case.setup(gains or sys_.default_gains(), match)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        case = self.case
+        self.episode = Episode(case.plant, case.reference, case.t, case.rate, self.system.n,
+                               case.trajectory.initial_state(), self.next_noise(seed), case.delay,
+                               label="agent", input_bias=case.input_bias)
+        return self._observe(), self._info()
+
+    def next_noise(self, seed: int | None = None) -> Noise | None:
+        """The measurement noise of the episode a reset with ``seed`` begins (Gymnasium's seeding
+        of :attr:`np_random` included): the noise seed is ``seed`` if given, else the
+        constructor's for the first episode, else drawn from :attr:`np_random`. None when the
+        scenario has no noise. (The vector environment begins its copies' episodes with it.)"""
         super().reset(seed=seed)
         if seed is not None:
             noise_seed = int(seed)
@@ -102,12 +113,12 @@ class TrackingEnv(gym.Env):
         else:
             noise_seed = int(self.np_random.integers(2**31))
         self._first = False
-        case = self.case
-        noise = Noise(*case.noise_std, seed=noise_seed) if case.noise_std else None
-        self.episode = Episode(case.plant, case.reference, case.t, case.rate, self.system.n,
-                               case.trajectory.initial_state(), noise, case.delay, label="agent",
-                               input_bias=case.input_bias)
-        return self._observe(), self._info()
+        return Noise(*self.case.noise_std, seed=noise_seed) if self.case.noise_std else None
+
+    def reward(self, e13: np.ndarray, u: np.ndarray) -> float:
+        """:math:`-(|e_{13}|^2 + w |u|^2)`: the reward of an action ``u`` taken with the true
+        tracking error ``e13``."""
+        return -(float(e13 @ e13) + self.effort_weight * float(u @ u))
 
     def step(self, action):
         episode = self.episode
@@ -116,8 +127,7 @@ class TrackingEnv(gym.Env):
         k = episode.k
         u = np.asarray(action, dtype=np.float64)
         going = episode.apply(ControlOutput(u))
-        e13 = episode.e13[k]
-        reward = -(float(e13 @ e13) + self.effort_weight * float(u @ u))
+        reward = self.reward(episode.e13[k], u)
         terminated = episode.status in ("diverged", "failed")
         truncated = not going and not terminated
         obs = self._observe() if going else self._last

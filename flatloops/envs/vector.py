@@ -1,0 +1,283 @@
+r"""Many benchmark cases as one Gymnasium vector environment, stepped on the batched path.
+
+``gymnasium.make_vec("flatloops/Arm-v0", num_envs=16, vectorization_mode="vector_entry_point",
+trajectory=[1, 2, 3, 4] * 4, scenario="noise", seed=0)`` builds :class:`TrackingVectorEnv`:
+``num_envs`` copies of :class:`~flatloops.envs.tracking.TrackingEnv`, each with its own
+trajectory, scenario and seed (a value for all, or a sequence of one per copy), whose physics
+steps in :class:`mujoco.batch.Batch` (:mod:`flatloops.runner.batch`, MuJoCo's C threads)
+instead of one copy at a time through Python.
+
+It is the single environment N times, to the bit: each copy's observations, rewards,
+terminations, truncations and ``info`` equal those of a :class:`TrackingEnv` of its case
+driven with the same actions (tested against Gymnasium's own ``SyncVectorEnv`` of single
+environments, on every system, noise and autoreset included). Autoreset is Gymnasium's default,
+``NEXT_STEP``: the ``step`` after a copy's episode ended resets that copy (its action is
+ignored; reward 0, no flags) and returns the first observation of its next episode. A seed
+given to :meth:`TrackingVectorEnv.reset` is ``seed + i`` for copy i (or a list of one per copy),
+as in ``SyncVectorEnv``.
+
+The copies share the control instants (duration and rate) and the input delay, as a batch must:
+scenarios that change them (``slow``) go in all copies or none. Copies whose episodes begin at
+the same step and whose MuJoCo models have one data layout step as one batch; a copy reset on
+its own (after a divergence) steps in a batch of its own, and copies that cannot be batched
+(a passive callback in Python, when the C callbacks cannot be compiled) step one by one through
+their own environment.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from flatloops.controllers import ControlOutput
+from flatloops.envs.tracking import TrackingEnv
+from flatloops.errors import InvalidParameter
+from flatloops.runner.batch import BatchEpisode, batchable, layout
+from flatloops.runner.case import DEFAULT_RATE
+from flatloops.runner.metrics import compute_metrics
+from flatloops.runner.sim import Episode
+
+
+def _per_copy(value, num_envs: int, name: str, scalar: type | tuple) -> list:
+    """``value`` for every copy: one value for all, or a sequence of ``num_envs``."""
+    if isinstance(value, scalar):
+        return [value] * num_envs
+    values = list(value)
+    if len(values) != num_envs:
+        raise InvalidParameter(f"{name} must be one value or {num_envs} (one per copy), got {len(values)}")
+    return values
+
+
+class TrackingVectorEnv(VectorEnv):
+    """``num_envs`` benchmark cases stepped together (see the module docstring).
+
+    Args:
+        num_envs: the number of copies, >= 1.
+        system: the system's name (every copy's).
+        trajectory: a trajectory number, or one per copy.
+        scenario: a scenario (``"mismatch+noise"``), or one per copy.
+        seed: the noise seed of each copy's first episode: one number (copy i gets
+            ``seed + i``) or one per copy.
+        duration, rate, effort_weight: as :class:`~flatloops.envs.tracking.TrackingEnv`'s.
+        nthread: MuJoCo's threads for the batch's physics (1: this thread).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 1, system: str = "arm", trajectory=3, scenario="nominal", seed=0,
+                 duration: float | None = None, rate: float = DEFAULT_RATE, effort_weight: float = 1e-6,
+                 nthread: int = 1):
+        if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
+            raise InvalidParameter(f"num_envs must be a whole number >= 1, got {num_envs!r}")
+        if not (isinstance(nthread, (int, np.integer)) and nthread >= 1):
+            raise InvalidParameter(f"nthread must be a whole number >= 1, got {nthread!r}")
+        trajectories = _per_copy(trajectory, num_envs, "trajectory", (int, np.integer))
+        scenarios = _per_copy(scenario, num_envs, "scenario", str)
+        if isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(num_envs)]
+        else:
+            seeds = _per_copy(seed, num_envs, "seed", ())
+        self.envs = [TrackingEnv(system, traj, scen, s, duration, rate, effort_weight)
+                     for traj, scen, s in zip(trajectories, scenarios, seeds, strict=True)]
+        first = self.envs[0].case
+        for i, env in enumerate(self.envs):
+            case = env.case
+            same = np.array_equal(case.t, first.t) and case.rate == first.rate and case.delay == first.delay
+            if not same:
+                raise InvalidParameter(
+                    f"copy {i} ({scenarios[i]!r}) has other control instants or delay than copy 0 "
+                    f"({scenarios[0]!r}): the copies of a vector environment step together, so a scenario "
+                    "that sets the rate (slow) must be in all of them or none")
+        self.num_envs = int(num_envs)
+        self.nthread = int(nthread)
+        self.system = self.envs[0].system
+        self.single_observation_space = self.envs[0].observation_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        lows = np.stack([env.action_space.low for env in self.envs])
+        highs = np.stack([env.action_space.high for env in self.envs])
+        #: the widest of the copies' action boxes (they differ where a copy saturates)
+        self.single_action_space = spaces.Box(lows.min(axis=0), highs.max(axis=0), dtype=np.float64)
+        self.action_space = spaces.Box(lows, highs, dtype=np.float64)  # each copy's own box, a row each
+        self._obs = np.zeros(self.observation_space.shape, dtype=np.float64)
+        self._groups: list[_Group] = []
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+
+    # -- Gymnasium's API ---------------------------------------------------------------------
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
+        """Begin every copy's episode; ``seed``: None, ``seed + i`` for copy i, or one per copy."""
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise InvalidParameter(f"reset needs one seed per copy ({self.num_envs}), got {len(seeds)}")
+        self._groups = []
+        infos = self._begin(list(range(self.num_envs)), seeds, {})
+        self._autoreset[:] = False
+        return self._obs.copy(), infos
+
+    def step(self, actions):
+        """One control instant of every copy (a row of ``actions`` each); copies whose episode
+        ended at the previous step begin their next one instead."""
+        actions = np.asarray(actions, dtype=np.float64)
+        if actions.shape != self.action_space.shape:
+            raise InvalidParameter(f"actions must have shape {self.action_space.shape} (copies, inputs), "
+                                   f"got {actions.shape}")
+        rewards = np.zeros(self.num_envs)
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        infos: dict = {}
+        restarting = [i for i in range(self.num_envs) if self._autoreset[i]]
+        for group in list(self._groups):
+            for i, (reward, term, trunc) in group.step(self, actions, infos).items():
+                rewards[i], terminated[i], truncated[i] = reward, term, trunc
+        self._groups = [g for g in self._groups if g.running]
+        if restarting:
+            infos = self._begin(restarting, [None] * len(restarting), infos)
+        self._autoreset = terminated | truncated
+        return self._obs.copy(), rewards, terminated, truncated, infos
+
+    def close_extras(self, **kwargs):
+        """Close every copy's plant."""
+        for env in self.envs:
+            env.close()
+
+    # -- the copies' episodes ----------------------------------------------------------------
+    def _begin(self, copies: list[int], seeds: list[int | None], infos: dict) -> dict:
+        """Begin the episodes of ``copies``; they step together where they can (one data layout,
+        no Python callback). Their first observations go into ``self._obs``, their infos into
+        ``infos``."""
+        noises = {i: self.envs[i].next_noise(s) for i, s in zip(copies, seeds, strict=True)}
+        by_layout: dict[tuple, list[int]] = {}
+        for i in copies:
+            by_layout.setdefault(layout(self.envs[i].case.plant.model), []).append(i)
+        for members in by_layout.values():
+            plants = [self.envs[i].case.plant for i in members]
+            group = (_Batch if batchable(plants) else _OneByOne)(self, members, noises)
+            self._groups.append(group)
+            infos = group.observe(self, infos)
+        return infos
+
+
+def _put(vec: VectorEnv, infos: dict, key: str, rows: np.ndarray, values) -> None:
+    """``infos[key][rows] = values`` with its mask ``infos["_" + key]``, arrays as Gymnasium's
+    ``VectorEnv._add_info`` makes them (a number: shape (copies,); an array: (copies, *shape);
+    anything else: an object array), for many copies at once."""
+    if key not in infos:
+        if isinstance(values, np.ndarray) and values.dtype != object:
+            infos[key] = np.zeros((vec.num_envs, *values.shape[1:]), dtype=values.dtype)
+        else:
+            infos[key] = np.full(vec.num_envs, fill_value=None, dtype=object)
+        infos["_" + key] = np.zeros(vec.num_envs, dtype=np.bool_)
+    infos[key][rows] = values
+    infos["_" + key][rows] = True
+
+
+class _Group:
+    """Copies whose episodes began together."""
+
+    running = True
+
+    def step(self, vec: TrackingVectorEnv, actions: np.ndarray, infos: dict) -> dict[int, tuple]:
+        """Step the running copies: ``{copy: (reward, terminated, truncated)}``, their infos
+        added to ``infos``."""
+        raise NotImplementedError
+
+    def observe(self, vec: TrackingVectorEnv, infos: dict) -> dict:
+        """Write the running copies' observations into ``vec._obs`` and their infos into
+        ``infos``; return ``infos``."""
+        raise NotImplementedError
+
+
+class _OneByOne(_Group):
+    """Copies stepped through their own :class:`TrackingEnv` (the single environment itself)."""
+
+    def __init__(self, vec: TrackingVectorEnv, members: list[int], noises: dict):
+        self.members = list(members)
+        for i in self.members:
+            env = vec.envs[i]
+            case = env.case
+            env.episode = Episode(case.plant, case.reference, case.t, case.rate, env.system.n,
+                                  case.trajectory.initial_state(), noises[i], case.delay, label="agent",
+                                  input_bias=case.input_bias)
+
+    def observe(self, vec, infos):
+        for i in self.members:
+            vec._obs[i] = vec.envs[i]._observe()
+            infos = vec._add_info(infos, vec.envs[i]._info(), i)
+        return infos
+
+    def step(self, vec, actions, infos):
+        out = {}
+        for i in list(self.members):
+            obs, reward, term, trunc, info = vec.envs[i].step(actions[i])
+            vec._obs[i] = obs
+            out[i] = (reward, term, trunc)
+            infos = vec._add_info(infos, info, i)
+            if term or trunc:
+                self.members.remove(i)
+        self.running = bool(self.members)
+        return out
+
+
+class _Batch(_Group):
+    """Copies stepped as one :class:`~flatloops.runner.batch.BatchEpisode`."""
+
+    def __init__(self, vec: TrackingVectorEnv, members: list[int], noises: dict):
+        self.members = np.array(members)
+        cases = [vec.envs[i].case for i in members]
+        first = cases[0]
+        self.episode = BatchEpisode([c.plant for c in cases], [c.reference for c in cases], first.t,
+                                    first.rate, vec.system.n, [c.trajectory.initial_state() for c in cases],
+                                    [noises[i] for i in members], first.delay, ["agent"] * len(members),
+                                    [c.input_bias for c in cases], nthread=vec.nthread, keep_states=True)
+        self._flat = slice(0, vec.system.n)
+
+    def observe(self, vec, infos):
+        episode = self.episode
+        t, x13, x46, ref = episode.observe()
+        true13, true46 = episode._true
+        rows = self.members[episode.active]
+        vec._obs[rows] = np.concatenate([x13, x46, *ref], axis=1)
+        _put(vec, infos, "t", rows, np.full(len(rows), float(t)))
+        _put(vec, infos, "x13", rows, true13)
+        _put(vec, infos, "x46", rows, true46)
+        _put(vec, infos, "e13", rows, true13[:, self._flat] - ref[0])
+        _put(vec, infos, "status", rows, np.full(len(rows), "ok", dtype=object))
+        return infos
+
+    def step(self, vec, actions, infos):
+        episode = self.episode
+        running = episode.active.copy()
+        k = episode.k
+        u = actions[self.members[running]]
+        going = episode.apply(ControlOutput(u))
+        if going:
+            infos = self.observe(vec, infos)
+        still = set(episode.active.tolist())
+        out = {}
+        for j, local in enumerate(running.tolist()):
+            i = int(self.members[local])
+            env = vec.envs[i]
+            reward = env.reward(episode.e13[local, k], u[j])
+            status = episode.status[local]
+            term = status in ("diverged", "failed")
+            ended = local not in still
+            out[i] = (reward, term, ended and not term)
+            if ended:  # the info of the instant last observed, and the benchmark's metrics
+                x13, x46 = episode.x13[local, k].copy(), episode.x46[local, k].copy()
+                p = episode._ref_fields[0][k, episode._ref_of[local]]
+                run = episode.run(local)
+                info = {"t": float(episode.t[k]), "x13": x13, "x46": x46, "e13": x13[self._flat] - p,
+                        "status": status,
+                        "metrics": compute_metrics(run, env.system.steady_after).as_dict(),
+                        "failure": str(run.failure) if run.failure else None}
+                infos = vec._add_info(infos, info, i)
+        self.running = bool(len(episode.active))
+        return out
