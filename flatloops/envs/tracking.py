@@ -102,8 +102,8 @@ class TrackingEnv(gym.Env):
 
     def next_noise(self, seed: int | None = None) -> Noise | None:
         """The measurement noise of the episode a reset with ``seed`` begins (Gymnasium's seeding
-        of :attr:`np_random` included): the noise seed is ``seed`` if given, else the
-        constructor's for the first episode, else drawn from :attr:`np_random`. None when the
+        of ``np_random`` included): the noise seed is ``seed`` if given, else the
+        constructor's for the first episode, else drawn from ``np_random``. None when the
         scenario has no noise. (The vector environment begins its copies' episodes with it.)"""
         super().reset(seed=seed)
         if seed is not None:
