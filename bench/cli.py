@@ -87,6 +87,12 @@ def _add_run_options(p: argparse.ArgumentParser, system: System) -> None:
     p.add_argument("--json", metavar="PATH", type=options.path("--json"),
                    help="metrics as JSON (default: the recording's path with .json)")
     p.add_argument("--no-record", action="store_true", help="write no Rerun recording")
+    p.add_argument("--video", metavar="PATH.mp4", type=options.path("--video"),
+                   help="also draw the run with MuJoCo's renderer into an MP4 (needs the video extra: "
+                        "pip install \"flatloops[video]\"; without it, a folder of PNG frames at PATH "
+                        "without .mp4)")
+    p.add_argument("--fps", type=options.positive("--fps", "[1/s]"), default=30.0, metavar="N",
+                   help="frames per second of --video (1-240; default: 30)")
     p.add_argument("--check", action="store_true",
                    help="exit 1 when a metric exceeds its CI threshold in bench/thresholds.json")
     p.add_argument("--controller", default="flatness", type=options.controller_name, metavar="NAME",
@@ -255,6 +261,11 @@ def _run(args: argparse.Namespace, system: System) -> int:
     if not args.no_record:
         ensure_writable(out, "--out")
     ensure_writable(json_path, "--json")
+    if args.video is not None:
+        from flatloops.runner.render import check_fps
+
+        ensure_writable(args.video, "--video")
+        check_fps(args.fps)
     control_times(duration, rate_used, system.n)  # refuse a run beyond the memory budget now
     print(f"{system.name} trajectory {number}: simulating {duration:g} s at {rate_used:g} Hz ...",
           file=sys.stderr, flush=True)
@@ -298,6 +309,10 @@ def _run(args: argparse.Namespace, system: System) -> int:
             "compute": compute_summary(result.run.compute, result.run.period),
             "provenance": provenance(),
         })
+    if args.video is not None:
+        from flatloops.runner.render import write_video
+
+        print(f"video: {write_video(result.plant, result.run, args.video, fps=args.fps)}")
     if not args.no_record:
         print(f"recording: {out}  (open with: rerun {out})")
     print(f"metrics: {json_path}")

@@ -9,9 +9,14 @@ from pathlib import Path
 
 import pytest
 
-from flatloops.parameters.mjcf import asset_path
-from flatloops.runner.case import run_case
-from flatloops.systems import SYSTEMS
+# Offscreen rendering (tests/test_render.py) without a display: MuJoCo picks its OpenGL backend
+# when it is imported, so before flatloops imports it; EGL is Mesa's (what .ci/run installs).
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"
+
+from flatloops.parameters.mjcf import asset_path  # noqa: E402
+from flatloops.runner.case import run_case  # noqa: E402
+from flatloops.systems import SYSTEMS  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 

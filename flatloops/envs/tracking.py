@@ -61,12 +61,20 @@ class TrackingEnv(gym.Env):
         duration: episode length [s] (default: the system's).
         rate: control rate [Hz] (a scenario such as ``slow`` replaces it).
         effort_weight: w in the reward.
+        render_mode: ``"rgb_array"``: :meth:`render` returns the plant drawn by MuJoCo's
+            renderer (:class:`~flatloops.runner.render.PlantRenderer`, with the reference
+            marked), ``width`` x ``height`` pixels; None: no rendering.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(self, system: str = "arm", trajectory: int = 3, scenario="nominal", seed: int = 0,
-                 duration: float | None = None, rate: float = DEFAULT_RATE, effort_weight: float = 1e-6):
+                 duration: float | None = None, rate: float = DEFAULT_RATE, effort_weight: float = 1e-6,
+                 render_mode: str | None = None, width: int = 480, height: int = 360):
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise InvalidParameter(f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                                   f"got {render_mode!r}")
+        self.render_mode, self._frame_size, self._renderer = render_mode, (width, height), None
         self.system = SYSTEMS.get(system)
         if not (isinstance(seed, (int, np.integer)) and seed >= 0):
             raise InvalidParameter(f"seed must be a whole number >= 0, got {seed!r}")
@@ -148,6 +156,29 @@ class TrackingEnv(gym.Env):
         return {"t": float(self.case.t[k]), "x13": x13, "x46": x46, "e13": e13,
                 "status": self.episode.status}
 
+    def render(self):
+        """The current state as an RGB image (height, width, 3), uint8, the reference marked;
+        None unless ``render_mode="rgb_array"``. Needs an OpenGL context (``MUJOCO_GL=egl`` on a
+        machine without a display)."""
+        if self.render_mode is None:
+            return None
+        if self.episode is None:
+            raise RuntimeError("render() before reset(): there is no state to draw")
+        return self.draw(self.episode.true_state()[0])
+
+    def draw(self, k: int):
+        """The plant's current state with the reference of control instant ``k`` marked, as an
+        RGB image (what :meth:`render` returns)."""
+        if self._renderer is None:
+            from flatloops.runner.render import PlantRenderer
+
+            self._renderer = PlantRenderer(self.case.plant, *self._frame_size)
+        renderer = self._renderer
+        return renderer.frame(renderer.reference_point(self.case.reference.p[k]))
+
     def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
         self.case.plant.close()
         super().close()

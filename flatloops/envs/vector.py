@@ -64,13 +64,15 @@ class TrackingVectorEnv(VectorEnv):
             ``seed + i``) or one per copy.
         duration, rate, effort_weight: as :class:`~flatloops.envs.tracking.TrackingEnv`'s.
         nthread: MuJoCo's threads for the batch's physics (1: this thread).
+        render_mode, width, height: as the single environment's; :meth:`render` returns one
+            frame per copy.
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(self, num_envs: int = 1, system: str = "arm", trajectory=3, scenario="nominal", seed=0,
                  duration: float | None = None, rate: float = DEFAULT_RATE, effort_weight: float = 1e-6,
-                 nthread: int = 1):
+                 nthread: int = 1, render_mode: str | None = None, width: int = 480, height: int = 360):
         if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
             raise InvalidParameter(f"num_envs must be a whole number >= 1, got {num_envs!r}")
         if not (isinstance(nthread, (int, np.integer)) and nthread >= 1):
@@ -81,8 +83,10 @@ class TrackingVectorEnv(VectorEnv):
             seeds = [int(seed) + i for i in range(num_envs)]
         else:
             seeds = _per_copy(seed, num_envs, "seed", ())
-        self.envs = [TrackingEnv(system, traj, scen, s, duration, rate, effort_weight)
+        self.envs = [TrackingEnv(system, traj, scen, s, duration, rate, effort_weight, render_mode, width,
+                                 height)
                      for traj, scen, s in zip(trajectories, scenarios, seeds, strict=True)]
+        self.render_mode = render_mode
         first = self.envs[0].case
         for i, env in enumerate(self.envs):
             case = env.case
@@ -143,6 +147,17 @@ class TrackingVectorEnv(VectorEnv):
         self._autoreset = terminated | truncated
         return self._obs.copy(), rewards, terminated, truncated, infos
 
+    def render(self):
+        """One frame per copy (a tuple), as each copy's single environment draws it; None
+        unless ``render_mode="rgb_array"``."""
+        if self.render_mode is None:
+            return None
+        instants = {}
+        for group in self._groups:
+            instants.update(group.sync())
+        return tuple(env.draw(instants.get(i, env.episode.true_state()[0] if env.episode else 0))
+                     for i, env in enumerate(self.envs))
+
     def close_extras(self, **kwargs):
         """Close every copy's plant."""
         for env in self.envs:
@@ -194,6 +209,11 @@ class _Group:
         ``infos``; return ``infos``."""
         raise NotImplementedError
 
+    def sync(self) -> dict[int, int]:
+        """Bring each copy's state into its plant's ``MjData`` (for drawing); return the copies'
+        instants last observed (those the group does not step through their own environment)."""
+        return {}
+
 
 class _OneByOne(_Group):
     """Copies stepped through their own :class:`TrackingEnv` (the single environment itself)."""
@@ -238,6 +258,12 @@ class _Batch(_Group):
                                     [noises[i] for i in members], first.delay, ["agent"] * len(members),
                                     [c.input_bias for c in cases], nthread=vec.nthread, keep_states=True)
         self._flat = slice(0, vec.system.n)
+
+    def sync(self):
+        episode = self.episode
+        episode.sync_plants()
+        observed = episode.k if len(episode.active) else episode.k - 1
+        return {int(i): observed for i in self.members}
 
     def observe(self, vec, infos):
         episode = self.episode
