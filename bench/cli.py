@@ -380,6 +380,12 @@ def _sweep_command(args: argparse.Namespace) -> int:
 
 
 
+def _tune_command(args: argparse.Namespace) -> int:
+    from bench.tune import run_tune
+
+    return run_tune(args)
+
+
 def _check_controller_command(args: argparse.Namespace) -> int:
     from flatloops.testing import check_controller
 
@@ -501,6 +507,61 @@ def _build_parser() -> tuple[_Parser, Registry]:
     sweep.add_argument("--no-batch", dest="batch", action="store_false",
                        help="run each case alone instead of in MuJoCo batches (same rows but wall_time)")
     commands.register("sweep", _sweep_command)
+    tune = sub.add_parser("tune", help="search a controller's gains and parameters with CMA-ES",
+                          description="Search a controller's gains (k1, k2, ...: one value for every axis) "
+                                      "and numeric parameters with CMA-ES (the cma library: pip install "
+                                      "\"flatloops[tune]\") on batched runs, minimising the median (or "
+                                      "CVaR) of rms_e13 over the tuning cases, a failed run counting as "
+                                      "1000; resumable; then the start and the best point on held-out "
+                                      "trajectories and seeds, and OUT/tune.json, tune.md, tune.png.")
+    tune.add_argument("--system", required=True, type=options.system_name, metavar="NAME",
+                      help=f"the system ({', '.join(SYSTEMS.keys())})")
+    tune.add_argument("--controller", default="flatness", type=options.controller_name, metavar="NAME",
+                      help="the controller (default: flatness), as elsewhere")
+    tune.add_argument("--params", required=True, metavar="A,B",
+                      help="the tuned names: gains k1, k2, ... and the controller's numeric parameters")
+    tune.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH",
+                      help="a tuned name's bounds, 0 < LOW < HIGH (default: its start / 10 to x 10)")
+    tune.add_argument("--start", action="append", default=[], metavar="NAME=V,...",
+                      help="the starting point (default: the system's gains, the parameters' defaults)")
+    tune.add_argument("--scenarios", type=options.scenario_list, default=["nominal"], metavar="A,B+C",
+                      help="scenarios of the tuning cases (default: nominal)")
+    tune.add_argument("--trajs", type=options.trajectory_range, default=[1, 2, 3, 4], metavar="RANGE",
+                      help="trajectories of the tuning cases (default: 1-4)")
+    tune.add_argument("--holdout-trajs", type=options.trajectory_range, default=None, metavar="RANGE",
+                      help="trajectories the best point is checked on (default: every other one)")
+    tune.add_argument("--seeds", type=options.whole("--seeds", 1), default=1, metavar="N",
+                      help="seeds per random scenario; the held-out cases take the next N (default: 1)")
+    tune.add_argument("--objective", default="median", choices=("median", "cvar"),
+                      help="median, or cvar (the mean of the worst --alpha fraction) of rms_e13")
+    tune.add_argument("--alpha", type=options.fraction("--alpha"), default=0.5, metavar="A",
+                      help="the CVaR's fraction, in (0, 1] (default: 0.5)")
+    tune.add_argument("--effort-weight", type=options.non_negative("--effort-weight", ""), default=0.0,
+                      metavar="W", help="adds W x the median effort (integral of |u|^2) to the objective")
+    tune.add_argument("--generations", type=options.whole("--generations", 1), default=8, metavar="G",
+                      help="CMA-ES generations after the start (default: 8)")
+    tune.add_argument("--popsize", type=options.whole("--popsize", 2), default=None, metavar="P",
+                      help="points per generation (default: CMA-ES's, 4 + 3 ln(dimension))")
+    tune.add_argument("--sigma", type=options.fraction("--sigma"), default=0.3, metavar="S",
+                      help="CMA-ES's initial step in the unit cube of the log bounds (default: 0.3)")
+    tune.add_argument("--search-seed", type=options.whole("--search-seed", 0), default=0, metavar="S",
+                      help="CMA-ES's seed (default: 0)")
+    tune.add_argument("--param", type=options.parameter_list, default={}, metavar="NAME=V,...",
+                      help="controller parameters held fixed")
+    tune.add_argument("--duration", type=options.positive("the duration", "[s]"), default=None, metavar="S",
+                      help="simulated time per run [s] (default: the system's)")
+    tune.add_argument("--out", type=options.path("--out"), default=Path("runs") / "tune", metavar="DIR",
+                      help="folder for results.jsonl, holdout/, tune.json, tune.md, tune.png "
+                           "(default: runs/tune)")
+    tune.add_argument("--resume", action="store_true", help="replay the search from the rows and go on")
+    tune.add_argument("--jobs", type=options.whole("--jobs", 1), default=os.cpu_count() or 1, metavar="N",
+                      help=f"parallel processes (default: {os.cpu_count() or 1})")
+    tune.add_argument("--executor", default="local", choices=("local", "ray"), help="as the suite's")
+    tune.add_argument("--ray-address", default=None, metavar="ADDRESS", help="as the suite's")
+    tune.add_argument("--batch-size", type=options.whole("--batch-size", 1), default=None, metavar="N",
+                      help="at most N runs in one batch")
+    tune.add_argument("--no-batch", dest="batch", action="store_false", help="run each case alone")
+    commands.register("tune", _tune_command)
     plot = sub.add_parser("plot", help="PNG of controllers' tracking errors, or of a suite's rows "
                                        "(needs matplotlib)",
                           description="Error curves of controllers on one trajectory per system, "

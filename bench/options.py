@@ -43,6 +43,44 @@ def positive(name: str, unit: str):
     return parse
 
 
+def _number(text: str, name: str, allowed: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number; {name} takes {allowed}") from None
+    return value
+
+
+def fraction(name: str):
+    """A number in (0, 1]."""
+    def parse(text: str) -> float:
+        value = _number(text, name, "a number in (0, 1]")
+        if not (0 < value <= 1):
+            raise argparse.ArgumentTypeError(f"{text} is not allowed; {name} takes a number in (0, 1]")
+        return value
+
+    return parse
+
+
+def non_negative(name: str, unit: str):
+    """A finite number >= 0."""
+    def parse(text: str) -> float:
+        value = _number(text, name, f"a number >= 0 {unit}".strip())
+        if not (math.isfinite(value) and value >= 0):
+            message = f"{text} is not allowed; {name} must be finite and >= 0 {unit}"
+            raise argparse.ArgumentTypeError(message.strip())
+        return value
+
+    return parse
+
+
+def system_name(text: str) -> str:
+    """One system's name."""
+    if text not in SYSTEMS:
+        raise argparse.ArgumentTypeError(f"unknown system {text!r}; known: {', '.join(SYSTEMS.keys())}")
+    return text
+
+
 def whole(name: str, minimum: int):
     def parse(text: str) -> int:
         try:
