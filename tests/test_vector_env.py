@@ -115,3 +115,16 @@ def test_the_copies_must_share_their_control_instants():
     with pytest.raises(InvalidParameter, match=r"shape \(2, 3\)"):
         env.step(np.zeros(3))
     env.close()
+
+
+def test_copies_that_cannot_batch_step_through_their_own_environment(monkeypatch):
+    """Where a batch cannot run (a passive callback in Python), the copies step one by one through
+    their single environments: the same outputs."""
+    from flatloops.envs import vector as vector_module
+
+    monkeypatch.setattr(vector_module, "batchable", lambda plants: False)
+    vector, sync = _pair("auv", COPIES[:2])
+    _drive(vector, sync, 45, 0.05)
+    assert all(isinstance(g, vector_module._OneByOne) for g in vector.unwrapped._groups)
+    vector.close()
+    sync.close()

@@ -102,11 +102,17 @@ class TrackingEnv(gym.Env):
         return self.case.setup(gains or sys_.default_gains(), match)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self.begin(self.next_noise(seed))
+        return self._observe(), self._info()
+
+    def begin(self, noise: Noise | None) -> Episode:
+        """Begin an episode of this case with the measurement noise ``noise`` (the plant reset
+        to the trajectory's start): what :meth:`reset` steps from."""
         case = self.case
         self.episode = Episode(case.plant, case.reference, case.t, case.rate, self.system.n,
-                               case.trajectory.initial_state(), self.next_noise(seed), case.delay,
-                               label="agent", input_bias=case.input_bias)
-        return self._observe(), self._info()
+                               case.trajectory.initial_state(), noise, case.delay, label="agent",
+                               input_bias=case.input_bias)
+        return self.episode
 
     def next_noise(self, seed: int | None = None) -> Noise | None:
         """The measurement noise of the episode a reset with ``seed`` begins (Gymnasium's seeding

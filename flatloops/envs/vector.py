@@ -39,7 +39,6 @@ from flatloops.errors import InvalidParameter
 from flatloops.runner.batch import BatchEpisode, batchable, layout
 from flatloops.runner.case import DEFAULT_RATE
 from flatloops.runner.metrics import compute_metrics
-from flatloops.runner.sim import Episode
 
 
 def _per_copy(value, num_envs: int, name: str, scalar: type | tuple) -> list:
@@ -221,11 +220,7 @@ class _OneByOne(_Group):
     def __init__(self, vec: TrackingVectorEnv, members: list[int], noises: dict):
         self.members = list(members)
         for i in self.members:
-            env = vec.envs[i]
-            case = env.case
-            env.episode = Episode(case.plant, case.reference, case.t, case.rate, env.system.n,
-                                  case.trajectory.initial_state(), noises[i], case.delay, label="agent",
-                                  input_bias=case.input_bias)
+            vec.envs[i].begin(noises[i])
 
     def observe(self, vec, infos):
         for i in self.members:
