@@ -128,3 +128,12 @@ def test_copies_that_cannot_batch_step_through_their_own_environment(monkeypatch
     assert all(isinstance(g, vector_module._OneByOne) for g in vector.unwrapped._groups)
     vector.close()
     sync.close()
+
+
+def test_perf_measures_the_vector_environment_against_sync_and_reacher():
+    from bench.perf_envs import measure_envs
+
+    rates = measure_envs("arm", num_envs=3, steps=20, repeat=1)
+    assert rates.keys() == {"vector", "sync", "reacher"}
+    assert rates["vector"] > 0 and rates["sync"] > 0  # figures, not a timed target (bench perf --envs)
+    assert rates["reacher"] is None or rates["reacher"] > 0  # None without imageio (Gymnasium's MuJoCo extra)
