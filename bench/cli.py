@@ -522,7 +522,7 @@ def _build_parser() -> tuple[_Parser, Registry]:
                       help="the tuned names: gains k1, k2, ... and the controller's numeric parameters")
     tune.add_argument("--range", action="append", default=[], metavar="NAME=LOW:HIGH",
                       help="a tuned name's bounds, 0 < LOW < HIGH (default: its start / 10 to x 10)")
-    tune.add_argument("--start", action="append", default=[], metavar="NAME=V,...",
+    tune.add_argument("--start", type=options.parameter_list, default={}, metavar="NAME=V,...",
                       help="the starting point (default: the system's gains, the parameters' defaults)")
     tune.add_argument("--scenarios", type=options.scenario_list, default=["nominal"], metavar="A,B+C",
                       help="scenarios of the tuning cases (default: nominal)")

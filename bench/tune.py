@@ -84,25 +84,6 @@ def default_point(names, system, spec, fixed: dict, rate: float) -> dict:
     return point
 
 
-def parse_pairs(entries: list[str], option: str, low_high: bool) -> dict:
-    """``NAME=LOW:HIGH`` (``--range``) or ``NAME=V,NAME=V`` (``--start``) as numbers."""
-    out = {}
-    for entry in entries:
-        for part in entry.split(",") if not low_high else [entry]:
-            name, sep, text = part.partition("=")
-            try:
-                values = [float(v) for v in text.split(":")] if sep else []
-            except ValueError:
-                values = []
-            if not name or len(values) != (2 if low_high else 1):
-                form = "NAME=LOW:HIGH" if low_high else "NAME=V,..."
-                raise InvalidParameter(f"{option} {entry!r}: give {form}")
-            if name in out:
-                raise InvalidParameter(f"{option}: {name} given twice")
-            out[name] = tuple(values) if low_high else values[0]
-    return out
-
-
 def _bounds(names, start: dict, ranges: dict, spec, system, fixed: dict) -> dict[str, tuple[float, float]]:
     for name in ranges:
         if name not in names:
@@ -139,6 +120,7 @@ def run_tune(args: argparse.Namespace) -> int:
     except ImportError:
         raise InvalidParameter('tune needs the cma library: pip install "flatloops[tune]"') from None
     from bench.suite import execute, read_rows
+    from bench.sweep import parse_ranges
     from flatloops.runner.rows import case_key
 
     system = SYSTEMS.get(args.system)
@@ -149,12 +131,13 @@ def run_tune(args: argparse.Namespace) -> int:
     names = tuned_names(args.params, system, spec)
     rate = 1000.0
     start = default_point(names, system, spec, fixed, rate)
-    given = parse_pairs(args.start, "--start", low_high=False)
-    for name, value in given.items():
+    for name, value in args.start.items():
+        if not isinstance(value, float):
+            raise InvalidParameter(f"--start {name}={value}: a tuned value is a number")
         if name not in names:
             raise InvalidParameter(f"--start {name}: not a tuned name (--params {','.join(names)})")
         start[name] = value
-    bounds = _bounds(names, start, parse_pairs(args.range, "--range", low_high=True), spec, system, fixed)
+    bounds = _bounds(names, start, parse_ranges(args.range), spec, system, fixed)
     for name, value in start.items():
         low, high = bounds[name]
         if not low <= value <= high:

@@ -96,8 +96,9 @@ def test_an_interrupted_search_resumes_to_the_same_result(tuned, tmp_path):
     "extra, message",
     [
         (["--params", "k1,foo"], "has no parameter 'foo'"),
-        (["--params", "k1", "--range", "k1=5:5"], "k1=5:5 is empty"),
-        (["--params", "k3"], "k3 is not a gain of arm"),
+        (["--params", "k1", "--range", "k1=5:5"], "'k1=5:5' is not NAME=LOW:HIGH with LOW < HIGH"),
+        (["--params", "k1", "--range", "k1=-1:5"], "k1=-1:5 is empty or not positive"),
+    (["--params", "k3"], "k3 is not a gain of arm"),
         (["--params", "k1", "--start", "k1=100", "--range", "k1=1:20"], "outside its range"),
         (
             ["--controller", "flatness-dob", "--params", "bandwidth", "--range", "bandwidth=10:100000"],

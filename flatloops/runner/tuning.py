@@ -20,10 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from flatloops.controllers.loading import case_source
-from flatloops.runner.sweeps import GAINS
+from flatloops.runner.sweeps import point_arguments
 from flatloops.scenarios import compose, is_random
-from flatloops.systems import SYSTEMS
 
 #: the error a case that did not end ok counts as [rad or m]: above any run that tracks at all
 FAILED = 1e3
@@ -56,23 +54,11 @@ def tuning_cases(
 
 
 def tuning_arguments(case: dict, duration: float | None = None) -> dict:
-    """The keyword arguments of :func:`~flatloops.runner.case.run_case` for a tuning case."""
-    point = case["point"]
-    system = SYSTEMS.get(case["system"])
-    more = [point.get(f"k{i}") for i in range(3, system.stages + 1)]
-    params = {**case.get("params", {}), **{n: v for n, v in point.items() if n not in GAINS}}
-    return {
-        "system": system,
-        "trajectory": case["trajectory"],
-        "duration": duration,
-        "controller": case_source(case),
-        "scenarios": tuple(case["scenario"].split("+")),
-        "seed": case["seed"],
-        "k1": point.get("k1"),
-        "k2": point.get("k2"),
-        "k_more": more if any(m is not None for m in more) else None,
-        "params": params or None,
-    }
+    """The keyword arguments of :func:`~flatloops.runner.case.run_case` for a tuning case: a
+    sweep point's (:func:`~flatloops.runner.sweeps.point_arguments`: its gains and parameters)
+    under the case's named scenarios (a tuning point has no scenario magnitudes)."""
+    scenarios = tuple(case["scenario"].split("+"))
+    return dict(point_arguments(case, duration), scenarios=scenarios, conditions=None)
 
 
 def tuning_conditions(case: dict):
