@@ -386,6 +386,12 @@ def _tune_command(args: argparse.Namespace) -> int:
     return run_tune(args)
 
 
+def _learn_command(args: argparse.Namespace) -> int:
+    from bench.learn import run_learn
+
+    return run_learn(args)
+
+
 def _check_controller_command(args: argparse.Namespace) -> int:
     from flatloops.testing import check_controller
 
@@ -562,6 +568,19 @@ def _build_parser() -> tuple[_Parser, Registry]:
                       help="at most N runs in one batch")
     tune.add_argument("--no-batch", dest="batch", action="store_false", help="run each case alone")
     commands.register("tune", _tune_command)
+    learn = sub.add_parser("learn", help="train the learned controller's residual policy (PPO, sbx-rl)",
+                           description="Train the residual policy of the controller 'learned' with PPO "
+                                       "from sbx-rl (pip install \"flatloops[learn]\") on the training "
+                                       "cases of the system, write the policy file, and run the held-out "
+                                       "case (trajectory 3 under mismatch) with flatness and with it.")
+    learn.add_argument("--system", required=True, choices=("arm", "auv"), help="the system")
+    learn.add_argument("--steps", type=options.whole("--steps", 1), default=None, metavar="N",
+                       help="decisions to train for (default: the system's, bench/learn.py)")
+    learn.add_argument("--seed", type=options.whole("--seed", 0), default=0, metavar="S",
+                       help="the seed of PPO and of the environments (default 0)")
+    learn.add_argument("--out", type=options.path("--out"), required=True, metavar="PATH.npz",
+                       help="the policy file to write (the committed ones: assets/policies/SYSTEM.npz)")
+    commands.register("learn", _learn_command)
     plot = sub.add_parser("plot", help="PNG of controllers' tracking errors, or of a suite's rows "
                                        "(needs matplotlib)",
                           description="Error curves of controllers on one trajectory per system, "

@@ -118,7 +118,10 @@ def test_every_controller_tracks_and_stays_finite(system, controller):
     result = run_case(system, 3, duration=4.0, controller=controller)
     assert result.run.status == "ok"
     assert np.all(np.isfinite(result.run.u))
-    if controller != "pd":  # model-based: the flatness poles, so the error falls
+    if controller == "learned":  # flatness plus a residual that leaves a floor (docs/learned.md):
+        # about 0.015 rad on the arm, 0.03 m on the AUV, whatever the start
+        assert np.abs(result.run.e13[-1]).max() < 0.05
+    elif controller != "pd":  # model-based: the flatness poles, so the error falls
         # by e^-(k1 t) = e^-4 on the AUV (k1 = 1/s, 4 s); flatness-i's integral pole -k0 = -k1
         # makes it a double pole, (1 + k1 t) e^-(k1 t) = 0.092
         fall = 0.1 if controller == "flatness-i" else 0.05

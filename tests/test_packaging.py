@@ -28,7 +28,8 @@ def wheel(tmp_path_factory) -> Path:
 def test_wheel_holds_assets_thresholds_and_all_modules(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     assert {"flatloops/assets/planar_arm.xml", "bench/thresholds.json", "flatloops/py.typed",
-            "flatloops/native/rnea_jets.c"} <= names
+            "flatloops/native/rnea_jets.c", "flatloops/assets/policies/arm.npz",
+            "flatloops/assets/policies/auv.npz"} <= names
     for package in ("flatloops", "bench"):
         for source in (REPO / package).rglob("*.py"):
             assert source.relative_to(REPO).as_posix() in names
@@ -38,10 +39,13 @@ def test_wheel_holds_assets_thresholds_and_all_modules(wheel):
 def test_installed_package_finds_its_models_outside_the_source_tree(wheel, tmp_path):
     site = tmp_path / "site"
     zipfile.ZipFile(wheel).extractall(site)
-    code = "from flatloops.parameters.mjcf import asset_path; print(asset_path('planar_arm.xml'))"
+    code = ("from flatloops.parameters.mjcf import asset_path; print(asset_path('planar_arm.xml'))\n"
+            "from flatloops.controllers.learned import policy_for, policy_path\n"
+            "policy_for('auv'); print(policy_path('auv'))")
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,
-                         env={"PYTHONPATH": str(site), "PATH": ""}, check=True).stdout.strip()
-    assert Path(out) == site / "flatloops" / "assets" / "planar_arm.xml"
+                         env={"PYTHONPATH": str(site), "PATH": ""}, check=True).stdout.split()
+    assert [Path(p) for p in out] == [site / "flatloops" / "assets" / "planar_arm.xml",
+                                      site / "flatloops" / "assets" / "policies" / "auv.npz"]
 
 
 def test_rerun_is_imported_only_to_record(tmp_path):

@@ -34,6 +34,7 @@ from flatloops.controllers.disturbance_observer import DisturbanceObserverLoops
 from flatloops.controllers.elastic import Composite, FlatFeedforwardPD, RigidComputedTorque
 from flatloops.controllers.flatness import SuccessiveLoops
 from flatloops.controllers.integral import IntegralSuccessiveLoops
+from flatloops.controllers.learned import LearnedResidual
 from flatloops.controllers.loading import CONTROLLERS, ENTRY_POINT_GROUP, ControllerSpec, resolve
 from flatloops.controllers.mpc import MPC
 from flatloops.controllers.output import ControlOutput, as_output
@@ -44,7 +45,7 @@ from flatloops.util.compute_time import SolverReport
 
 for _cls in (SuccessiveLoops, Backstepping, ComputedTorque, PD, IntegralSuccessiveLoops,
              DisturbanceObserverLoops, SlidingMode, SlotineLi, RigidComputedTorque, Composite,
-             FlatFeedforwardPD, MPC):
+             FlatFeedforwardPD, MPC, LearnedResidual):
     CONTROLLERS.register(_cls.name, _cls)
 
 
@@ -65,6 +66,7 @@ __all__ = [
     "ControllerSpec",
     "DisturbanceObserverLoops",
     "IntegralSuccessiveLoops",
+    "LearnedResidual",
     "MPC",
     "LoopedBatch",
     "Parameter",
