@@ -139,8 +139,8 @@ def test_unknown_robot_lists_the_known_ones(tmp_path):
     proc = run_bench("ur10", "--traj", "3", cwd=tmp_path)
     assert proc.returncode == 2
     assert proc.stderr.strip() == ("bench: error: unknown system or command 'ur10'; known: arm, auv, ur5, "
-                                   "panda, flexarm, flexarm-stiff, rov, suite, sweep, tune, plot, perf, "
-                                   "table, convergence, check-controller")
+                                   "panda, flexarm, flexarm-stiff, rov, suite, sweep, tune, learn, plot, "
+                                   "perf, table, convergence, check-controller")
 
 
 def test_a_reference_leaving_the_limits_is_refused_naming_the_joint():
