@@ -602,12 +602,14 @@ def _build_parser() -> tuple[_Parser, Registry]:
     perf = sub.add_parser("perf", help="measure the cost of each part of a control step",
                           description="Cost per control step of mj_step, Pinocchio, the controller, "
                                       "recording and the whole loop, measured in one process.")
-    perf.add_argument("--duration", type=options.positive("the duration", "[s]"), default=10.0,
-                      metavar="S", help="simulated time of the timed runs [s] (default: 10)")
+    perf.add_argument("--duration", type=options.positive("the duration", "[s]"), default=2.0,
+                      metavar="S", help="simulated time of the timed runs [s] (default: 2; 10 for steadier "
+                                        "figures)")
     perf.add_argument("--repeat", type=options.whole("--repeat", 1), default=3, metavar="N",
                       help="repetitions; the fastest counts (default: 3)")
-    perf.add_argument("--systems", type=options.system_list, default=SYSTEMS.keys(), metavar="A,B",
-                      help=f"comma-separated systems (default: {','.join(SYSTEMS.keys())})")
+    perf.add_argument("--systems", type=options.system_list, default=["arm", "auv"], metavar="A,B",
+                      help=f"comma-separated systems (default: arm,auv, the case studies; all: "
+                           f"{','.join(SYSTEMS.keys())})")
     perf.add_argument("--envs", action="store_true",
                       help="also measure the Gymnasium vector environment's steps per second (64 copies "
                            "of the first system's) against SyncVectorEnv and Reacher-v5")

@@ -47,6 +47,7 @@ physics steps with no controller, which no runner on this machine can beat.
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -307,7 +308,6 @@ def measure_suite(jobs: int, extra: list[str]) -> dict:
     [s], runs, control and physics steps, peak memory of that process and its workers [B]."""
     import json
     import subprocess
-    import sys
 
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "suite"
@@ -411,7 +411,9 @@ def main(args: argparse.Namespace) -> int:
     print(f"cost per control step (1 kHz, trajectory {TRAJECTORY}, {args.duration:g} s simulated, "
           f"best of {args.repeat}) [us]")
     floors: dict[str, float] = {}  # rollout per physics step [s] (at 1 kHz one a control step)
-    for name in args.systems:
+    systems = list(args.systems)
+    for i, name in enumerate(systems):
+        print(f"[perf: measuring {name}, {i + 1} of {len(systems)}]", file=sys.stderr, flush=True)
         f = measure(name, args.duration, args.repeat)
         floors[name] = f["rollout"]
         model = f.pop("model_method")
@@ -459,6 +461,7 @@ def main(args: argparse.Namespace) -> int:
         print("  each built-in controller's step [us] (and / flatness):")
         for label, seconds in costs.items():
             print(f"    {label:<48} {seconds * 1e6:8.2f}   ({seconds / costs['flatness']:.2f}x)")
+        sys.stdout.flush()
     if args.envs:
         from bench.perf_envs import print_envs
 
@@ -481,4 +484,7 @@ def main(args: argparse.Namespace) -> int:
               f"{ROLLOUT_THREADS} threads; wall / floor {s['wall'] / floor:.2f}x)")
         print(f"  {'peak memory of the suite and its workers [MB]':<50} {s['peak_memory'] / 2**20:8.0f}"
               "   (target < 2048)")
+    if not (args.envs or args.suite):
+        print("longer studies: --systems with more systems, --duration 10 (steadier figures), --envs (the "
+              "vector environment), --suite (the default suite against its physics floor)")
     return 0

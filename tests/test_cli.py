@@ -116,8 +116,8 @@ def test_top_level_list_shows_systems_commands_controllers_and_scenarios(tmp_pat
     assert top.returncode == 0
     blocks = top.stdout.split("\n\n")
     assert [line.split()[0] for line in blocks[0].splitlines()] == [
-        "arm", "auv", "ur5", "panda", "flexarm", "flexarm-stiff", "rov", "suite", "sweep", "tune", "plot",
-        "perf", "table",
+        "arm", "auv", "ur5", "panda", "flexarm", "flexarm-stiff", "rov", "suite", "sweep", "tune", "learn",
+        "plot", "perf", "table",
         "convergence", "check-controller"]
     for name in ["flatness", "backstepping", "ctc", "pd", "nominal", "mismatch", "noise", "disturbance",
                  "saturation", "slow", "failure"]:
@@ -164,8 +164,10 @@ def test_auv_run_records_the_xy_path_and_hull(tmp_path):
 
 
 def test_perf_prints_its_figures(tmp_path):
-    proc = run_bench("perf", "--duration", "0.2", "--repeat", "1", cwd=tmp_path)
+    proc = run_bench("perf", "--duration", "0.2", "--repeat", "1", "--systems",
+                     "arm,auv,ur5,panda,flexarm,flexarm-stiff,rov", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.count("[perf: measuring") == 7
     for fragment in ["mj_step (bare physics, RK4)", "hydrodynamics callback (per physics step)",
                      "whole loop (simulate)", "loop / (mj_step + model call)", "real-time factor",
                      "each built-in controller's step", "mujoco.rollout floor (64 copies, 2 threads)",
@@ -251,7 +253,7 @@ BAD_INPUT = [
     (["arm"], "bench: error: --traj is required; arm has trajectories 1-8"),
     (["robot", "--traj", "3"],
      "bench: error: unknown system or command 'robot'; known: arm, auv, ur5, panda, flexarm, "
-     "flexarm-stiff, rov, suite, sweep, tune, plot, perf, table, convergence, check-controller"),
+     "flexarm-stiff, rov, suite, sweep, tune, learn, plot, perf, table, convergence, check-controller"),
     (["arm", "--traj", "3", "--rate", "0"],
      "bench: error: argument --rate: 0 is not allowed; the control rate must be > 0 [Hz]"),
     (["arm", "--traj", "3", "--duration", "-1"],
