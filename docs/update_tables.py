@@ -19,14 +19,22 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from bench.leaderboard import compute_table, headline_table, leaderboard, ratio_table  # noqa: E402
+from bench.learn import training_table  # noqa: E402
 from bench.suite import board_text, read_rows  # noqa: E402
 
 SUITES = {name: REPO / "results" / name for name in ("suite", "suite-robots", "suite-flex", "suite-mpc",
-                                                      "suite-rov")}
+                                                      "suite-rov", "suite-learned")}
 
 
 def _rows(*names: str) -> list[dict]:
     return [row for name in names for row in read_rows(SUITES[name] / "results.jsonl")]
+
+
+def held_out(rows: list[dict]) -> list[dict]:
+    """The rows of the learned policies' held-out trajectory (bench.learn.HELD_OUT)."""
+    from bench.learn import HELD_OUT
+
+    return [row for row in rows if row["trajectory"] == HELD_OUT[0]]
 
 
 #: README block -> how it is made
@@ -42,6 +50,11 @@ BLOCKS = {
     "leaderboard:rov": lambda: leaderboard(_rows("suite-rov")),
     "ratios:rov": lambda: ratio_table(_rows("suite-rov")),
     "compute:rov": lambda: compute_table(_rows("suite-rov")),
+    "leaderboard:learned": lambda: leaderboard(_rows("suite-learned")),
+    "ratios:learned": lambda: ratio_table(_rows("suite-learned")),
+    "ratios:learned-held-out": lambda: ratio_table(held_out(_rows("suite-learned"))),
+    "compute:learned": lambda: compute_table(_rows("suite-learned")),
+    "learned:training": lambda: training_table(),
     "headline": lambda: headline_table(_rows("suite", "suite-robots", "suite-flex", "suite-rov")),
 }
 

@@ -103,13 +103,15 @@ SUITE_ROBOTS = REPO / "results" / "suite-robots" / "results.jsonl"
 SUITE_FLEX = REPO / "results" / "suite-flex" / "results.jsonl"
 SUITE_MPC = REPO / "results" / "suite-mpc" / "results.jsonl"
 SUITE_ROV = REPO / "results" / "suite-rov" / "results.jsonl"
+SUITE_LEARNED = REPO / "results" / "suite-learned" / "results.jsonl"
 
 
 @pytest.mark.parametrize("marker, results, size", [("leaderboard", SUITE, 1080),
                                                    ("leaderboard:robots", SUITE_ROBOTS, 1152),
                                                    ("leaderboard:flex", SUITE_FLEX, 1008),
                                                    ("leaderboard:mpc", SUITE_MPC, 864),
-                                                   ("leaderboard:rov", SUITE_ROV, 560)])
+                                                   ("leaderboard:rov", SUITE_ROV, 560),
+                                                   ("leaderboard:learned", SUITE_LEARNED, 576)])
 def test_readme_leaderboard_is_the_suites_leaderboard_of_the_committed_rows(marker, results, size):
     from bench.leaderboard import leaderboard
     from bench.suite import board_text, read_rows
@@ -119,6 +121,12 @@ def test_readme_leaderboard_is_the_suites_leaderboard_of_the_committed_rows(mark
     assert all(row["compute"]["steps"] > 0 for row in rows)  # every row says what it cost
     assert between(marker).strip() == leaderboard(rows).strip()
     assert (results.parent / "leaderboard.md").read_text() == board_text(rows)  # what the suite writes
+
+
+def test_the_learned_pages_training_table_is_that_of_the_committed_policies():
+    from bench.learn import training_table
+
+    assert between("learned:training").strip() == training_table().strip()
 
 
 def test_readme_headline_is_that_of_the_committed_rows():
@@ -132,7 +140,8 @@ def test_readme_headline_is_that_of_the_committed_rows():
 
 @pytest.mark.parametrize("marker, suites", [("ratios", (SUITE, SUITE_ROBOTS, SUITE_FLEX)),
                                             ("ratios:mpc", (SUITE_MPC,)),
-                                            ("ratios:rov", (SUITE_ROV,))])
+                                            ("ratios:rov", (SUITE_ROV,)),
+                                            ("ratios:learned", (SUITE_LEARNED,))])
 def test_readme_ratio_and_compute_tables_are_those_of_the_committed_rows(marker, suites):
     from bench.leaderboard import compute_table, ratio_table
     from bench.suite import read_rows
@@ -141,6 +150,9 @@ def test_readme_ratio_and_compute_tables_are_those_of_the_committed_rows(marker,
     assert between(marker).strip() == ratio_table(rows).strip()
     compute = marker.replace("ratios", "compute")
     assert between(compute).strip() == compute_table(rows).strip()
+    if marker == "ratios:learned":  # and on the trajectory no policy was trained on
+        held_out = [r for r in rows if r["trajectory"] == 3]
+        assert between("ratios:learned-held-out").strip() == ratio_table(held_out).strip()
 
 
 @pytest.mark.parametrize("key", ["arm/flatness/mismatch/3/0", "arm/pd/noise/2/1", "arm/ctc/slow/7/0",
@@ -148,7 +160,8 @@ def test_readme_ratio_and_compute_tables_are_those_of_the_committed_rows(marker,
                                  "panda/flatness/mismatch/4/0", "flexarm/flatness/nominal/3/0",
                                  "flexarm-stiff/flat-ff-pd/noise/5/1", "arm/adaptive/mismatch/4/0",
                                  "auv/flatness-dob/bias/3/0", "ur5/smc/noise/6/2",
-                                 "flexarm-stiff/flatness-i/disturbance/2/0", "arm/mpc/noise/5/2"])
+                                 "flexarm-stiff/flatness-i/disturbance/2/0", "arm/mpc/noise/5/2",
+                                 "arm/learned/mismatch/3/0", "auv/learned/noise/3/1"])
 def test_committed_suite_rows_are_current(key):
     """Rerun a few committed rows: the same metrics as the code gives now (to 1e-9 relative, so
     that another CPU's last-bit differences in vectorised math do not count as stale)."""
@@ -156,7 +169,8 @@ def test_committed_suite_rows_are_current(key):
     from flatloops.runner.evaluation import run_row
     from flatloops.runner.rows import case_key
 
-    results = (SUITE_MPC if "/mpc/" in key else SUITE if key.startswith(("arm", "auv"))
+    results = (SUITE_MPC if "/mpc/" in key else SUITE_LEARNED if "/learned/" in key
+               else SUITE if key.startswith(("arm", "auv"))
                else SUITE_FLEX if key.startswith("flexarm") else SUITE_ROBOTS)
     (row,) = [r for r in read_rows(results) if case_key(r) == key]
     case = {k: row[k] for k in ("system", "controller", "scenario", "trajectory", "seed")}
