@@ -82,14 +82,14 @@ def test_an_existing_results_file_needs_resume(tmp_path):
 BAD = [
     (["--controllers", "lqr"],
      "argument --controllers: unknown controller 'lqr'; known: flatness, backstepping, ctc, pd, "
-     "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, mpc, "
+     "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, mpc, learned, "
      "or module:attribute of your own"),
     (["--scenarios", "nominal,wind"],
      "argument --scenarios: unknown scenario 'wind'; known: nominal, mismatch, noise, disturbance, "
      "saturation, bias, slow, failure"),
     (["--controllers", ","],
      "argument --controllers: no controller given; known: flatness, backstepping, ctc, pd, "
-     "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, mpc, "
+     "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, mpc, learned, "
      "or module:attribute of your own"),
     (["--jobs", "0"], "argument --jobs: 0 is not allowed; --jobs takes 1 or more"),
     (["--trajs", "1-x"], "argument --trajs: '1-x' is not a range like 1-8, 3 or 1,3,5-6"),
@@ -168,10 +168,10 @@ def ci_matrix_rows():
 
 def test_ci_matrix_covers_every_controller_and_scenario(ci_matrix_rows):
     seen = {(c["system"], c["controller"], c["scenario"]) for c, _ in ci_matrix_rows}
-    # rigid systems x their controllers (arm, ur5, panda 9; the AUV 8: no adaptive) x 7 scenarios,
-    # then the elastic ones (5 of their own and 2 robust ones; no mpc), then the ROV (7 laws, no mpc
-    # and no adaptive, x 8 scenarios: its thruster failure too)
-    assert len(seen) == (9 + 8 + 9 + 9) * 7 + 2 * 7 * 7 + 7 * 8
+    # rigid systems x their controllers (ur5, panda 9; the arm 10: learned; the AUV 9: learned, no
+    # adaptive) x 7 scenarios, then the elastic ones (5 of their own and 2 robust ones; no mpc), then
+    # the ROV (7 laws, no mpc, adaptive or learned, x 8 scenarios: its thruster failure too)
+    assert len(seen) == (10 + 9 + 9 + 9) * 7 + 2 * 7 * 7 + 7 * 8
 
 
 def test_ci_matrix_meets_its_thresholds(ci_matrix_rows):
