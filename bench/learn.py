@@ -108,14 +108,14 @@ def held_out_observations(system: str, training: Training, act, every: int = 5) 
     ``every``-th decision)."""
     from flatloops.envs.residual import ResidualEnv
 
-    env = ResidualEnv(system, [HELD_OUT], training.scale, training.decision_period, training.angle_axes,
-                      memory=training.memory)
-    obs, _ = env.reset()
-    seen, done = [], False
-    while not done:
-        seen.append(obs)
-        obs, _, terminated, truncated, _ = env.step(act(obs))
-        done = terminated or truncated
+    with ResidualEnv(system, [HELD_OUT], training.scale, training.decision_period, training.angle_axes,
+                     memory=training.memory) as env:
+        obs, _ = env.reset()
+        seen, done = [], False
+        while not done:
+            seen.append(obs)
+            obs, _, terminated, truncated, _ = env.step(act(obs))
+            done = terminated or truncated
     return np.asarray(seen[::every], np.float32)
 
 

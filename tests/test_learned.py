@@ -98,13 +98,13 @@ def test_the_training_environment_is_the_benchmarks_run_of_the_controller(system
     ``learned`` on the same case: what was trained is what runs."""
     policy = policy_for(system)
     duration = 2.0
-    env = ResidualEnv(system, [(3, "noise")], policy.scale, policy.decision_period, policy.angle_axes,
-                      duration=duration)
-    obs, _ = env.reset()
-    done = False
-    while not done:
-        obs, _, terminated, truncated, info = env.step(policy(obs))
-        done = terminated or truncated
+    with ResidualEnv(system, [(3, "noise")], policy.scale, policy.decision_period, policy.angle_axes,
+                     duration=duration) as env:
+        obs, _ = env.reset()
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(policy(obs))
+            done = terminated or truncated
     row, = evaluate("learned", system, [3], "noise", duration=duration)
     assert info["metrics"] == row["metrics"]
 
@@ -116,15 +116,15 @@ def test_with_a_memory_the_training_environment_is_still_the_benchmarks_run():
     policy = _policy([rng.normal(size=(21, 8)), rng.normal(size=(8, 3))], [np.zeros(8), np.zeros(3)],
                      scale=(0.5, 0.2, 0.1))
     policy = dataclasses.replace(policy, memory=0.5)
-    env = ResidualEnv("arm", [(2, "mismatch")], policy.scale, policy.decision_period, policy.angle_axes,
-                      duration=1.0, memory=0.5)
-    obs, _ = env.reset()
-    assert obs.shape == (21,)  # the 18 of the committed policies and z
-    done, seen = False, []
-    while not done:
-        seen.append(obs)
-        obs, _, terminated, truncated, info = env.step(policy(obs))
-        done = terminated or truncated
+    with ResidualEnv("arm", [(2, "mismatch")], policy.scale, policy.decision_period, policy.angle_axes,
+                     duration=1.0, memory=0.5) as env:
+        obs, _ = env.reset()
+        assert obs.shape == (21,)  # the 18 of the committed policies and z
+        done, seen = False, []
+        while not done:
+            seen.append(obs)
+            obs, _, terminated, truncated, info = env.step(policy(obs))
+            done = terminated or truncated
     assert np.abs(np.array(seen)[:, -3:]).max() > 1e-4  # the integral moved
     row, = evaluate(lambda setup: LearnedResidual(setup, policy=policy), "arm", [2], "mismatch", duration=1.0)
     assert info["metrics"] == row["metrics"]
@@ -145,6 +145,18 @@ def test_a_policy_file_round_trips_and_bad_files_are_one_line(tmp_path):
         _policy([np.ones((18, 4)), np.ones((5, 3))], [np.zeros(4), np.zeros(3)])
     with pytest.raises(InvalidParameter, match="scale has shape"):
         _policy([np.ones((18, 3))], [np.zeros(3)], scale=(1.0, 2.0))
+
+
+def test_the_training_environment_closes_its_plants():
+    from flatloops.plants import callbacks
+
+    before = callbacks.registered()
+    with ResidualEnv("auv", [(3, "nominal"), (4, "mismatch")], (10.0, 3.0, 0.1), 0.05, (2,),
+                     duration=0.2) as env:
+        for _ in range(2):
+            env.reset()
+        assert callbacks.registered() == before + 2  # one AUV plant per case begun
+    assert callbacks.registered() == before
 
 
 def test_learned_runs_on_the_arm_and_the_auv_only():

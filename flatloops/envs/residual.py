@@ -124,3 +124,10 @@ class ResidualEnv(gym.Env):
             info["metrics"] = compute_metrics(run, env.system.steady_after).as_dict()
             info["failure"] = str(run.failure) if run.failure else None
         return obs, total * self.reward_scale, terminated, truncated, info
+
+    def close(self):
+        """Close the plants of every case begun."""
+        for env in self._envs.values():
+            env.close()
+        self._envs.clear()
+        super().close()
