@@ -717,6 +717,7 @@ def _main(argv: list[str]) -> int:
             print(f"{'suite':<6} run the controllers x scenarios x trajectories matrix, write a leaderboard")
             print(f"{'sweep':<6} rows over a grid or random samples of gains and scenario magnitudes")
             print(f"{'tune':<6} a controller's gains and parameters by CMA-ES, checked on held-out cases")
+            print(f"{'learn':<6} train the learned controller's residual policy with PPO (needs sbx-rl)")
             print(f"{'plot':<6} PNG of controllers' tracking errors, or of a suite's rows (needs matplotlib)")
             print(f"{'perf':<6} measure the cost per control step")
             print(f"{'table':<6} Markdown table of the nominal metrics of every trajectory")

@@ -164,16 +164,20 @@ def test_auv_run_records_the_xy_path_and_hull(tmp_path):
 
 
 def test_perf_prints_its_figures(tmp_path):
-    proc = run_bench("perf", "--duration", "0.2", "--repeat", "1", "--systems",
-                     "arm,auv,ur5,panda,flexarm,flexarm-stiff,rov", cwd=tmp_path)
+    # one system of each kind of path: the rigid arm (Pinocchio), the AUV (its C callback), the
+    # elastic arm (the compiled jets), the ROV (eight thrusters); UR5 and Panda run the arm's
+    proc = run_bench("perf", "--duration", "0.2", "--repeat", "1", "--systems", "arm,auv,flexarm,rov",
+                     cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stderr.count("[perf: measuring") == 7
+    assert proc.stderr.count("[perf: measuring") == 4
     for fragment in ["mj_step (bare physics, RK4)", "hydrodynamics callback (per physics step)",
                      "whole loop (simulate)", "loop / (mj_step + model call)", "real-time factor",
                      "each built-in controller's step", "mujoco.rollout floor (64 copies, 2 threads)",
                      "batched path (64 copies, 1 thread)", "batched path (64 copies, 2 threads)",
                      "of which physics (the batch stepped, no law)"]:
-        assert proc.stdout.count(fragment) == 7  # arm, auv, ur5, panda, flexarm, flexarm-stiff, rov
+        assert proc.stdout.count(fragment) == 4
+    assert "the same law with the NumPy RNEA jets" in proc.stdout  # the elastic arm's own line
+    assert "longer studies:" in proc.stdout
 
 
 def test_perf_measures_a_suite_its_steps_per_second_and_memory(tmp_path):
@@ -270,7 +274,7 @@ BAD_INPUT = [
     (["auv", "--traj", "9"], "bench: error: --traj 9 does not exist; auv has trajectories 1-8"),
     (["arm", "--traj", "3", "--controller", "lqr"],
      "bench: error: argument --controller: unknown controller 'lqr'; known: flatness, backstepping, ctc, pd, "
-     "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, mpc, "
+     "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, mpc, learned, "
      "or module:attribute of your own"),
     (["arm", "--traj", "3", "--scenario", "nominal+wind"],
      "bench: error: argument --scenario: unknown scenario 'wind'; known: nominal, mismatch, noise, "

@@ -263,7 +263,7 @@ ARG = "bench: error: argument --controller: "
                           "which has no step(t, x13, x46, ref) method"),
     ("nonesuch", 2, ARG + "unknown controller 'nonesuch'; known: flatness, "
                     "backstepping, ctc, pd, flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, "
-                    "flat-ff-pd, mpc, or module:attribute of "
+                    "flat-ff-pd, mpc, learned, or module:attribute of "
                     "your own"),
     ("badctrl:FailsToStart", 2,
      "bench: error: controller 'badctrl:FailsToStart' failed to start: ValueError: no gains for me"),
