@@ -25,9 +25,12 @@ control :math:`x_{46}^*` and its rate:
 the model's inertia, Coriolis, damping and gravity terms depends on, in the coordinates of the
 loops; no absolute position (the AUV's x, y), so that a trajectory elsewhere is not new.
 
+A policy file may also ask for the leaky integral of :math:`e_{13}` (``memory``, a time constant
+[s]), appended to the observation; the committed ones do not (it did worse, docs/learned.md).
+
 The policy per system is ``assets/policies/<system>.npz``; how each was trained (command,
 seed, steps, wall time, cases, library versions) is in its ``meta`` and on the documentation's
-leaderboard page. Batched copy by copy (its step holds a decision counter and an MLP whose
+page of the learned baseline. Batched copy by copy (its step holds a decision counter and an MLP whose
 matrix products are not elementwise across copies).
 """
 
@@ -114,7 +117,7 @@ class LearnedResidual(SuccessiveLoops):
 
     def memory_next(self, x13, ref):
         """The error's leaky integral with this instant's error, :math:`z_k = z_{k-1} + T (e_k
-        - z_{k-1}/\tau)` (None when the policy observes none)."""
+        - z_{k-1}/\\tau)` (None when the policy observes none)."""
         z = self._z
         return None if z is None else z + self._period * ((x13 - ref.p) - z / self.memory)
 
