@@ -12,7 +12,7 @@ from flatloops.controllers.integral import IntegralSuccessiveLoops
 from flatloops.controllers.vectorised import ColumnBatch
 from flatloops.method.gains import Gains
 from flatloops.models.auv import AUVModel
-from flatloops.runner.batch import batchable, layout, simulate_batch
+from flatloops.runner.batch import batchable, layout, simulate_batch, state_shape
 from flatloops.runner.batch_rows import copies_per_task, plan, run_rows
 from flatloops.runner.case import start_case
 from flatloops.runner.evaluation import case_arguments, case_conditions, matrix, run_row
@@ -88,7 +88,7 @@ def test_batched_runs_are_bitwise_the_single_runs_on_every_controller_and_scenar
     groups: dict[tuple, list] = {}
     for case in cases:
         started = _start(system, *case)
-        key = (case[0], started.case.rate, layout(started.case.plant.model))
+        key = (case[0], started.case.rate, state_shape(started.case.plant.model))
         groups.setdefault(key, []).append((case, started))
     for (controller, _, _), members in groups.items():
         assert len(members) >= 2  # a real batch every time
@@ -216,6 +216,31 @@ def test_copies_that_fail_end_alone_and_the_others_go_on():
         single = _start("arm", "flatness", "nominal", tr)
         single.law = law
         _assert_same_run(run, _single(single), f"trajectory {tr}")
+
+
+def test_copies_of_two_data_layouts_share_a_batch_and_end_alone():
+    """The arm's mismatch payload is a body of its own (another MuJoCo data layout): those copies
+    step in the same batch (a physics batch per layout) beside the others, with the disturbed
+    ones, bitwise the single runs, also when copies of either layout end early."""
+    cases = [("nominal", 1), ("mismatch", 2), ("disturbance", 3), ("mismatch", 4), ("disturbance", 5),
+             ("mismatch", 6)]
+    laws = [Flaky(), Flaky(raise_at=0.2), Flaky(), Flaky(nan_at=0.3), Flaky(raise_at=0.4), Flaky()]
+
+    def started():
+        out = [_start("arm", "flatness", scenario, tr) for scenario, tr in cases]
+        for s, law in zip(out, laws, strict=True):
+            s.law = law
+        return out
+
+    first = started()
+    assert len({layout(s.case.plant.model) for s in first}) == 2  # two physics batches
+    runs = _batched(first)
+    assert [r.status for r in runs] == ["ok", "failed", "ok", "diverged", "failed", "ok"]
+    for (scenario, tr), run, alone in zip(cases, runs, started(), strict=True):
+        _assert_same_run(run, _single(alone), f"{scenario} trajectory {tr}")
+    columns = [_start("arm", "flatness", scenario, tr) for scenario, tr in cases]  # the vectorised law
+    for (scenario, tr), run in zip(cases, _batched(columns), strict=True):
+        _assert_same_run(run, _single(_start("arm", "flatness", scenario, tr)), f"{scenario} {tr} columns")
 
 
 def test_a_vectorised_law_that_raises_goes_on_copy_by_copy_from_the_copies_state():

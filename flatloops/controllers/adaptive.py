@@ -78,10 +78,15 @@ class SlotineLi(Controller):
         self.lam, self.k2 = setup.gains.k1, setup.gains.k2
         self.gamma = self.param("adaptation_gain")
         self.period = setup.system.control_period
+        self._lower = np.tril_indices(self.pin_model.nv, -1)
 
     def mass_matrix(self, q) -> np.ndarray:
-        m = pin.crba(self.pin_model, self.pin_data, q)
-        return np.triu(m) + np.triu(m, 1).T
+        """M(q) from Pinocchio's CRBA, whose upper triangle is the one it guarantees: copied onto
+        the lower (two index operations; ``triu(m) + triu(m, 1).T`` cost four times as much)."""
+        m = pin.crba(self.pin_model, self.pin_data, q).copy()
+        lower = self._lower
+        m[lower] = m.T[lower]
+        return m
 
     def step(self, t, q, dq, ref):
         p, v, a = ref

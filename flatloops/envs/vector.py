@@ -18,7 +18,7 @@ as in ``SyncVectorEnv``.
 
 The copies share the control instants (duration and rate) and the input delay, as a batch must:
 scenarios that change them (``slow``) go in all copies or none. Copies whose episodes begin at
-the same step and whose MuJoCo models have one data layout step as one batch; a copy reset on
+the same step and whose MuJoCo models have one state shape step as one batch; a copy reset on
 its own (after a divergence) steps in a batch of its own, and copies that cannot be batched
 (a passive callback in Python, when the C callbacks cannot be compiled) step one by one through
 their own environment.
@@ -36,7 +36,7 @@ from gymnasium.vector.utils import batch_space
 from flatloops.controllers import ControlOutput
 from flatloops.envs.tracking import TrackingEnv
 from flatloops.errors import InvalidParameter
-from flatloops.runner.batch import BatchEpisode, batchable, layout
+from flatloops.runner.batch import BatchEpisode, batchable, state_shape
 from flatloops.runner.case import DEFAULT_RATE
 from flatloops.runner.metrics import compute_metrics
 
@@ -164,14 +164,14 @@ class TrackingVectorEnv(VectorEnv):
 
     # -- the copies' episodes ----------------------------------------------------------------
     def _begin(self, copies: list[int], seeds: list[int | None], infos: dict) -> dict:
-        """Begin the episodes of ``copies``; they step together where they can (one data layout,
+        """Begin the episodes of ``copies``; they step together where they can (one state shape,
         no Python callback). Their first observations go into ``self._obs``, their infos into
         ``infos``."""
         noises = {i: self.envs[i].next_noise(s) for i, s in zip(copies, seeds, strict=True)}
-        by_layout: dict[tuple, list[int]] = {}
+        by_shape: dict[tuple, list[int]] = {}
         for i in copies:
-            by_layout.setdefault(layout(self.envs[i].case.plant.model), []).append(i)
-        for members in by_layout.values():
+            by_shape.setdefault(state_shape(self.envs[i].case.plant.model), []).append(i)
+        for members in by_shape.values():
             plants = [self.envs[i].case.plant for i in members]
             group = (_Batch if batchable(plants) else _OneByOne)(self, members, noises)
             self._groups.append(group)
@@ -286,13 +286,13 @@ class _Batch(_Group):
         for j, local in enumerate(running.tolist()):
             i = int(self.members[local])
             env = vec.envs[i]
-            reward = env.reward(episode.e13[local, k], u[j])
+            reward = env.reward(episode.e13[k, local], u[j])
             status = episode.status[local]
             term = status in ("diverged", "failed")
             ended = local not in still
             out[i] = (reward, term, ended and not term)
             if ended:  # the info of the instant last observed, and the benchmark's metrics
-                x13, x46 = episode.x13[local, k].copy(), episode.x46[local, k].copy()
+                x13, x46 = episode.x13[k, local].copy(), episode.x46[k, local].copy()
                 p = episode._ref_fields[0][k, episode._ref_of[local]]
                 run = episode.run(local)
                 info = {"t": float(episode.t[k]), "x13": x13, "x46": x46, "e13": x13[self._flat] - p,

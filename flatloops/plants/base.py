@@ -162,6 +162,12 @@ class MujocoPlant:
     #: the dofs :meth:`applied_force` acts on
     disturbed_dofs: np.ndarray | None = None
 
+    def force_source(self) -> object:
+        """What :meth:`applied_force` depends on besides the time: plants that return equal
+        sources (and act on the same dofs) hold the same force at every instant, so that a batch
+        computes it once for all of them. Default: the plant itself (its force is its own)."""
+        return self
+
     def actuate(self, u: np.ndarray) -> None:
         """Hold ``u`` on the actuators until the next call (zero-order hold)."""
         if self._contiguous:

@@ -100,6 +100,9 @@ class SerialArmPlant(MujocoPlant):
     def applied_force(self, time: float) -> np.ndarray | None:
         return None if self.disturbance is None else self.disturbance(time)
 
+    def force_source(self) -> object:
+        return self if self.disturbance is None else self.disturbance  # a function of time alone
+
     def step(self, substeps: int = 1) -> bool:
         force = self.applied_force(self.data.time)  # held over the step, as a batch holds it
         if force is not None:

@@ -3,8 +3,9 @@ r"""Many closed-loop runs of one system at once: the physics of every copy in
 
 :func:`simulate_batch` is :func:`flatloops.runner.sim.simulate` for a list of runs that share the
 control instants (duration and rate), the delay and the state's layout, each with its own
-plant (its own model: mismatch, saturation, disturbances), reference, initial state, noise,
-input bias and controller. Copy i's :class:`~flatloops.runner.sim.Run` is **bitwise equal** to the one
+plant (its own model: mismatch, saturation, disturbances; models of different data layouts step
+in one physics batch per layout), reference, initial state, noise, input bias and controller.
+Copy i's :class:`~flatloops.runner.sim.Run` is **bitwise equal** to the one
 ``simulate`` returns for the same run (tested on every system, controller and scenario):
 
 - the physics: each copy keeps its own ``MjData`` (a persistent batch) on its plant's own
@@ -54,12 +55,18 @@ _SAFE_U, _SAFE_V = 1e7, 1e15
 
 
 def batchable(plants) -> bool:
-    """Whether ``plants`` can step in one :class:`mujoco.batch.Batch`: no Python passive
-    callback in the process (C ones run in the batch's threads) and one data layout."""
+    """Whether ``plants`` can step in one :class:`BatchEpisode`: no Python passive callback in
+    the process (C ones run in the batch's threads) and one state shape (:func:`state_shape`)."""
     if callbacks.python_callbacks():
         return False
     first = plants[0].model
-    return all(layout(p.model) == layout(first) for p in plants)
+    return all(state_shape(p.model) == state_shape(first) for p in plants)
+
+
+def state_shape(model: mujoco.MjModel) -> tuple:
+    """What copies stepped in one episode must share: the sizes of ``qpos``, ``qvel``, ``ctrl``
+    and ``act`` (their data layouts may differ: one physics batch per layout)."""
+    return model.nq, model.nv, model.nu, model.na
 
 
 def layout(model: mujoco.MjModel) -> tuple:
@@ -84,9 +91,41 @@ def shared_models(models: list[mujoco.MjModel]) -> list[mujoco.MjModel]:
     return out
 
 
+def _index(rows: np.ndarray):
+    """``rows`` (sorted copy numbers) as an index: a slice where they are contiguous (basic
+    indexing: views, no gather), else the array."""
+    if len(rows) and rows[-1] - rows[0] + 1 == len(rows):
+        return slice(int(rows[0]), int(rows[-1]) + 1)
+    return rows
+
+
+class _Physics:
+    """One :class:`mujoco.batch.Batch` over the copies of one data layout (a batch needs one),
+    with the views of its state that the episode reads and writes every instant."""
+
+    def __init__(self, plants: list[MujocoPlant], rows: np.ndarray, nthread: int):
+        self.rows = rows  #: the copies it steps, sorted
+        self.index = _index(rows)  #: the same, as an index into the copies axis
+        model = plants[0].model
+        self.batch = mujoco.batch.Batch(model, len(rows), nthread=nthread, persistent=True)
+        self.batch.set_models(shared_models([p.model for p in plants]))
+        views = {f: self.batch.bind(f) for f in STATE_FIELDS}
+        for i, plant in enumerate(plants):
+            for f in STATE_FIELDS:
+                views[f][i] = getattr(plant.data, f)
+        self.batch.forward()
+        self.time, self.qpos, self.qvel = views["time"], views["qpos"], views["qvel"]
+        self.ctrl, self.qfrc = views["ctrl"], views["qfrc_applied"]
+
+
 class BatchEpisode:
     """The runs of :func:`simulate_batch`, stepped one control instant at a time (the
-    :class:`~flatloops.runner.sim.Episode` of many copies; arguments as there, one per copy)."""
+    :class:`~flatloops.runner.sim.Episode` of many copies; arguments as there, one per copy).
+
+    Copies whose models have different data layouts (the arm's payload body under ``mismatch``)
+    step in one physics batch per layout; measurement, law and records still take every copy
+    at once. Histories are kept time first, ``(samples, copies, ...)``, so that an instant's
+    rows are written in one contiguous block."""
 
     def __init__(self, plants: list[MujocoPlant], references: list[Reference], t: np.ndarray, rate: float,
                  n: int, initial_states, noises, delay: int, labels, input_biases, nthread: int = 1,
@@ -115,15 +154,16 @@ class BatchEpisode:
         for ref in references:
             if len(ref.p) != len(t):
                 raise InvalidParameter(f"reference has {len(ref.p)} samples, the run needs {len(t)}")
-        # noise of the noisy copies (the single run's samples, seed for seed), one row each
+        # noise of the noisy copies (the single run's samples, seed for seed), time first
         self._noisy = np.array([z is not None for z in noises])
-        self._noise_row = np.cumsum(self._noisy) - 1  # copy -> its row in the noise arrays
+        self._noise_row = np.cumsum(self._noisy) - 1  # copy -> its column in the noise arrays
+        self._noisy_index = _index(np.flatnonzero(self._noisy))
         count = int(self._noisy.sum())
-        self._n13 = np.zeros((count, size, n_state)) if count else None
-        self._n46 = np.zeros((count, size, n_state)) if count else None
+        self._n13 = np.zeros((size, count, n_state)) if count else None
+        self._n46 = np.zeros((size, count, n_state)) if count else None
         for i, z in enumerate(noises):
             if z is not None:
-                self._n13[self._noise_row[i]], self._n46[self._noise_row[i]] = z.samples(size, n_state)
+                self._n13[:, self._noise_row[i]], self._n46[:, self._noise_row[i]] = z.samples(size, n_state)
         self._delay = delay
         self._pending = [np.zeros((copies, m)) for _ in range(delay)]
         self.bias = np.zeros((copies, m))
@@ -135,14 +175,14 @@ class BatchEpisode:
                     raise InvalidParameter(f"input bias must have {m} entries, got {b.shape}")
                 self.bias[i], self._biased[i] = b, True
         self._biased_any = bool(self._biased.any())
-        # histories, copies first (each copy's rows contiguous)
-        self.e13, self.e46 = (np.full((copies, size, n), np.nan) for _ in range(2))
-        self.u = np.full((copies, size, m), np.nan)
-        self.lyapunov = np.full((copies, size), np.nan)
+        # histories, time first: an instant's rows of every copy are one contiguous block
+        self.e13, self.e46 = (np.full((size, copies, n), np.nan) for _ in range(2))
+        self.u = np.full((size, copies, m), np.nan)
+        self.lyapunov = np.full((size, copies), np.nan)
         self.keep_states = keep_states
         if keep_states:
-            self.x13, self.x46 = (np.full((copies, size, n_state), np.nan) for _ in range(2))
-            self.x46_star, self.x46_star_dot = (np.full((copies, size, n), np.nan) for _ in range(2))
+            self.x13, self.x46 = (np.full((size, copies, n_state), np.nan) for _ in range(2))
+            self.x46_star, self.x46_star_dot = (np.full((size, copies, n), np.nan) for _ in range(2))
             self.estimates: list[dict] = [{} for _ in range(copies)]
         self.samples = np.zeros(copies, int)  #: samples recorded per copy
         self.compute = ComputeLog(size, copies)  #: the step times (:mod:`flatloops.util.compute_time`)
@@ -150,20 +190,30 @@ class BatchEpisode:
         self.failures: list[RunFailure | None] = [None] * copies
         self.active = np.arange(copies)  #: the copies still running
         self.k = 0
-        # the physics: one persistent batch over the plants' own models
-        model = plants[0].model
-        self.batch = mujoco.batch.Batch(model, copies, nthread=nthread, persistent=True)
-        self.batch.set_models(shared_models([p.model for p in plants]))
-        views = {f: self.batch.bind(f) for f in STATE_FIELDS}
+        # the physics: one persistent batch per data layout, over the plants' own models
+        by_layout: dict[tuple, list[int]] = {}
         for i, plant in enumerate(plants):
-            for f in STATE_FIELDS:
-                views[f][i] = getattr(plant.data, f)
-        self.batch.forward()
-        self._time, self._qpos, self._qvel = views["time"], views["qpos"], views["qvel"]
-        self._ctrl, self._qfrc = views["ctrl"], views["qfrc_applied"]
+            by_layout.setdefault(layout(plant.model), []).append(i)
+        self._parts = [_Physics([plants[i] for i in rows], np.array(rows), nthread)
+                       for rows in by_layout.values()]
+        if len(self._parts) == 1:
+            self._qpos, self._qvel = self._parts[0].qpos, self._parts[0].qvel
+        else:  # every copy's state gathered here at each instant
+            self._qpos = np.empty((copies, plants[0].model.nq))
+            self._qvel = np.empty((copies, plants[0].model.nv))
+        self._plan = None  # the parts' share of the active copies (_stepping)
         act = plants[0].actuator_index
-        self._act = None if np.array_equal(act, np.arange(model.nu)) else act
-        self._disturbed = [i for i, p in enumerate(plants) if p.applied_force(0.0) is not None]
+        self._act = None if np.array_equal(act, np.arange(plants[0].model.nu)) else act
+        # the disturbed copies, grouped where their plants hold the same force at every instant
+        groups: dict[tuple, list[int]] = {}
+        for i, p in enumerate(plants):
+            if p.applied_force(0.0) is not None:
+                groups.setdefault((p.force_source(), tuple(p.disturbed_dofs)), []).append(i)
+        self._disturbed = [(np.array(rows), np.array(dofs)) for (_, dofs), rows in groups.items()]
+        self._part_of = np.empty(copies, int)  # copy -> its part, and its row there
+        self._local = np.empty(copies, int)
+        for j, part in enumerate(self._parts):
+            self._part_of[part.rows], self._local[part.rows] = j, np.arange(len(part.rows))
         self._measure = plants[0].measure_rows
         self._true = None
 
@@ -171,21 +221,26 @@ class BatchEpisode:
     def observe(self):
         """``(t, x13, x46, ref)`` of the active copies (rows), as measured."""
         k, act = self.k, self._rows()
+        if len(self._parts) > 1:
+            for part in self._parts:
+                self._qpos[part.index], self._qvel[part.index] = part.qpos, part.qvel
         x13, x46 = self._measure(self._qpos[act], self._qvel[act])
         self._true = (x13, x46)
         rows = self._ref_rows(act)
         ref = self._sample(*(f[k] if rows is None else f[k][rows] for f in self._ref_fields))
         self._p = ref[0]
         if self._n13 is not None:
-            noisy = self._noisy[act]
-            if noisy.all():
-                rows = self._noise_row[act]
-                x13, x46 = x13 + self._n13[rows, k], x46 + self._n46[rows, k]
-            elif noisy.any():
+            if isinstance(act, slice):  # every copy runs: the noisy ones are a fixed index
                 x13, x46 = x13.copy(), x46.copy()
-                rows = self._noise_row[self.active[noisy]]
-                x13[noisy] += self._n13[rows, k]
-                x46[noisy] += self._n46[rows, k]
+                x13[self._noisy_index] += self._n13[k]
+                x46[self._noisy_index] += self._n46[k]
+            else:
+                noisy = self._noisy[act]
+                if noisy.any():
+                    x13, x46 = x13.copy(), x46.copy()
+                    rows = self._noise_row[self.active[noisy]]
+                    x13[noisy] += self._n13[k, rows]
+                    x46[noisy] += self._n46[k, rows]
         self._seen = x46
         return self.t[k], x13, x46, ref
 
@@ -216,13 +271,13 @@ class BatchEpisode:
         u, x13, x46 = out.u[ok], self._true[0][ok], self._true[1][ok]
         star, v = out.x46_star, out.lyapunov
         flat = self._flat
-        self.u[rec, k] = u
-        self.e13[rec, k] = x13[:, flat] - self._p[ok]
+        self.u[k, rec] = u
+        self.e13[k, rec] = x13[:, flat] - self._p[ok]
         if star is not None:
-            self.e46[rec, k] = self._seen[ok][:, flat] - star[ok]
+            self.e46[k, rec] = self._seen[ok][:, flat] - star[ok]
         if v is not None:
             v = v[ok]
-            self.lyapunov[rec, k] = v
+            self.lyapunov[k, rec] = v
         if self.keep_states:
             self._keep(k, recorded, ok, out, x13, x46)
         self.samples[rec] = k + 1
@@ -244,10 +299,10 @@ class BatchEpisode:
             u, x13, x46 = u[keep], x13[keep], x46[keep]
         if not len(self.active):
             return False
-        act = self._rows()
         if k == self.steps:
             self.active = self.active[:0]
             return False
+        act = self._rows()
         if self._delay:
             held = self._pending.pop(0)
             fresh = np.zeros((self.copies, self.inputs))
@@ -256,40 +311,71 @@ class BatchEpisode:
             u = held[act]
         if self._biased_any:
             u = u + self.bias[act]
-        if self._act is None:
-            self._ctrl[act] = u
-        elif isinstance(act, slice):
-            self._ctrl[:, self._act] = u
-        else:
-            self._ctrl[np.ix_(act, self._act)] = u
-        if self._disturbed:
-            running = set(self.active.tolist())
-            for i in self._disturbed:
-                if i in running:
-                    plant = self.plants[i]
-                    self._qfrc[i, plant.disturbed_dofs] = plant.applied_force(self._time[i])
-        before = self._time[act].copy()
-        self.batch.step(ids=None if isinstance(act, slice) else act, nstep=self.substeps)
-        reset = self._time[act] <= before
-        if reset.any():
-            lost = {}
-            running = self.active
-            for j in np.nonzero(reset)[0]:
-                plant = self.plants[int(running[j])]
-                self.batch.get_data(int(running[j]), plant.data)
-                reason = plant.bad_physics() or "MuJoCo reset the simulation (unstable physics)"
-                lost[j] = Divergence(self.t[k + 1], np.concatenate([x13[j], x46[j]]),
-                                     f"{reason} in the control step that began at t = {self.t[k]:.4f} s")
-            self._end(lost)
+        self._step(u, x13, x46)
         return bool(len(self.active))
+
+    def _stepping(self):
+        """Per part: its active copies as positions in ``self.active`` and as its own rows
+        (None where every copy of the part runs), recomputed when copies end."""
+        if self._plan is None or self._plan[0] is not self.active:
+            shares = []
+            for j, part in enumerate(self._parts):
+                mine = np.flatnonzero(self._part_of[self.active] == j)
+                if len(mine):
+                    local = self._local[self.active[mine]]
+                    shares.append((part, mine, None if len(mine) == len(part.rows) else local))
+            self._plan = (self.active, shares)
+        return self._plan[1]
+
+    def _step(self, u: np.ndarray, x13: np.ndarray, x46: np.ndarray) -> None:
+        """Hold ``u`` (a row per active copy) on the actuators, hold the disturbances, and step
+        every part's physics one control period; end the copies MuJoCo reset."""
+        whole = len(self.active) == self.copies
+        for part, mine, local in self._stepping():
+            mine_u = u if len(self._parts) == 1 else u[part.index if whole else mine]
+            rows = slice(None) if local is None else local
+            if self._act is None:
+                part.ctrl[rows] = mine_u
+            elif local is None:
+                part.ctrl[:, self._act] = mine_u
+            else:
+                part.ctrl[np.ix_(local, self._act)] = mine_u
+        for rows, dofs in self._disturbed:
+            live = rows if whole else rows[np.isin(rows, self.active)]
+            if not len(live):
+                continue
+            first = int(live[0])
+            now = self._parts[self._part_of[first]].time[self._local[first]]
+            force = self.plants[first].applied_force(now)
+            for j, part in enumerate(self._parts):  # one force for the group, held on each copy's data
+                mine = live[self._part_of[live] == j]
+                if len(mine):
+                    part.qfrc[np.ix_(self._local[mine], dofs)] = force
+        lost = {}
+        for part, mine, local in self._stepping():
+            before = part.time.copy() if local is None else part.time[local]
+            part.batch.step(ids=None if local is None else local, nstep=self.substeps)
+            reset = (part.time if local is None else part.time[local]) <= before
+            if reset.any():
+                for j in np.flatnonzero(reset):
+                    position = int(mine[j])
+                    i = int(self.active[position])
+                    plant = self.plants[i]
+                    part.batch.get_data(int(self._local[i]), plant.data)
+                    reason = plant.bad_physics() or "MuJoCo reset the simulation (unstable physics)"
+                    state = np.concatenate([x13[position], x46[position]])
+                    lost[position] = Divergence(self.t[self.k], state, f"{reason} in the control step that "
+                                                f"began at t = {self.t[self.k - 1]:.4f} s")
+        if lost:
+            self._end(lost)
 
     def _keep(self, k, rec, ok, out, x13, x46) -> None:
         """The states, setpoints and estimates at instant k (``keep_states``)."""
-        self.x13[rec, k], self.x46[rec, k] = x13, x46
+        self.x13[k, rec], self.x46[k, rec] = x13, x46
         if out.x46_star is not None:
-            self.x46_star[rec, k] = out.x46_star[ok]
+            self.x46_star[k, rec] = out.x46_star[ok]
         if out.x46_star_dot is not None:
-            self.x46_star_dot[rec, k] = out.x46_star_dot[ok]
+            self.x46_star_dot[k, rec] = out.x46_star_dot[ok]
         if out.estimates is not None:
             for name, value in out.estimates.items():
                 value = np.asarray(value, float)[ok]
@@ -341,12 +427,13 @@ class BatchEpisode:
         empty = np.zeros((0, self.n))
         kept = self.keep_states
         plant = self.plants[i]
+        own = lambda history: np.ascontiguousarray(history[s, i])  # noqa: E731  (its own rows)
         return Run(
-            t=self.t[s], x13=self.x13[i, s] if kept else empty, x46=self.x46[i, s] if kept else empty,
+            t=self.t[s], x13=own(self.x13) if kept else empty, x46=own(self.x46) if kept else empty,
             x13_ref=ref[0][s, r], x13_ref_dot=ref[1][s, r],
-            x46_star=self.x46_star[i, s] if kept else empty,
-            x46_star_dot=self.x46_star_dot[i, s] if kept else empty, u=self.u[i, s], e13=self.e13[i, s],
-            e46=self.e46[i, s], lyapunov=self.lyapunov[i, s], rate=self.rate,
+            x46_star=own(self.x46_star) if kept else empty,
+            x46_star_dot=own(self.x46_star_dot) if kept else empty, u=own(self.u), e13=own(self.e13),
+            e46=own(self.e46), lyapunov=own(self.lyapunov), rate=self.rate,
             substeps=self.substeps, physics_dt=plant.timestep, integrator=plant.integrator,
             status=self.status[i], failure=self.failures[i],
             estimates={name: v[s] for name, v in self.estimates[i].items()} if kept else {},
@@ -357,7 +444,7 @@ class BatchEpisode:
     def sync_plants(self) -> None:
         """Copy every copy's final state back into its plant's ``MjData``."""
         for i, plant in enumerate(self.plants):
-            self.batch.get_data(i, plant.data)
+            self._parts[self._part_of[i]].batch.get_data(int(self._local[i]), plant.data)
 
 
 def simulate_batch(plants: list[MujocoPlant], controllers: list, references: list[Reference], t: np.ndarray,
@@ -397,9 +484,7 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
                 else:  # one call for every active copy: each is given its share
                     c1 = time.thread_time()
                     w1 = time.perf_counter()
-                    log.wall[active, k] = (w1 - w0) / len(active)
-                    log.cpu[active, k] = (c1 - c0) / len(active)
-                    log.amortised[active] = True
+                    log.share(k, active, (w1 - w0) / len(active), (c1 - c0) / len(active))
             stepped_alone = out is None
             if counts is not None:
                 key = "alone" if stepped_alone else "vectorised"

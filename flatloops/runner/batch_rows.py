@@ -3,7 +3,7 @@ r"""Rows of many cases at once: the suite's and the sweep's cases in batches.
 :func:`run_rows` starts every case as :func:`~flatloops.runner.case.run_case` would
 (:func:`~flatloops.runner.case.start_case`), puts the cases that can step together in one
 :func:`~flatloops.runner.batch.simulate_batch` (one system and controller class, the same control
-instants and delay, one MuJoCo data layout, at least :data:`MIN_COPIES` of them) and runs any
+instants and delay, one state shape, at least :data:`MIN_COPIES` of them) and runs any
 other case alone. Each row equals the one of the one-run path (:func:`~flatloops.runner.evaluation.run_row`,
 :func:`~flatloops.runner.sweeps.run_point`) in every field but ``wall_time``, which for a batched case
 is its share of the batch's time (the batch's time over its copies) plus its own start.
@@ -25,7 +25,7 @@ import numpy as np
 
 from flatloops.controllers.vectorised import ColumnsMismatch
 from flatloops.errors import FlatloopsError
-from flatloops.runner.batch import batchable, layout, simulate_batch
+from flatloops.runner.batch import batchable, simulate_batch, state_shape
 from flatloops.runner.sim import DEFAULT_RATE
 
 #: below this many copies a batch is slower than running them one by one (``bench perf``)
@@ -66,7 +66,7 @@ def run_rows(cases: list[dict], duration: float | None, arguments: Arguments,
         else:
             alike.append(c.reference)
         key = (started.system.name, type(started.law), len(c.t), float(c.t[-1]), c.rate, c.delay,
-               c.plant.max_physics_dt, layout(c.plant.model), started.label)
+               c.plant.max_physics_dt, state_shape(c.plant.model), started.label)
         groups[key].append((i, started, time.perf_counter() - begun))
     for members in groups.values():
         plants = [s.case.plant for _, s, _ in members]

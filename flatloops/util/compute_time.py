@@ -72,6 +72,18 @@ class ComputeLog:
         self.cpu, self.wall, self.iterations = (np.full(shape, np.nan) for _ in range(3))
         self.statuses = [Counter() for _ in range(1 if copies is None else copies)]
         self.amortised = np.zeros(1 if copies is None else copies, bool)
+        self.copies = copies
+        # a batch's instants where one call served every copy: one value each (cheaper to write)
+        self._all_wall, self._all_cpu = (np.full(size, np.nan) for _ in range(2)) if copies else (None, None)
+
+    def share(self, k: int, copies: np.ndarray, wall: float, cpu: float) -> None:
+        """At instant ``k`` of a batch, ``copies`` (copy numbers) each took ``wall`` and ``cpu``
+        seconds: their shares of one vectorised call (``amortised``)."""
+        if len(copies) == self.copies:
+            self._all_wall[k], self._all_cpu[k] = wall, cpu
+        else:
+            self.wall[copies, k], self.cpu[copies, k] = wall, cpu
+        self.amortised[copies] = True
 
     def solved(self, k, report, copy: int | None = None) -> None:
         """Record a :class:`SolverReport` at instant ``k`` (of copy ``copy`` in a batch)."""
@@ -86,8 +98,12 @@ class ComputeLog:
     def of(self, copy: int, samples: int) -> StepTimes:
         """Copy ``copy``'s first ``samples`` times (a batch's log)."""
         s = slice(0, samples)
-        return StepTimes(self.cpu[copy, s], self.wall[copy, s], self.iterations[copy, s],
-                         dict(self.statuses[copy]), bool(self.amortised[copy]))
+        cpu, wall = self.cpu[copy, s].copy(), self.wall[copy, s].copy()
+        shared = ~np.isnan(self._all_wall[s])
+        if shared.any():
+            wall[shared], cpu[shared] = self._all_wall[s][shared], self._all_cpu[s][shared]
+        return StepTimes(cpu, wall, self.iterations[copy, s].copy(), dict(self.statuses[copy]),
+                         bool(self.amortised[copy]))
 
     def single(self, samples: int) -> StepTimes:
         """The first ``samples`` times of a single run's log."""
