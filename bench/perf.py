@@ -40,7 +40,10 @@ fastest of ``--repeat`` timings:
 its runs, control and physics steps, the steps per second, the peak memory of the suite's
 process and its workers (sampled every 50 ms from ``/proc``; target under 2 GB), and the
 physics floor of the matrix: the time ``mujoco.rollout`` on 2 threads takes for the same
-physics steps with no controller, which no runner on this machine can beat.
+physics steps with no controller, which no runner on this machine can beat. The floor is
+measured twice, before the suite (with the systems above) and right after it, because a shared
+machine's speed drifts by tens of percent within minutes; the ratio wall / floor (target at most
+1.5) is given against their mean, with the range either one alone gives.
 ``--suite-args`` replaces the matrix (e.g. ``"--controllers flatness,backstepping,ctc,pd"``).
 """
 
@@ -473,15 +476,21 @@ def main(args: argparse.Namespace) -> int:
         what = " ".join(extra) or "the default matrix"
         print(f"suite ({what}, batched, {args.jobs} processes):", flush=True)
         s = measure_suite(args.jobs, extra)
-        print(f"  {'wall time [s]':<50} {s['wall']:8.1f}   (target <= 60)")
+        print(f"  {'wall time [s]':<50} {s['wall']:8.1f}")
         print(f"  {'runs':<50} {s['runs']:8d}")
         print(f"  {'control steps, physics steps [millions]':<50} {s['control_steps'] / 1e6:8.2f} "
               f"{s['physics_steps'] / 1e6:8.2f}")
         print(f"  {'physics steps per second [millions]':<50} {s['physics_steps'] / s['wall'] / 1e6:8.3f}")
         print(f"  {'wall time per physics step [us]':<50} {s['wall'] / s['physics_steps'] * 1e6:8.2f}")
-        floor = physics_floor(s["physics_steps_by_system"], floors, args.repeat)
+        by_system = s["physics_steps_by_system"]
+        before = physics_floor(by_system, floors, args.repeat)  # the systems measured above, or now
+        after = physics_floor(by_system, {}, args.repeat)  # measured again, right after the suite
+        floor = (before + after) / 2
         print(f"  {'physics floor: the rollout of these steps [s]':<50} {floor:8.1f}   (no controller, "
-              f"{ROLLOUT_THREADS} threads; wall / floor {s['wall'] / floor:.2f}x)")
+              f"{ROLLOUT_THREADS} threads; {before:.1f} before the suite, {after:.1f} after)")
+        print(f"  {'wall / floor':<50} {s['wall'] / floor:8.2f}   (target <= 1.5; "
+              f"{s['wall'] / max(before, after):.2f}-{s['wall'] / min(before, after):.2f} "
+              "with either floor)")
         print(f"  {'peak memory of the suite and its workers [MB]':<50} {s['peak_memory'] / 2**20:8.0f}"
               "   (target < 2048)")
     if not (args.envs or args.suite):

@@ -195,7 +195,7 @@ def test_perf_measures_a_suite_its_steps_per_second_and_memory(tmp_path):
     assert proc.returncode == 0, proc.stderr
     for fragment in ["wall time [s]", "physics steps per second [millions]",
                      "peak memory of the suite and its workers [MB]",
-                     "physics floor: the rollout of these steps [s]"]:
+                     "physics floor: the rollout of these steps [s]", "wall / floor"]:
         assert fragment in proc.stdout
 
 

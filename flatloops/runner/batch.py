@@ -209,11 +209,13 @@ class BatchEpisode:
         for i, p in enumerate(plants):
             if p.applied_force(0.0) is not None:
                 groups.setdefault((p.force_source(), tuple(p.disturbed_dofs)), []).append(i)
-        self._disturbed = [(np.array(rows), np.array(dofs)) for (_, dofs), rows in groups.items()]
         self._part_of = np.empty(copies, int)  # copy -> its part, and its row there
         self._local = np.empty(copies, int)
         for j, part in enumerate(self._parts):
             self._part_of[part.rows], self._local[part.rows] = j, np.arange(len(part.rows))
+        # per group: its copies, its dofs, and where its force goes while every copy runs
+        self._disturbed = [(np.array(rows), np.array(dofs), self._targets(np.array(rows), np.array(dofs)))
+                           for (_, dofs), rows in groups.items()]
         self._measure = plants[0].measure_rows
         self._true = None
 
@@ -327,6 +329,15 @@ class BatchEpisode:
             self._plan = (self.active, shares)
         return self._plan[1]
 
+    def _targets(self, rows: np.ndarray, dofs: np.ndarray) -> list:
+        """Where a force on ``dofs`` of copies ``rows`` goes: (part, index of its qfrc_applied)."""
+        out = []
+        for j, part in enumerate(self._parts):
+            mine = rows[self._part_of[rows] == j]
+            if len(mine):
+                out.append((part, np.ix_(self._local[mine], dofs)))
+        return out
+
     def _step(self, u: np.ndarray, x13: np.ndarray, x46: np.ndarray) -> None:
         """Hold ``u`` (a row per active copy) on the actuators, hold the disturbances, and step
         every part's physics one control period; end the copies MuJoCo reset."""
@@ -340,17 +351,17 @@ class BatchEpisode:
                 part.ctrl[:, self._act] = mine_u
             else:
                 part.ctrl[np.ix_(local, self._act)] = mine_u
-        for rows, dofs in self._disturbed:
-            live = rows if whole else rows[np.isin(rows, self.active)]
-            if not len(live):
-                continue
-            first = int(live[0])
+        for rows, dofs, targets in self._disturbed:
+            if not whole:
+                rows = rows[np.isin(rows, self.active)]
+                if not len(rows):
+                    continue
+                targets = self._targets(rows, dofs)
+            first = int(rows[0])
             now = self._parts[self._part_of[first]].time[self._local[first]]
-            force = self.plants[first].applied_force(now)
-            for j, part in enumerate(self._parts):  # one force for the group, held on each copy's data
-                mine = live[self._part_of[live] == j]
-                if len(mine):
-                    part.qfrc[np.ix_(self._local[mine], dofs)] = force
+            force = self.plants[first].applied_force(now)  # one force for the group, held on each copy
+            for part, index in targets:
+                part.qfrc[index] = force
         lost = {}
         for part, mine, local in self._stepping():
             before = part.time.copy() if local is None else part.time[local]
