@@ -619,8 +619,11 @@ def _build_parser() -> tuple[_Parser, Registry]:
     perf.add_argument("--suite-args", default=None, metavar="ARGS",
                       help='the suite\'s options instead of the default matrix, e.g. '
                            '"--controllers flatness,ctc --trajs 1-2"')
+    perf.add_argument("--sweep", default=None, metavar="ARGS",
+                      help='also run a sweep with these options (batched) against its physics floor, e.g. '
+                           '"--systems arm --random 10000 --range payload_mass=0:0.5 --duration 1"')
     perf.add_argument("--jobs", type=options.whole("--jobs", 1), default=os.cpu_count() or 1, metavar="N",
-                      help="processes of the --suite run (default: the cores)")
+                      help="processes of the --suite and --sweep runs (default: the cores)")
     commands.register("perf", _perf_command)
     table = sub.add_parser("table", help="Markdown table of the nominal metrics of every trajectory",
                            description="Run every trajectory at the defaults and print the metrics "

@@ -41,10 +41,12 @@ its runs, control and physics steps, the steps per second, the peak memory of th
 process and its workers (sampled every 50 ms from ``/proc``; target under 2 GB), and the
 physics floor of the matrix: the time ``mujoco.rollout`` on 2 threads takes for the same
 physics steps with no controller, which no runner on this machine can beat. The floor is
-measured twice, before the suite (with the systems above) and right after it, because a shared
+measured twice, right before the suite and right after it, because a shared
 machine's speed drifts by tens of percent within minutes; the ratio wall / floor (target at most
 1.5) is given against their mean, with the range either one alone gives.
 ``--suite-args`` replaces the matrix (e.g. ``"--controllers flatness,backstepping,ctc,pd"``).
+``--sweep ARGS`` does the same for ``python -m bench sweep ARGS`` (the sweeps' batched path, e.g. a
+10,000-run random sweep), its floor from the physics steps of its rows.
 """
 
 from __future__ import annotations
@@ -214,9 +216,10 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
 ROLLOUT_COPIES, ROLLOUT_THREADS = 64, 2
 
 
-def _rollout_floor(plant, x13, x46, substeps: int, steps: int, repeat: int) -> float:
+def _rollout_floor(plant, x13, x46, substeps: int, steps: int, repeat: int,
+                   threads: int = ROLLOUT_THREADS) -> float:
     """Per copy and control step [s]: ``mujoco.rollout`` stepping ROLLOUT_COPIES copies of the
-    plant open loop (zero input) on ROLLOUT_THREADS threads, with its callbacks (the C
+    plant open loop (zero input) on ``threads`` threads, with its callbacks (the C
     hydrodynamics needs no GIL): the floor a batched runner could reach with no controller."""
     import mujoco
     from mujoco import rollout
@@ -227,7 +230,7 @@ def _rollout_floor(plant, x13, x46, substeps: int, steps: int, repeat: int) -> f
     mujoco.mj_getState(plant.model, plant.data, state, spec)
     initial = np.tile(state, (ROLLOUT_COPIES, 1))
     control = np.zeros((ROLLOUT_COPIES, steps * substeps, plant.model.nu))
-    datas = [mujoco.MjData(plant.model) for _ in range(ROLLOUT_THREADS)]
+    datas = [mujoco.MjData(plant.model) for _ in range(threads)]
     seconds = _best(repeat, lambda: rollout.rollout(plant.model, datas, initial, control))
     return seconds / (ROLLOUT_COPIES * steps)
 
@@ -305,16 +308,18 @@ def _batched_physics(system, duration: float, repeat: int) -> float:
             p.close()
 
 
-def measure_suite(jobs: int, extra: list[str]) -> dict:
-    """Run the default suite (or ``extra``'s matrix) batched on ``jobs`` processes, as a user
-    would (``python -m bench suite`` in a process of its own), in a temporary folder: wall time
-    [s], runs, control and physics steps, peak memory of that process and its workers [B]."""
+def measure_suite(jobs: int, extra: list[str], command_name: str = "suite") -> dict:
+    """Run the default suite (or ``extra``'s matrix; with ``command_name`` "sweep", the sweep of
+    ``extra``) batched on ``jobs`` processes, as a user would (``python -m bench suite`` in a
+    process of its own), in a temporary folder: wall time [s], runs, control and physics steps,
+    peak memory of that process and its workers [B]."""
     import json
     import subprocess
 
     with tempfile.TemporaryDirectory() as folder:
-        out = Path(folder) / "suite"
-        command = [sys.executable, "-m", "bench", "suite", "--out", str(out), "--jobs", str(jobs), *extra]
+        out = Path(folder) / command_name
+        command = [sys.executable, "-m", "bench", command_name, "--out", str(out), "--jobs", str(jobs),
+                   *extra]
         peak = 0
         with open(Path(folder) / "stderr", "w+") as errors:
             begun = time.perf_counter()
@@ -331,11 +336,14 @@ def measure_suite(jobs: int, extra: list[str]) -> dict:
     control = physics = 0
     by_system: dict[str, int] = {}
     from flatloops.runner.sim import DEFAULT_RATE
+    from flatloops.runner.sweeps import conditions_of
     from flatloops.scenarios import compose
 
     for row in rows:
         duration = (row["metrics"] or {}).get("duration") or 0.0
-        rate = compose(tuple(row["scenario"].split("+")), row["system"]).rate or DEFAULT_RATE
+        conditions = (conditions_of(row["system"], row["point"]) if "point" in row
+                      else compose(tuple(row["scenario"].split("+")), row["system"]))
+        rate = conditions.rate or DEFAULT_RATE
         control += round(duration * rate) + 1
         steps = round(duration * 1000.0)  # 1 ms physics steps
         physics += steps
@@ -351,13 +359,29 @@ def physics_floor(steps_by_system: dict[str, int], floors: dict[str, float], rep
     total = 0.0
     for name, steps in steps_by_system.items():
         if name not in floors:
-            system = SYSTEMS.get(name)
-            with system.plant() as plant:
-                x13, x46 = system.trajectory(TRAJECTORY, plant).initial_state()
-                floors[name] = _rollout_floor(plant, x13, x46, plant.set_timestep_for(1.0 / RATE), 2000,
-                                              repeat)
+            floors[name] = _system_floor(name, repeat)
         total += steps * floors[name]
     return total
+
+
+def _system_floor(name: str, repeat: int) -> float:
+    """:func:`_rollout_floor` of system ``name`` at 1 kHz, trajectory 3's start [s per step]."""
+    system = SYSTEMS.get(name)
+    with system.plant() as plant:
+        x13, x46 = system.trajectory(TRAJECTORY, plant).initial_state()
+        return _rollout_floor(plant, x13, x46, plant.set_timestep_for(1.0 / RATE), 2000, repeat)
+
+
+def _systems_of(command_name: str, extra: list[str]) -> list[str]:
+    """The systems ``python -m bench COMMAND EXTRA`` runs (none if its options are bad: the run
+    itself then says why)."""
+    from bench.cli import _build_parser
+    from flatloops.errors import FlatloopsError
+
+    try:
+        return list(_build_parser()[0].parse_args([command_name, *extra]).systems)
+    except (FlatloopsError, SystemExit):
+        return []
 
 
 def _tree_rss(root: int) -> int:
@@ -469,13 +493,20 @@ def main(args: argparse.Namespace) -> int:
         from bench.perf_envs import print_envs
 
         print_envs(list(args.systems)[0], args.repeat)
-    if args.suite:
-        import shlex
+    import shlex
 
+    studies = []
+    if args.suite:
         extra = shlex.split(args.suite_args or "")
-        what = " ".join(extra) or "the default matrix"
-        print(f"suite ({what}, batched, {args.jobs} processes):", flush=True)
-        s = measure_suite(args.jobs, extra)
+        studies.append(("suite", extra, f"suite ({' '.join(extra) or 'the default matrix'}, batched, "
+                                        f"{args.jobs} processes):"))
+    if args.sweep:
+        studies.append(("sweep", shlex.split(args.sweep),
+                        f"sweep ({args.sweep}, batched, {args.jobs} processes):"))
+    for command_name, extra, title in studies:
+        print(title, flush=True)
+        floors = {name: _system_floor(name, args.repeat) for name in _systems_of(command_name, extra)}
+        s = measure_suite(args.jobs, extra, command_name)
         print(f"  {'wall time [s]':<50} {s['wall']:8.1f}")
         print(f"  {'runs':<50} {s['runs']:8d}")
         print(f"  {'control steps, physics steps [millions]':<50} {s['control_steps'] / 1e6:8.2f} "
@@ -483,17 +514,17 @@ def main(args: argparse.Namespace) -> int:
         print(f"  {'physics steps per second [millions]':<50} {s['physics_steps'] / s['wall'] / 1e6:8.3f}")
         print(f"  {'wall time per physics step [us]':<50} {s['wall'] / s['physics_steps'] * 1e6:8.2f}")
         by_system = s["physics_steps_by_system"]
-        before = physics_floor(by_system, floors, args.repeat)  # the systems measured above, or now
-        after = physics_floor(by_system, {}, args.repeat)  # measured again, right after the suite
+        before = physics_floor(by_system, floors, args.repeat)  # measured right before the run
+        after = physics_floor(by_system, {}, args.repeat)  # and again right after it
         floor = (before + after) / 2
         print(f"  {'physics floor: the rollout of these steps [s]':<50} {floor:8.1f}   (no controller, "
-              f"{ROLLOUT_THREADS} threads; {before:.1f} before the suite, {after:.1f} after)")
+              f"{ROLLOUT_THREADS} threads; {before:.1f} before the run, {after:.1f} after)")
         print(f"  {'wall / floor':<50} {s['wall'] / floor:8.2f}   (target <= 1.5; "
               f"{s['wall'] / max(before, after):.2f}-{s['wall'] / min(before, after):.2f} "
               "with either floor)")
-        print(f"  {'peak memory of the suite and its workers [MB]':<50} {s['peak_memory'] / 2**20:8.0f}"
-              "   (target < 2048)")
-    if not (args.envs or args.suite):
+        print(f"  {'peak memory of the run and its workers [MB]':<50} {s['peak_memory'] / 2**20:8.0f}"
+              "   (target < 2048)", flush=True)
+    if not (args.envs or args.suite or args.sweep):
         print("longer studies: --systems with more systems, --duration 10 (steadier figures), --envs (the "
               "vector environment), --suite (the default suite against its physics floor)")
     return 0

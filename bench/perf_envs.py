@@ -9,7 +9,10 @@ environment (trajectory 3, nominal, zero actions) stepped by
 - Gymnasium's own ``Reacher-v5`` in a ``SyncVectorEnv`` (the nearest standard MuJoCo arm task;
   it needs ``imageio``, Gymnasium's MuJoCo extra, and is left out without it),
 
-as copy-steps per second, and the ratios.
+as copy-steps per second, and the ratios; and against the physics floor on the same core:
+``mujoco.rollout`` of 64 copies open loop on one thread (the vector environment steps its batch
+on one MuJoCo thread by default), its copy-steps per second and the vector environment's cost
+per copy-step over it.
 """
 
 from __future__ import annotations
@@ -67,7 +70,19 @@ def measure_envs(system: str = "arm", num_envs: int = NUM_ENVS, steps: int = STE
     for env in envs.values():
         env.close()
     best.setdefault("reacher", None)
+    best["floor"] = 1.0 / _floor(system, steps, repeat)
     return best
+
+
+def _floor(system: str, steps: int, repeat: int) -> float:
+    """``mujoco.rollout`` per copy-step [s] of the system's 64 copies on one thread."""
+    from bench import perf
+    from flatloops.systems import SYSTEMS
+
+    sys_ = SYSTEMS.get(system)
+    with sys_.plant() as plant:
+        x13, x46 = sys_.trajectory(3, plant).initial_state()
+        return perf._rollout_floor(plant, x13, x46, plant.set_timestep_for(1e-3), steps, repeat, threads=1)
 
 
 def print_envs(system: str, repeat: int) -> None:
@@ -78,6 +93,8 @@ def print_envs(system: str, repeat: int) -> None:
     print(f"  {'TrackingVectorEnv (the batched path)':<50} {rates['vector']:10.0f}")
     print(f"  {'SyncVectorEnv of TrackingEnv':<50} {rates['sync']:10.0f}   "
           f"(vector / sync {rates['vector'] / rates['sync']:.2f}x)")
+    print(f"  {'physics floor: mujoco.rollout, 1 thread':<50} {rates['floor']:10.0f}   "
+          f"(vector's cost per copy-step / floor's {rates['floor'] / rates['vector']:.2f}x)")
     if rates["reacher"] is None:
         print(f"  {'Reacher-v5 (SyncVectorEnv)':<50} {'n/a':>10}   (needs imageio: pip install imageio)")
     else:

@@ -190,13 +190,19 @@ def test_perf_measures_a_suite_its_steps_per_second_and_memory(tmp_path):
     assert figures["physics_steps"] == 4 * 1500  # 1 ms each
     assert figures["physics_steps_by_system"] == {"arm": 4 * 1500}
     assert 50 * 2**20 < figures["peak_memory"] < 2 * 2**30 and figures["wall"] > 0
+    sweep = "--systems arm --grid rate=1000,100 --grid payload_mass=0,0.1 --duration 1.5"
+    figures = measure_suite(2, sweep.split(), "sweep")  # the sweeps' batched path, its steps from its points
+    assert figures["runs"] == 4
+    assert figures["control_steps"] == 2 * 1501 + 2 * 151
+    assert figures["physics_steps_by_system"] == {"arm": 4 * 1500}
     proc = run_bench("perf", "--systems", "arm", "--duration", "0.1", "--repeat", "1", "--suite",
-                     "--suite-args", matrix, cwd=tmp_path)
+                     "--suite-args", matrix, "--sweep", sweep, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     for fragment in ["wall time [s]", "physics steps per second [millions]",
-                     "peak memory of the suite and its workers [MB]",
+                     "peak memory of the run and its workers [MB]",
                      "physics floor: the rollout of these steps [s]", "wall / floor"]:
-        assert fragment in proc.stdout
+        assert proc.stdout.count(fragment) == 2, fragment  # the suite's, then the sweep's
+    assert proc.stdout.index("suite (") < proc.stdout.index("sweep (")
 
 
 def test_physics_floor_is_each_systems_steps_at_its_rollout_cost():

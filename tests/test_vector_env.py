@@ -134,6 +134,7 @@ def test_perf_measures_the_vector_environment_against_sync_and_reacher():
     from bench.perf_envs import measure_envs
 
     rates = measure_envs("arm", num_envs=3, steps=20, repeat=1)
-    assert rates.keys() == {"vector", "sync", "reacher"}
+    assert rates.keys() == {"vector", "sync", "reacher", "floor"}
     assert rates["vector"] > 0 and rates["sync"] > 0  # figures, not a timed target (bench perf --envs)
+    assert rates["floor"] > rates["vector"]  # the bare physics on one thread: no environment beats it
     assert rates["reacher"] is None or rates["reacher"] > 0  # None without imageio (Gymnasium's MuJoCo extra)

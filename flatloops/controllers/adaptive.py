@@ -88,6 +88,29 @@ class SlotineLi(Controller):
         m[lower] = m.T[lower]
         return m
 
+    def _columns_regressor(self, q, dq, dq_r, ddq_r):
+        """:func:`slotine_li_regressor` and :meth:`mass_matrix` of every copy of columns (n,
+        copies): Pinocchio once per copy, written straight into stacks (copies, ...), and the
+        elementwise arithmetic around it once for all copies (the same operations per entry as
+        one copy's, so the same bits)."""
+        qs, dqs, dq_rs, ddq_rs = (np.ascontiguousarray(x.T) for x in (q, dq, dq_r, ddq_r))
+        plus_v, minus_v = dqs + dq_rs, dqs - dq_rs
+        zero = np.zeros(qs.shape[1])
+        model, data = self.pin_model, self.pin_data
+        copies, nv, count = len(qs), model.nv, 10 * (model.njoints - 1)
+        y0, plus, minus = (np.empty((copies, nv, count)) for _ in range(3))
+        m = np.empty((copies, nv, nv))
+        regressor, crba = pin.computeJointTorqueRegressor, pin.crba
+        for i in range(copies):  # the order of slotine_li_regressor, then mass_matrix
+            qi = qs[i]
+            y0[i] = regressor(model, data, qi, zero, ddq_rs[i])
+            plus[i] = regressor(model, data, qi, plus_v[i], zero)
+            minus[i] = regressor(model, data, qi, minus_v[i], zero)
+            m[i] = crba(model, data, qi)
+        lower_i, lower_j = self._lower
+        m[:, lower_i, lower_j] = m[:, lower_j, lower_i]
+        return y0 + 0.25 * (plus - minus), m
+
     def step(self, t, q, dq, ref):
         p, v, a = ref
         e = q - p
@@ -100,10 +123,7 @@ class SlotineLi(Controller):
             u = y @ theta - self.k2 * (self.mass_matrix(q) @ s)
             self.theta = theta - (self.period * self.gamma) * (y.T @ s)
         else:  # columns: the regressor and M per copy, the products per copy (flatloops.method.columns)
-            rows = [np.ascontiguousarray(x.T) for x in (q, dq, dq_r, ddq_r)]
-            y = np.array([slotine_li_regressor(self.pin_model, self.pin_data, *args)
-                          for args in zip(*rows, strict=True)])
-            m = np.array([self.mass_matrix(c) for c in rows[0]])
+            y, m = self._columns_regressor(q, dq, dq_r, ddq_r)
             u = matvec(y, theta) - self.k2 * matvec(m, s)
             self.theta = theta - (self.period * self.gamma) * matvec(np.swapaxes(y, 1, 2), s)
         return ControlOutput(u, dq_r, ddq_r, None, {"parameters": theta.copy()})
