@@ -286,13 +286,13 @@ class _Batch(_Group):
         for j, local in enumerate(running.tolist()):
             i = int(self.members[local])
             env = vec.envs[i]
-            reward = env.reward(episode.e13[k, local], u[j])
+            reward = env.reward(episode.e13[local, k], u[j])
             status = episode.status[local]
             term = status in ("diverged", "failed")
             ended = local not in still
             out[i] = (reward, term, ended and not term)
             if ended:  # the info of the instant last observed, and the benchmark's metrics
-                x13, x46 = episode.x13[k, local].copy(), episode.x46[k, local].copy()
+                x13, x46 = episode.x13[local, k].copy(), episode.x46[local, k].copy()
                 p = episode._ref_fields[0][k, episode._ref_of[local]]
                 run = episode.run(local)
                 info = {"t": float(episode.t[k]), "x13": x13, "x46": x46, "e13": x13[self._flat] - p,

@@ -7,14 +7,16 @@ from the repository root finds them beside the ``flatloops/`` folder instead.
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 from pathlib import Path
 
 from flatloops.errors import UnknownName
 
 
+@functools.cache
 def assets_dir() -> Path:
-    """The folder that holds the MJCF models."""
+    """The folder that holds the MJCF models (found once per process: every case asks)."""
     spec = importlib.util.find_spec("flatloops.assets")
     if spec is not None and spec.submodule_search_locations:
         return Path(next(iter(spec.submodule_search_locations)))

@@ -124,8 +124,8 @@ class BatchEpisode:
 
     Copies whose models have different data layouts (the arm's payload body under ``mismatch``)
     step in one physics batch per layout; measurement, law and records still take every copy
-    at once. Histories are kept time first, ``(samples, copies, ...)``, so that an instant's
-    rows are written in one contiguous block."""
+    at once. Histories are kept copies first, ``(copies, samples, ...)``: a copy's
+    :class:`~flatloops.runner.sim.Run` holds views of its rows (no copy of 64 runs at the end)."""
 
     def __init__(self, plants: list[MujocoPlant], references: list[Reference], t: np.ndarray, rate: float,
                  n: int, initial_states, noises, delay: int, labels, input_biases, nthread: int = 1,
@@ -175,14 +175,14 @@ class BatchEpisode:
                     raise InvalidParameter(f"input bias must have {m} entries, got {b.shape}")
                 self.bias[i], self._biased[i] = b, True
         self._biased_any = bool(self._biased.any())
-        # histories, time first: an instant's rows of every copy are one contiguous block
-        self.e13, self.e46 = (np.full((size, copies, n), np.nan) for _ in range(2))
-        self.u = np.full((size, copies, m), np.nan)
-        self.lyapunov = np.full((size, copies), np.nan)
+        # histories, copies first (each copy's rows contiguous: its Run holds views of them)
+        self.e13, self.e46 = (np.full((copies, size, n), np.nan) for _ in range(2))
+        self.u = np.full((copies, size, m), np.nan)
+        self.lyapunov = np.full((copies, size), np.nan)
         self.keep_states = keep_states
         if keep_states:
-            self.x13, self.x46 = (np.full((size, copies, n_state), np.nan) for _ in range(2))
-            self.x46_star, self.x46_star_dot = (np.full((size, copies, n), np.nan) for _ in range(2))
+            self.x13, self.x46 = (np.full((copies, size, n_state), np.nan) for _ in range(2))
+            self.x46_star, self.x46_star_dot = (np.full((copies, size, n), np.nan) for _ in range(2))
             self.estimates: list[dict] = [{} for _ in range(copies)]
         self.samples = np.zeros(copies, int)  #: samples recorded per copy
         self.compute = ComputeLog(size, copies)  #: the step times (:mod:`flatloops.util.compute_time`)
@@ -273,13 +273,13 @@ class BatchEpisode:
         u, x13, x46 = out.u[ok], self._true[0][ok], self._true[1][ok]
         star, v = out.x46_star, out.lyapunov
         flat = self._flat
-        self.u[k, rec] = u
-        self.e13[k, rec] = x13[:, flat] - self._p[ok]
+        self.u[rec, k] = u
+        self.e13[rec, k] = x13[:, flat] - self._p[ok]
         if star is not None:
-            self.e46[k, rec] = self._seen[ok][:, flat] - star[ok]
+            self.e46[rec, k] = self._seen[ok][:, flat] - star[ok]
         if v is not None:
             v = v[ok]
-            self.lyapunov[k, rec] = v
+            self.lyapunov[rec, k] = v
         if self.keep_states:
             self._keep(k, recorded, ok, out, x13, x46)
         self.samples[rec] = k + 1
@@ -382,11 +382,11 @@ class BatchEpisode:
 
     def _keep(self, k, rec, ok, out, x13, x46) -> None:
         """The states, setpoints and estimates at instant k (``keep_states``)."""
-        self.x13[k, rec], self.x46[k, rec] = x13, x46
+        self.x13[rec, k], self.x46[rec, k] = x13, x46
         if out.x46_star is not None:
-            self.x46_star[k, rec] = out.x46_star[ok]
+            self.x46_star[rec, k] = out.x46_star[ok]
         if out.x46_star_dot is not None:
-            self.x46_star_dot[k, rec] = out.x46_star_dot[ok]
+            self.x46_star_dot[rec, k] = out.x46_star_dot[ok]
         if out.estimates is not None:
             for name, value in out.estimates.items():
                 value = np.asarray(value, float)[ok]
@@ -438,7 +438,7 @@ class BatchEpisode:
         empty = np.zeros((0, self.n))
         kept = self.keep_states
         plant = self.plants[i]
-        own = lambda history: np.ascontiguousarray(history[s, i])  # noqa: E731  (its own rows)
+        own = lambda history: history[i, s]  # noqa: E731  (a view of its own rows)
         return Run(
             t=self.t[s], x13=own(self.x13) if kept else empty, x46=own(self.x46) if kept else empty,
             x13_ref=ref[0][s, r], x13_ref_dot=ref[1][s, r],
