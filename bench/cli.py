@@ -458,7 +458,7 @@ def _build_parser() -> tuple[_Parser, Registry]:
     suite.add_argument("--ray-address", default=None, metavar="ADDRESS",
                        help="the Ray cluster to connect to (default: $RAY_ADDRESS, else a local one)")
     suite.add_argument("--batch-size", type=options.whole("--batch-size", 1), default=None, metavar="N",
-                       help="at most N runs stepped together in one batch (default: as many as 128 "
+                       help="at most N runs stepped together in one batch (default: as many as 64 "
                             "or the memory bound of 400 MB per batch allow)")
     suite.add_argument("--no-batch", dest="batch", action="store_false",
                        help="run each case alone instead of stepping alike cases together in one "
@@ -508,7 +508,7 @@ def _build_parser() -> tuple[_Parser, Registry]:
                        help="also write OUT/results.parquet (one row per run, a column per metric and "
                             "swept name; needs pandas and pyarrow: the [analysis] extra)")
     sweep.add_argument("--batch-size", type=options.whole("--batch-size", 1), default=None, metavar="N",
-                       help="at most N runs stepped together in one batch (default: as many as 128 "
+                       help="at most N runs stepped together in one batch (default: as many as 64 "
                             "or the memory bound of 400 MB per batch allow)")
     sweep.add_argument("--no-batch", dest="batch", action="store_false",
                        help="run each case alone instead of in MuJoCo batches (same rows but wall_time)")

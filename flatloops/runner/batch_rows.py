@@ -32,8 +32,12 @@ from flatloops.runner.sim import DEFAULT_RATE
 MIN_COPIES = 4
 #: samples a task may keep [bytes]: with two workers, well under the 2 GB of the default suite
 TASK_MEMORY = 400 * 2**20
-#: the most copies one batch steps (beyond it the law's fixed cost per instant is amortised)
-MAX_COPIES = 128
+#: the most copies one batch steps: sized to the cache, not to the copy count. A 128-point arm
+#: sweep (each copy its own model: a payload each) in batches of 16, 32, 64 and 128 measured
+#: 32.2-32.6, 24.1-26.5, 23.0-25.7 and 29.4-29.8 us per copy-step: past 64 copies the physics
+#: (15.5-17.3 -> 21.8-22.0 us) loses more to the cache than the law's per-instant cost gains
+#: (7.4-8.3 -> 7.6-7.8 us); the default suite's groups are 64
+MAX_COPIES = 64
 
 Arguments = Callable[[dict, float | None], dict]
 
