@@ -414,14 +414,20 @@ def _tree_rss(root: int) -> int:
 
 def _registry_costs(system, states, ref, ref_t, repeat: int) -> dict[str, float]:
     """Each built-in controller that supports ``system``: its step through the interface [s],
-    timed in alternation over the same states (a second of control steps at most)."""
+    timed in alternation over the same states (a second of control steps at most), each built
+    as a run of trajectory 3 builds it (its reference: a planner's horizon follows the run's, not
+    a reference at rest at zero, from which the AUV's NMPC solve fails at once and costs nothing
+    like a real step)."""
     from flatloops.controllers import CONTROLLERS, resolve
+    from flatloops.runner.case import prepare_case
 
     steps = min(len(states), 1000)
     names = [name for name in CONTROLLERS.keys() if resolve(name).supports(system.name)]
+    case = prepare_case(system, TRAJECTORY, max(len(states) / RATE, 1.0), RATE)
+    case.plant.close()
 
     def timed(name):
-        law = resolve(name).build(Setup.of(system, rate=RATE))
+        law = resolve(name).build(case.setup(system.default_gains()))
 
         def run():
             for k in range(steps):

@@ -161,6 +161,9 @@ def ci_matrix_rows():
     for duration in sorted({c["duration"] for c in cases}):
         mine = [{k: v for k, v in c.items() if k != "duration"} for c in cases if c["duration"] == duration]
         tasks += [(task, duration) for task in plan(mine, duration, case_conditions)]
+    # the costliest first over all durations (an MPC copy solves a problem per step: ~50x another),
+    # so that no long task starts last on one core while the other has finished
+    tasks.sort(key=lambda t: -t[1] * sum(50 if c["controller"] == "mpc" else 1 for c in t[0]))
     with ProcessPoolExecutor(2) as pool:
         rows = {case_key(row): row for task_rows in pool.map(_run_task, tasks) for row in task_rows}
     return [(case, rows[case_key(case)]) for case in cases]
