@@ -438,13 +438,12 @@ class BatchEpisode:
         empty = np.zeros((0, self.n))
         kept = self.keep_states
         plant = self.plants[i]
-        own = lambda history: history[i, s]  # noqa: E731  (a view of its own rows)
         return Run(
-            t=self.t[s], x13=own(self.x13) if kept else empty, x46=own(self.x46) if kept else empty,
+            t=self.t[s], x13=self.x13[i, s] if kept else empty, x46=self.x46[i, s] if kept else empty,
             x13_ref=ref[0][s, r], x13_ref_dot=ref[1][s, r],
-            x46_star=own(self.x46_star) if kept else empty,
-            x46_star_dot=own(self.x46_star_dot) if kept else empty, u=own(self.u), e13=own(self.e13),
-            e46=own(self.e46), lyapunov=own(self.lyapunov), rate=self.rate,
+            x46_star=self.x46_star[i, s] if kept else empty,
+            x46_star_dot=self.x46_star_dot[i, s] if kept else empty, u=self.u[i, s], e13=self.e13[i, s],
+            e46=self.e46[i, s], lyapunov=self.lyapunov[i, s], rate=self.rate,
             substeps=self.substeps, physics_dt=plant.timestep, integrator=plant.integrator,
             status=self.status[i], failure=self.failures[i],
             estimates={name: v[s] for name, v in self.estimates[i].items()} if kept else {},
