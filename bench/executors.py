@@ -119,12 +119,15 @@ def _stop_now(pool: ProcessPoolExecutor, pending: dict, on_row: OnRow) -> None:
             for case, row in zip(task, future.result(), strict=True):
                 on_row(case, row)
     workers = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for process in workers:
         if process.is_alive():
             process.kill()
     for process in workers:
         process.join(timeout=5)
+    if manager is not None:  # let the pool's thread close its wake-up pipe now: at exit, CPython 3.11's
+        manager.join(timeout=5)  # hook could write to it while it closes (EBADF, a traceback at Ctrl-C)
 
 
 def run_task(cases: list[dict], duration, record_dir, work=each) -> list[dict]:
