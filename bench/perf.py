@@ -364,12 +364,12 @@ def physics_floor(steps_by_system: dict[str, int], floors: dict[str, float], rep
     return total
 
 
-def _system_floor(name: str, repeat: int) -> float:
+def _system_floor(name: str, repeat: int, steps: int = 2000, threads: int = ROLLOUT_THREADS) -> float:
     """:func:`_rollout_floor` of system ``name`` at 1 kHz, trajectory 3's start [s per step]."""
     system = SYSTEMS.get(name)
     with system.plant() as plant:
         x13, x46 = system.trajectory(TRAJECTORY, plant).initial_state()
-        return _rollout_floor(plant, x13, x46, plant.set_timestep_for(1.0 / RATE), 2000, repeat)
+        return _rollout_floor(plant, x13, x46, plant.set_timestep_for(1.0 / RATE), steps, repeat, threads)
 
 
 def _systems_of(command_name: str, extra: list[str]) -> list[str]:

@@ -70,33 +70,7 @@ def measure_envs(system: str = "arm", num_envs: int = NUM_ENVS, steps: int = STE
     for env in envs.values():
         env.close()
     best.setdefault("reacher", None)
-    best["floor"] = 1.0 / _floor(system, steps, repeat)
+    from bench.perf import _system_floor
+
+    best["floor"] = 1.0 / _system_floor(system, repeat, steps, threads=1)  # the rollout on one thread
     return best
-
-
-def _floor(system: str, steps: int, repeat: int) -> float:
-    """``mujoco.rollout`` per copy-step [s] of the system's 64 copies on one thread."""
-    from bench import perf
-    from flatloops.systems import SYSTEMS
-
-    sys_ = SYSTEMS.get(system)
-    with sys_.plant() as plant:
-        x13, x46 = sys_.trajectory(3, plant).initial_state()
-        return perf._rollout_floor(plant, x13, x46, plant.set_timestep_for(1e-3), steps, repeat, threads=1)
-
-
-def print_envs(system: str, repeat: int) -> None:
-    """The figures of :func:`measure_envs`, one line each."""
-    rates = measure_envs(system, repeat=repeat)
-    print(f"environments ({system}, {NUM_ENVS} copies, trajectory 3, copy-steps per second, "
-          f"best of {repeat}):")
-    print(f"  {'TrackingVectorEnv (the batched path)':<50} {rates['vector']:10.0f}")
-    print(f"  {'SyncVectorEnv of TrackingEnv':<50} {rates['sync']:10.0f}   "
-          f"(vector / sync {rates['vector'] / rates['sync']:.2f}x)")
-    print(f"  {'physics floor: mujoco.rollout, 1 thread':<50} {rates['floor']:10.0f}   "
-          f"(vector's cost per copy-step / floor's {rates['floor'] / rates['vector']:.2f}x)")
-    if rates["reacher"] is None:
-        print(f"  {'Reacher-v5 (SyncVectorEnv)':<50} {'n/a':>10}   (needs imageio: pip install imageio)")
-    else:
-        print(f"  {'Reacher-v5 (SyncVectorEnv)':<50} {rates['reacher']:10.0f}   "
-              f"(vector / Reacher {rates['vector'] / rates['reacher']:.2f}x)")
