@@ -40,12 +40,19 @@ def cos_sin(angle):
             np.fromiter(map(math.sin, values), float, count))
 
 
+#: the axes of an array of each rank with the last (the copies) moved first: np.moveaxis(c, -1, 0)
+#: without its argument checks, which cost more than the copy on the arrays of one instant
+_LAST_FIRST = {rank: (rank - 1, *range(rank - 1)) for rank in range(1, 8)}
+_FIRST_LAST = {rank: (*range(1, rank), 0) for rank in range(1, 8)}  #: and back
+
+
 def per_copy(function, *columns: np.ndarray) -> np.ndarray:
     """``function`` of one copy's arrays, for each copy of arrays whose last axis is the copies
     (each copy's array contiguous, as a single run has it), the results stacked on a last axis:
     for the calls that have no columns form (Pinocchio, the compiled RNEA jets)."""
-    rows = [np.ascontiguousarray(np.moveaxis(c, -1, 0)) for c in columns]  # copies first: rows contiguous
-    return np.stack([function(*args) for args in zip(*rows, strict=True)], axis=-1)
+    rows = [np.ascontiguousarray(c.transpose(_LAST_FIRST[c.ndim])) for c in columns]  # copies first
+    stacked = np.array([function(*args) for args in zip(*rows, strict=True)])  # copies first
+    return np.ascontiguousarray(stacked.transpose(_FIRST_LAST[stacked.ndim]))  # np.stack(axis=-1)
 
 
 def matvec(a: np.ndarray, x: np.ndarray) -> np.ndarray:

@@ -202,6 +202,7 @@ class BatchEpisode:
             self._qpos = np.empty((copies, plants[0].model.nq))
             self._qvel = np.empty((copies, plants[0].model.nv))
         self._plan = None  # the parts' share of the active copies (_stepping)
+        self._disturbed_plan = None  # the disturbed groups' active copies (_disturbed_active)
         act = plants[0].actuator_index
         self._act = None if np.array_equal(act, np.arange(plants[0].model.nu)) else act
         # the disturbed copies, grouped where their plants hold the same force at every instant
@@ -338,6 +339,18 @@ class BatchEpisode:
                 out.append((part, np.ix_(self._local[mine], dofs)))
         return out
 
+    def _disturbed_active(self) -> list:
+        """``self._disturbed`` for the active copies only (groups with none left dropped),
+        recomputed when copies end, as :meth:`_stepping` is."""
+        if self._disturbed_plan is None or self._disturbed_plan[0] is not self.active:
+            groups = []
+            for rows, dofs, _ in self._disturbed:
+                rows = rows[np.isin(rows, self.active)]
+                if len(rows):
+                    groups.append((rows, dofs, self._targets(rows, dofs)))
+            self._disturbed_plan = (self.active, groups)
+        return self._disturbed_plan[1]
+
     def _step(self, u: np.ndarray, x13: np.ndarray, x46: np.ndarray) -> None:
         """Hold ``u`` (a row per active copy) on the actuators, hold the disturbances, and step
         every part's physics one control period; end the copies MuJoCo reset."""
@@ -351,12 +364,7 @@ class BatchEpisode:
                 part.ctrl[:, self._act] = mine_u
             else:
                 part.ctrl[np.ix_(local, self._act)] = mine_u
-        for rows, dofs, targets in self._disturbed:
-            if not whole:
-                rows = rows[np.isin(rows, self.active)]
-                if not len(rows):
-                    continue
-                targets = self._targets(rows, dofs)
+        for rows, _, targets in self._disturbed if whole else self._disturbed_active():
             first = int(rows[0])
             now = self._parts[self._part_of[first]].time[self._local[first]]
             force = self.plants[first].applied_force(now)  # one force for the group, held on each copy
