@@ -146,6 +146,20 @@ def test_the_vectorised_law_is_each_copys_own_step(system, controller):
             assert np.array_equal(obj_a, obj_b), path
 
 
+@pytest.mark.parametrize("system", SYSTEM_NAMES)
+def test_a_batch_of_one_copy_is_vectorised_and_is_the_single_run(system):
+    """Where every copy but one has ended, the batch goes on with columns of one copy: each
+    law's columns form must keep the copies axis at one copy (Pinocchio's rneaInParallel gave
+    a vector there, which ended the suite with a ColumnsMismatch)."""
+    for controller in COLUMN_LAWS:
+        if not resolve(controller).supports(system):
+            continue
+        counts: dict = {}
+        (run,) = _batched([_start(system, controller, "nominal", 3, duration=0.05)], counts)
+        assert counts.get("alone", 0) == 0 and counts["vectorised"] == len(run.t), controller
+        _assert_same_run(run, _single(_start(system, controller, "nominal", 3, duration=0.05)), controller)
+
+
 def test_only_classes_that_say_so_are_vectorised():
     class Mine(IntegralSuccessiveLoops):  # changes nothing, says nothing: looped
         pass

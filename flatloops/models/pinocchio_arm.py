@@ -88,9 +88,9 @@ class PinocchioArm(TriangularModel):
         """:math:`u = M\\dot x_{46} + C + G` [N m] (``pinocchio.rnea``); for columns (n, copies)
         ``pinocchio.rneaInParallel`` on one thread, the same RNEA per copy in C++ (bitwise equal,
         tested) without a Python call per copy."""
-        if x13.ndim == 2:
+        if x13.ndim == 2:  # (one copy: Pinocchio gives a vector; its column)
             return pin.rneaInParallel(1, self._pool(), np.asfortranarray(x13), np.asfortranarray(x46),
-                                      np.asfortranarray(x46_dot))
+                                      np.asfortranarray(x46_dot)).reshape(x13.shape)
         return pin.rnea(self.pin_model, self.pin_data, x13, x46, x46_dot).copy()
 
     def _pool(self):
