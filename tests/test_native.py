@@ -117,3 +117,34 @@ def test_the_flex_arm_runs_the_same_with_either_implementation(library):
         value = getattr(reference, key)
         assert value is not None and value > 0, key  # a comparison of something
         assert getattr(compiled, key) == pytest.approx(value, rel=1e-9), key
+
+
+def test_the_auv_columns_kernel_is_bitwise_the_numpy_form():
+    """The AUV model's drift, closed-form input and planar map on columns, in C, against their
+    NumPy form on random states over nine decades (cos and sin of large angles), with NaN and
+    inf, as transposed views (what a batch hands them) and contiguous: every bit equal."""
+    from flatloops.models.auv import AUVModel
+    from flatloops.scenarios import _auv_mismatch
+
+    for params in (AUVModel().params, _auv_mismatch()):
+        compiled, reference = AUVModel(params), AUVModel(params)
+        if compiled._kernel() is None:
+            pytest.skip("the C kernel cannot be built here (see the notice on stderr)")
+        reference._compiled.append(None)  # the NumPy form
+        assert reference._kernel() is None
+        rng = np.random.default_rng(11)
+        for copies in (1, 6, 64, 500):
+            for trial in range(12):
+                x13, x46, w, w_dot = (rng.normal(size=(3, copies)) * 10.0 ** rng.uniform(-3, 6)
+                                      for _ in range(4))
+                if trial == 0:
+                    x13[2, 0], x46[1, -1], w[0, 0] = np.nan, np.inf, -np.inf
+                view = np.ascontiguousarray(x13.T).T  # copies-first storage, as a batch's
+                with np.errstate(invalid="ignore"):
+                    want = [reference.drift(x13, x46), reference.input_for(x13, x46, w_dot),
+                            reference.stage1.rate(x13, x46), *reference.stage1.pull_back(x13, x46, w, w_dot)]
+                got = [compiled.drift(view, x46), compiled.input_for(view, x46, w_dot),
+                       compiled.stage1.rate(view, x46), *compiled.stage1.pull_back(view, x46, w, w_dot)]
+                for name, a, b in zip(("drift", "input_for", "rate", "star", "star_dot"), got, want,
+                                      strict=True):
+                    assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True), (name, copies, trial)

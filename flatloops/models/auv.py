@@ -35,9 +35,20 @@ class AUVModel(TriangularModel):
 
     def __init__(self, params: AUVParameters = BLUEROV2_HEAVY):
         self.params = params
-        self.stage1 = PlanarYaw()
+        self._compiled: list = []  # the C columns kernel, made on the first columns call
+        self.stage1 = _PlanarYawColumns(self._kernel)
+
+    def _kernel(self):
+        """The compiled columns arithmetic (:mod:`flatloops.models.auv_columns`), or None."""
+        if not self._compiled:
+            from flatloops.models.auv_columns import auv_columns
+
+            self._compiled.append(auv_columns(self.params))
+        return self._compiled[0]
 
     def drift(self, x13, x46):
+        if np.ndim(x46) == 2 and self._kernel() is not None:
+            return self._kernel().drift(x46)
         p = self.params
         u, v, r = x46
         return np.array([
@@ -52,6 +63,8 @@ class AUVModel(TriangularModel):
 
     def input_for(self, x13, x46, x46_dot):
         """:math:`g^{-1}(a - f)` in closed form (g is diagonal)."""
+        if np.ndim(x46) == 2 and self._kernel() is not None:
+            return self._kernel().input_for(x46, x46_dot)
         p = self.params
         u, v, r = x46
         a = x46_dot
@@ -60,3 +73,21 @@ class AUVModel(TriangularModel):
             p.Mv * a[1] + p.Mu * u * r + p.Yv * v + p.Dv * v * abs(v),
             p.Mr * a[2] - (p.Mu - p.Mv) * u * v + p.Nr * r + p.Dr * r * abs(r),
         ])
+
+
+class _PlanarYawColumns(PlanarYaw):
+    """:class:`~flatloops.method.kinematics.PlanarYaw` whose columns go to the compiled kernel
+    (``kernel()``; the NumPy form where it is None), bitwise the same."""
+
+    def __init__(self, kernel):
+        self._kernel = kernel
+
+    def rate(self, x13, x46):
+        if np.ndim(x46) == 2 and self._kernel() is not None:
+            return self._kernel().rate(x13, x46)
+        return super().rate(x13, x46)
+
+    def pull_back(self, x13, x46, w, w_dot):
+        if np.ndim(x46) == 2 and self._kernel() is not None:
+            return self._kernel().pull_back(x13, x46, w, w_dot)
+        return super().pull_back(x13, x46, w, w_dot)
