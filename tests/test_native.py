@@ -119,15 +119,34 @@ def test_the_flex_arm_runs_the_same_with_either_implementation(library):
         assert getattr(compiled, key) == pytest.approx(value, rel=1e-9), key
 
 
-def test_the_auv_columns_kernel_is_bitwise_the_numpy_form():
-    """The AUV model's drift, closed-form input and planar map on columns, in C, against their
-    NumPy form on random states over nine decades (cos and sin of large angles), with NaN and
-    inf, as transposed views (what a batch hands them) and contiguous: every bit equal."""
+def _columns_models():
+    """Per vehicle: its models (nominal and mismatched parameters), and the calls of its columns
+    kernel as (name, function of (model, x13, x46, w, w_dot))."""
     from flatloops.models.auv import AUVModel
-    from flatloops.scenarios import _auv_mismatch
+    from flatloops.models.rov import ROVModel
+    from flatloops.scenarios import ROV_MISMATCH, _auv_mismatch
 
-    for params in (AUVModel().params, _auv_mismatch()):
-        compiled, reference = AUVModel(params), AUVModel(params)
+    shared = [("rate", lambda m, x13, x46, w, wd: m.stage1.rate(x13, x46)),
+              ("star", lambda m, x13, x46, w, wd: m.stage1.pull_back(x13, x46, w, wd)[0]),
+              ("star_dot", lambda m, x13, x46, w, wd: m.stage1.pull_back(x13, x46, w, wd)[1]),
+              ("drift", lambda m, x13, x46, w, wd: m.drift(x13, x46))]
+    return {
+        "auv": (3, [lambda: AUVModel(), lambda: AUVModel(_auv_mismatch())],
+                [*shared, ("input_for", lambda m, x13, x46, w, wd: m.input_for(x13, x46, wd))]),
+        "rov": (6, [lambda: ROVModel(), lambda: ROVModel(ROV_MISMATCH)],
+                [*shared, ("transpose", lambda m, x13, x46, w, wd: m.stage1.transpose(x13, w))]),
+    }
+
+
+@pytest.mark.parametrize("vehicle", ["auv", "rov"])
+def test_the_vehicles_columns_kernels_are_bitwise_the_numpy_form(vehicle):
+    """The AUV's and the ROV's columns arithmetic (drift, closed-form input, the stage-1 map, its
+    pull-back and transpose), in C, against the NumPy form on random states over nine decades
+    (cos and sin of large angles), with NaN and inf, as transposed views (what a batch hands
+    them) and contiguous: every bit equal."""
+    n, makers, calls = _columns_models()[vehicle]
+    for make in makers:
+        compiled, reference = make(), make()
         if compiled._kernel() is None:
             pytest.skip("the C kernel cannot be built here (see the notice on stderr)")
         reference._compiled.append(None)  # the NumPy form
@@ -135,16 +154,14 @@ def test_the_auv_columns_kernel_is_bitwise_the_numpy_form():
         rng = np.random.default_rng(11)
         for copies in (1, 6, 64, 500):
             for trial in range(12):
-                x13, x46, w, w_dot = (rng.normal(size=(3, copies)) * 10.0 ** rng.uniform(-3, 6)
+                x13, x46, w, w_dot = (rng.normal(size=(n, copies)) * 10.0 ** rng.uniform(-3, 6)
                                       for _ in range(4))
                 if trial == 0:
-                    x13[2, 0], x46[1, -1], w[0, 0] = np.nan, np.inf, -np.inf
+                    x13[-1, 0], x46[1, -1], w[0, 0] = np.nan, np.inf, -np.inf
                 view = np.ascontiguousarray(x13.T).T  # copies-first storage, as a batch's
-                with np.errstate(invalid="ignore"):
-                    want = [reference.drift(x13, x46), reference.input_for(x13, x46, w_dot),
-                            reference.stage1.rate(x13, x46), *reference.stage1.pull_back(x13, x46, w, w_dot)]
-                got = [compiled.drift(view, x46), compiled.input_for(view, x46, w_dot),
-                       compiled.stage1.rate(view, x46), *compiled.stage1.pull_back(view, x46, w, w_dot)]
-                for name, a, b in zip(("drift", "input_for", "rate", "star", "star_dot"), got, want,
-                                      strict=True):
-                    assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True), (name, copies, trial)
+                for name, call in calls:
+                    with np.errstate(invalid="ignore", over="ignore"):
+                        want = call(reference, x13, x46, w, w_dot)
+                    got = call(compiled, view, x46, w, w_dot)
+                    assert got.shape == want.shape and np.array_equal(got, want, equal_nan=True), \
+                        (name, copies, trial)

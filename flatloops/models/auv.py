@@ -20,6 +20,7 @@ import numpy as np
 
 from flatloops.method.kinematics import PlanarYaw
 from flatloops.models.base import TriangularModel
+from flatloops.models.compiled_columns import KernelStage1, compiled_columns
 from flatloops.parameters.auv import BLUEROV2_HEAVY, AUVParameters
 
 
@@ -39,11 +40,9 @@ class AUVModel(TriangularModel):
         self.stage1 = _PlanarYawColumns(self._kernel)
 
     def _kernel(self):
-        """The compiled columns arithmetic (:mod:`flatloops.models.auv_columns`), or None."""
+        """The compiled columns arithmetic (:mod:`flatloops.models.compiled_columns`), or None."""
         if not self._compiled:
-            from flatloops.models.auv_columns import auv_columns
-
-            self._compiled.append(auv_columns(self.params))
+            self._compiled.append(compiled_columns("auv_columns", self.params))
         return self._compiled[0]
 
     def drift(self, x13, x46):
@@ -75,19 +74,5 @@ class AUVModel(TriangularModel):
         ])
 
 
-class _PlanarYawColumns(PlanarYaw):
-    """:class:`~flatloops.method.kinematics.PlanarYaw` whose columns go to the compiled kernel
-    (``kernel()``; the NumPy form where it is None), bitwise the same."""
-
-    def __init__(self, kernel):
-        self._kernel = kernel
-
-    def rate(self, x13, x46):
-        if np.ndim(x46) == 2 and self._kernel() is not None:
-            return self._kernel().rate(x13, x46)
-        return super().rate(x13, x46)
-
-    def pull_back(self, x13, x46, w, w_dot):
-        if np.ndim(x46) == 2 and self._kernel() is not None:
-            return self._kernel().pull_back(x13, x46, w, w_dot)
-        return super().pull_back(x13, x46, w, w_dot)
+class _PlanarYawColumns(KernelStage1, PlanarYaw):
+    """:class:`~flatloops.method.kinematics.PlanarYaw` whose columns go to the compiled kernel."""

@@ -29,6 +29,7 @@ from flatloops.method.allocation import Allocation, make_allocation
 from flatloops.method.attitude import EulerKinematics
 from flatloops.method.columns import cos_sin, matvec
 from flatloops.models.base import TriangularModel
+from flatloops.models.compiled_columns import KernelStage1, compiled_columns
 from flatloops.parameters.rov import (
     BLUEROV2_HEAVY_6DOF,
     THRUST_LIMIT,
@@ -49,7 +50,8 @@ class ROVModel(TriangularModel):
     def __init__(self, params: ROVParameters = BLUEROV2_HEAVY_6DOF, allocation: str = "pinv",
                  limits=None):
         self.params = params
-        self.stage1 = EulerKinematics()
+        self._compiled: list = []  # the C columns kernel, made on the first columns call
+        self.stage1 = _EulerColumns(self._kernel)
         self.thrust_matrix = np.array(allocation_matrix())  #: B (6 x 8)
         self.limits = np.full(THRUSTERS, THRUST_LIMIT) if limits is None else np.array(limits, float)
         self.allocation_method = allocation
@@ -60,6 +62,12 @@ class ROVModel(TriangularModel):
         self._rigid = np.array([p.mass] * 3 + list(p.inertia))
         self._added = np.array(p.added_mass)
         self._linear, self._quadratic = np.array(p.linear_damping), np.array(p.quadratic_damping)
+
+    def _kernel(self):
+        """The compiled columns arithmetic (:mod:`flatloops.models.compiled_columns`), or None."""
+        if not self._compiled:
+            self._compiled.append(compiled_columns("rov_columns", self.params))
+        return self._compiled[0]
 
     def same_as(self, other) -> bool:
         """Same parameters and allocation method: copies of one batch share it, their thrust
@@ -88,6 +96,8 @@ class ROVModel(TriangularModel):
 
     def drift(self, x13, x46):
         """:math:`f(x)`, entry by entry (one run's vectors or columns, the same bits per copy)."""
+        if np.ndim(x46) == 2 and self._kernel() is not None:
+            return self._kernel().drift(x13, x46)
         p = self.params
         u, v, w, pr, qr, rr = x46
         m = p.mass
@@ -141,3 +151,13 @@ def _cross(a, b) -> tuple[float, float, float]:
 
 def _add(a, b) -> tuple[float, float, float]:
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+class _EulerColumns(KernelStage1, EulerKinematics):
+    """:class:`~flatloops.method.attitude.EulerKinematics` whose columns go to the compiled
+    kernel, its transpose too."""
+
+    def transpose(self, x13, z):
+        if np.ndim(z) == 2 and self._kernel() is not None:
+            return self._kernel().transpose(x13, z)
+        return super().transpose(x13, z)

@@ -98,3 +98,23 @@ def load(name: str, flags: tuple[str, ...] = (), tag: str = "") -> ctypes.CDLL |
     except OSError as exc:
         _announce(name, str(exc))
         return None
+
+
+class Buffers:
+    """Arrays a kernel reads and writes, shaped (``rows``, ``copies``), with their addresses
+    taken once: copying an input into one (``np.copyto``, about 0.6 us, any strides) is cheaper
+    than handing ``ctypes`` the input's own pointer (``ndarray.ctypes.data``, about 2 us)."""
+
+    def __init__(self, rows: int, copies: int, count: int):
+        import numpy as np
+
+        self.arrays = [np.zeros((rows, copies)) for _ in range(count)]
+        self.addresses = [a.ctypes.data for a in self.arrays]
+
+    @classmethod
+    def cached(cls, cache: dict, rows: int, copies: int, count: int) -> Buffers:
+        """The buffers for ``copies`` in ``cache`` (made on first use)."""
+        buffers = cache.get(copies)
+        if buffers is None:
+            buffers = cache[copies] = cls(rows, copies, count)
+        return buffers

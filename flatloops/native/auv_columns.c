@@ -1,4 +1,4 @@
-/* The AUV model's hot arithmetic over columns (copies), for flatloops/models/auv_columns.py.
+/* The AUV model's hot arithmetic over columns (copies), for flatloops/models/compiled_columns.py.
  *
  * Each function is the NumPy columns form of flatloops/models/auv.py (AUVModel.drift,
  * AUVModel.input_for) and flatloops/method/kinematics.py (PlanarYaw.rate, PlanarYaw.pull_back)

@@ -1,0 +1,134 @@
+r"""The vehicles' columns arithmetic in C (``flatloops/native/auv_columns.c``,
+``rov_columns.c``), for batches.
+
+A batch of AUV or ROV runs calls the model's drift (and the AUV's closed-form input) and the
+stage-1 map's rate and pull-back (and the ROV's transpose, backstepping's) on columns
+(n, copies) at every control instant; in NumPy each call is 10-100 array operations of about a
+microsecond whatever the copies. A kernel does each in one call: the inputs are copied into
+buffers the library already points to (0.6 us an array; taking an array's own pointer through
+``ctypes`` costs 2 us), the outputs are copied out. Every value is bitwise the NumPy form's (the
+C files say why; ``tests/test_native.py`` holds it on random states), so a batched run stays
+bitwise its single run. Without the kernel (no compiler, ``FLATLOOPS_NATIVE=0``) the models run
+their NumPy form, with the same bits.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from flatloops import native
+
+
+class ColumnsKernel:
+    """A vehicle's kernel on columns (``rows``, m): its stage-1 map's ``rate`` and
+    ``pull_back`` (C functions ``<prefix>_rate``, ``<prefix>_pull_back``) and the model's
+    parameters ``params`` (an array the C functions read)."""
+
+    def __init__(self, library: ctypes.CDLL, rows: int, prefix: str, params: np.ndarray):
+        self.rows = rows
+        self._params = np.ascontiguousarray(params, float)
+        self._p = self._params.ctypes.data
+        self._buffers: dict[int, native.Buffers] = {}
+        self._library = library
+        self._rate = self._function(f"{prefix}_rate", 3)
+        self._pull_back = self._function(f"{prefix}_pull_back", 6)
+
+    def _function(self, name: str, pointers: int):
+        f = getattr(self._library, name)
+        f.argtypes = [ctypes.c_void_p] * pointers + [ctypes.c_long]
+        f.restype = None
+        return f
+
+    def _in(self, *values) -> native.Buffers:
+        """The buffers for these columns (inputs 0-3, outputs 4-5), the values copied in."""
+        b = native.Buffers.cached(self._buffers, self.rows, values[0].shape[1], 6)
+        for k, value in enumerate(values):
+            np.copyto(b.arrays[k], value)
+        return b
+
+    def rate(self, x13: np.ndarray, x46: np.ndarray) -> np.ndarray:
+        b = self._in(x13, x46)
+        self._rate(b.addresses[0], b.addresses[1], b.addresses[4], x46.shape[1])
+        return b.arrays[4].copy()
+
+    def pull_back(self, x13, x46, w, w_dot) -> tuple[np.ndarray, np.ndarray]:
+        b = self._in(x13, x46, w, w_dot)
+        a = b.addresses
+        self._pull_back(a[0], a[1], a[2], a[3], a[4], a[5], x46.shape[1])
+        return b.arrays[4].copy(), b.arrays[5].copy()
+
+
+class AUVColumns(ColumnsKernel):
+    """The AUV model's (:class:`~flatloops.models.auv.AUVModel`, parameters ``params``):
+    the planar map, the drift and the closed-form input."""
+
+    def __init__(self, library: ctypes.CDLL, params):
+        p = params
+        constants = np.array([p.Mu, p.Mv, p.Mr, p.Xu, p.Yv, p.Nr, p.Du, p.Dv, p.Dr])  # auv_columns.c's layout
+        super().__init__(library, 3, "planar", constants)
+        self._drift, self._input_for = self._function("auv_drift", 3), self._function("auv_input_for", 4)
+
+    def drift(self, x46: np.ndarray) -> np.ndarray:
+        b = self._in(x46)
+        self._drift(self._p, b.addresses[0], b.addresses[4], x46.shape[1])
+        return b.arrays[4].copy()
+
+    def input_for(self, x46: np.ndarray, x46_dot: np.ndarray) -> np.ndarray:
+        b = self._in(x46, x46_dot)
+        self._input_for(self._p, b.addresses[0], b.addresses[1], b.addresses[4], x46.shape[1])
+        return b.arrays[4].copy()
+
+
+class ROVColumns(ColumnsKernel):
+    """The ROV model's (:class:`~flatloops.models.rov.ROVModel`, parameters ``params``): the
+    Euler kinematics (and their transpose) and Fossen's drift."""
+
+    def __init__(self, library: ctypes.CDLL, params):
+        p = params
+        constants = np.array([p.mass, *p.inertia, *p.added_mass, p.weight - p.buoyancy, p.buoyancy,
+                              *p.buoyancy_centre, *p.linear_damping, *p.quadratic_damping,
+                              *p.inertia_diagonal], float)
+        assert constants.shape == (33,)  # the layout rov_columns.c reads
+        super().__init__(library, 6, "euler", constants)
+        self._drift, self._transpose = self._function("rov_drift", 4), self._function("euler_transpose", 3)
+
+    def drift(self, x13: np.ndarray, x46: np.ndarray) -> np.ndarray:
+        b = self._in(x13, x46)
+        self._drift(self._p, b.addresses[0], b.addresses[1], b.addresses[4], x46.shape[1])
+        return b.arrays[4].copy()
+
+    def transpose(self, x13: np.ndarray, z: np.ndarray) -> np.ndarray:
+        b = self._in(x13, z)
+        self._transpose(b.addresses[0], b.addresses[1], b.addresses[4], z.shape[1])
+        return b.arrays[4].copy()
+
+
+#: per kernel file, the class that serves it
+_KERNELS = {"auv_columns": AUVColumns, "rov_columns": ROVColumns}
+
+
+def compiled_columns(name: str, params) -> ColumnsKernel | None:
+    """Kernel ``name`` (``auv_columns``, ``rov_columns``) for a model with ``params``, or None
+    where it cannot be had (announced once per process)."""
+    library = native.load(name)
+    return None if library is None else _KERNELS[name](library, params)
+
+
+class KernelStage1:
+    """A mixin for a stage-1 map whose columns go to ``kernel()`` (the NumPy form of the map
+    class beside it in the bases where that is None), bitwise the same."""
+
+    def __init__(self, kernel):
+        self._kernel = kernel
+
+    def rate(self, x13, x46):
+        if np.ndim(x46) == 2 and self._kernel() is not None:
+            return self._kernel().rate(x13, x46)
+        return super().rate(x13, x46)
+
+    def pull_back(self, x13, x46, w, w_dot):
+        if np.ndim(x46) == 2 and self._kernel() is not None:
+            return self._kernel().pull_back(x13, x46, w, w_dot)
+        return super().pull_back(x13, x46, w, w_dot)
