@@ -20,14 +20,15 @@ import numpy as np
 
 from flatloops.method.kinematics import PlanarYaw
 from flatloops.models.base import TriangularModel
-from flatloops.models.compiled_columns import KernelStage1, compiled_columns
+from flatloops.models.compiled_columns import KernelModel, KernelStage1
 from flatloops.parameters.auv import BLUEROV2_HEAVY, AUVParameters
 
 
-class AUVModel(TriangularModel):
+class AUVModel(KernelModel, TriangularModel):
     """Controller-side AUV model with parameters ``params`` (default: BlueROV2 Heavy)."""
 
     n = 3
+    kernel = "auv_columns"  #: its columns arithmetic in C (flatloops.models.compiled_columns)
     input_method = "closed form of Eq. 57"
     columns = True  # closed forms, elementwise
 
@@ -36,14 +37,8 @@ class AUVModel(TriangularModel):
 
     def __init__(self, params: AUVParameters = BLUEROV2_HEAVY):
         self.params = params
-        self._compiled: list = []  # the C columns kernel, made on the first columns call
+        self._compiled: list = []  # the C columns kernel (KernelModel), made on the first columns call
         self.stage1 = _PlanarYawColumns(self._kernel)
-
-    def _kernel(self):
-        """The compiled columns arithmetic (:mod:`flatloops.models.compiled_columns`), or None."""
-        if not self._compiled:
-            self._compiled.append(compiled_columns("auv_columns", self.params))
-        return self._compiled[0]
 
     def drift(self, x13, x46):
         if np.ndim(x46) == 2 and self._kernel() is not None:

@@ -116,6 +116,22 @@ def compiled_columns(name: str, params) -> ColumnsKernel | None:
     return None if library is None else _KERNELS[name](library, params)
 
 
+class KernelModel:
+    """A mixin for a model whose columns arithmetic runs in kernel ``kernel`` (a name of
+    :func:`compiled_columns`) where it can be had: ``self._compiled`` (a list the model makes
+    empty) holds it from the first columns call on, or None for the NumPy form."""
+
+    kernel: str
+    params: object
+    _compiled: list
+
+    def _kernel(self) -> ColumnsKernel | None:
+        """The compiled columns arithmetic, or None."""
+        if not self._compiled:
+            self._compiled.append(compiled_columns(self.kernel, self.params))
+        return self._compiled[0]
+
+
 class KernelStage1:
     """A mixin for a stage-1 map whose columns go to ``kernel()`` (the NumPy form of the map
     class beside it in the bases where that is None), bitwise the same."""

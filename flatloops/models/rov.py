@@ -29,7 +29,7 @@ from flatloops.method.allocation import Allocation, make_allocation
 from flatloops.method.attitude import EulerKinematics
 from flatloops.method.columns import cos_sin, matvec
 from flatloops.models.base import TriangularModel
-from flatloops.models.compiled_columns import KernelStage1, compiled_columns
+from flatloops.models.compiled_columns import KernelModel, KernelStage1
 from flatloops.parameters.rov import (
     BLUEROV2_HEAVY_6DOF,
     THRUST_LIMIT,
@@ -39,18 +39,19 @@ from flatloops.parameters.rov import (
 )
 
 
-class ROVModel(TriangularModel):
+class ROVModel(KernelModel, TriangularModel):
     """Controller-side ROV model with parameters ``params`` and allocation ``allocation``
     (``pinv`` or ``qp``) within thrust ``limits`` [N] (default: the nominal +-40 N)."""
 
     n = 6
+    kernel = "rov_columns"  #: its columns arithmetic in C (flatloops.models.compiled_columns)
     input_method = "u = allocation(M (a - f)), closed form"
     columns = True  # entry by entry: batches step every copy in one call
 
     def __init__(self, params: ROVParameters = BLUEROV2_HEAVY_6DOF, allocation: str = "pinv",
                  limits=None):
         self.params = params
-        self._compiled: list = []  # the C columns kernel, made on the first columns call
+        self._compiled: list = []  # the C columns kernel (KernelModel), made on the first columns call
         self.stage1 = _EulerColumns(self._kernel)
         self.thrust_matrix = np.array(allocation_matrix())  #: B (6 x 8)
         self.limits = np.full(THRUSTERS, THRUST_LIMIT) if limits is None else np.array(limits, float)
@@ -62,12 +63,6 @@ class ROVModel(TriangularModel):
         self._rigid = np.array([p.mass] * 3 + list(p.inertia))
         self._added = np.array(p.added_mass)
         self._linear, self._quadratic = np.array(p.linear_damping), np.array(p.quadratic_damping)
-
-    def _kernel(self):
-        """The compiled columns arithmetic (:mod:`flatloops.models.compiled_columns`), or None."""
-        if not self._compiled:
-            self._compiled.append(compiled_columns("rov_columns", self.params))
-        return self._compiled[0]
 
     def same_as(self, other) -> bool:
         """Same parameters and allocation method: copies of one batch share it, their thrust
