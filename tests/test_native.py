@@ -165,3 +165,34 @@ def test_the_vehicles_columns_kernels_are_bitwise_the_numpy_form(vehicle):
                     got = call(compiled, view, x46, w, w_dot)
                     assert got.shape == want.shape and np.array_equal(got, want, equal_nan=True), \
                         (name, copies, trial)
+
+
+def test_the_auv_measurement_kernel_is_bitwise_the_numpy_form():
+    """The AUV plant's measurement of many copies (what a batch calls at every instant), in C,
+    against its NumPy form on random positions and velocities over nine decades (cos and sin of
+    large headings), with NaN and inf, from a batch's row-major views and from strided ones:
+    every bit equal, and fresh arrays each call (a batch keeps them)."""
+    from flatloops.plants.auv import AUVPlant
+
+    with AUVPlant() as compiled, AUVPlant() as reference:
+        reference._kernel.append(None)  # the NumPy form
+        nq, nv = compiled.model.nq, compiled.model.nv
+        rng = np.random.default_rng(5)
+        for copies in (1, 7, 64, 300):
+            for trial in range(10):
+                qpos = rng.normal(size=(copies, nq)) * 10.0 ** rng.uniform(-3, 6)
+                qvel = rng.normal(size=(copies, nv)) * 10.0 ** rng.uniform(-3, 6)
+                if trial == 0:
+                    qpos[0, :], qvel[-1, :] = np.nan, np.inf
+                wide = np.zeros((copies, nq + 3))
+                wide[:, 1:nq + 1] = qpos  # a strided view, as an index into more columns gives
+                with np.errstate(invalid="ignore"):
+                    want = reference.measure_rows(qpos, qvel)
+                    got = compiled.measure_rows(wide[:, 1:nq + 1], qvel)
+                    again = compiled.measure_rows(qpos, qvel)
+                if compiled._kernel[0] is None:
+                    pytest.skip("the C kernel cannot be built here (see the notice on stderr)")
+                for g, w in zip(got, want, strict=True):
+                    assert g.shape == w.shape == (copies, 3)
+                    assert np.array_equal(g, w, equal_nan=True), (copies, trial)
+                assert got[0] is not again[0] and np.array_equal(got[0], again[0], equal_nan=True)

@@ -19,7 +19,7 @@ import numpy as np
 from flatloops.method.columns import cos_sin
 from flatloops.parameters.auv import BLUEROV2_HEAVY, AUVParameters
 from flatloops.parameters.mjcf import asset_path
-from flatloops.plants import callbacks, native_hydrodynamics
+from flatloops.plants import callbacks, compiled_measure, native_hydrodynamics
 from flatloops.plants.base import MujocoPlant, load_model
 from flatloops.plants.hydrodynamics import HeaveParameters, Hydrodynamics
 
@@ -54,6 +54,7 @@ class AUVPlant(MujocoPlant):
         self._q = {j: int(model.jnt_qposadr[i]) for j, i in jid.items()}
         self._v = {j: int(model.jnt_dofadr[i]) for j, i in jid.items()}
         self._open = False
+        self._kernel: list = []  # the compiled measure_rows (flatloops.plants.compiled_measure), or None
         #: whether the hydrodynamics run in C (else the Python callback: the reference, and the
         #: fallback where the C one cannot be built or serve this plant)
         self.native = False
@@ -99,6 +100,11 @@ class AUVPlant(MujocoPlant):
                 np.array([c * xd + s * yd, -s * xd + c * yd, v[self._v["yaw"]]]))
 
     def measure_rows(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if not self._kernel:
+            index = [self._q["x"], self._q["y"], self._q["yaw"], self._v["x"], self._v["y"], self._v["yaw"]]
+            self._kernel.append(compiled_measure.planar_measure(index, self.model.nq, self.model.nv))
+        if self._kernel[0] is not None:
+            return self._kernel[0](qpos, qvel)  # the arithmetic below, in C (bitwise the same)
         psi = qpos[:, self._q["yaw"]]
         c, s = cos_sin(psi)  # math.cos per copy, as measure()
         xd, yd = qvel[:, self._v["x"]], qvel[:, self._v["y"]]
