@@ -324,8 +324,9 @@ def measure_suite(jobs: int, extra: list[str], command_name: str = "suite") -> d
         with open(Path(folder) / "stderr", "w+") as errors:
             begun = time.perf_counter()
             proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=errors)
+            memory = _TreeMemory(proc.pid)
             while proc.poll() is None:
-                peak = max(peak, _tree_rss(proc.pid))
+                peak = max(peak, memory.sample())
                 time.sleep(0.05)
             wall = time.perf_counter() - begun
             errors.seek(0)
@@ -384,32 +385,56 @@ def _systems_of(command_name: str, extra: list[str]) -> list[str]:
         return []
 
 
-def _tree_rss(root: int) -> int:
-    """Resident memory [B] of process ``root`` and all its descendants (Linux /proc; 0 elsewhere)."""
-    import os
+class _TreeMemory:
+    """Resident memory [B] of a process and all its descendants (Linux /proc; 0 elsewhere),
+    sampled often: the descendants are found from the parent of every process on the machine
+    (about 2 ms, which every 50 ms took 4 % of a core from the run being measured), so once per
+    ``rescan`` seconds; each sample reads the memory of the processes found (about 0.1 ms)."""
 
-    try:
-        children: dict[int, list[int]] = {}
-        for entry in os.listdir("/proc"):
-            if entry.isdigit():
-                try:
-                    with open(f"/proc/{entry}/stat") as f:
-                        ppid = int(f.read().rsplit(")", 1)[1].split()[1])
-                except OSError:
-                    continue
-                children.setdefault(ppid, []).append(int(entry))
-        total, todo = 0, [root]
-        while todo:
-            pid = todo.pop()
-            todo += children.get(pid, [])
+    def __init__(self, root: int, rescan: float = 1.0):
+        self.root, self.rescan = root, rescan
+        self._pids: list[int] = []
+        self._found = -float("inf")
+
+    def sample(self) -> int:
+        import os
+
+        now = time.monotonic()
+        if now - self._found >= self.rescan:
+            self._pids, self._found = _descendants(self.root), now
+        total = 0
+        for pid in self._pids:
             try:
                 with open(f"/proc/{pid}/statm") as f:
                     total += int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
             except OSError:
-                continue
+                continue  # it ended meanwhile
         return total
+
+
+def _descendants(root: int) -> list[int]:
+    """``root`` and every process below it (Linux /proc; [root] elsewhere)."""
+    import os
+
+    children: dict[int, list[int]] = {}
+    try:
+        entries = os.listdir("/proc")
     except OSError:
-        return 0
+        return [root]
+    for entry in entries:
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+            except OSError:
+                continue
+            children.setdefault(ppid, []).append(int(entry))
+    found, todo = [], [root]
+    while todo:
+        pid = todo.pop()
+        found.append(pid)
+        todo += children.get(pid, [])
+    return found
 
 
 def _registry_costs(system, states, ref, ref_t, repeat: int) -> dict[str, float]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -178,6 +179,32 @@ def test_perf_prints_its_figures(tmp_path):
         assert proc.stdout.count(fragment) == 4
     assert "the same law with the NumPy RNEA jets" in proc.stdout  # the elastic arm's own line
     assert "longer studies:" in proc.stdout
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_perf_memory_sampler_counts_a_grandchild_it_found_once(tmp_path):
+    """perf's memory figure: a grandchild holding 200 MB (started under a shell) is counted, from
+    a tree found once and re-read on each sample, and is gone from the sum once it ends."""
+    from bench.perf import _descendants, _TreeMemory
+
+    ready, script = tmp_path / "ready", tmp_path / "hold.py"
+    script.write_text("import numpy, pathlib, sys, time\na = numpy.ones(25 * 2**20)  # 200 MB, touched\n"
+                      "pathlib.Path(sys.argv[1]).touch()\ntime.sleep(30)\n")
+    shell = subprocess.Popen(["sh", "-c", f'"{sys.executable}" "{script}" "{ready}"; true'])
+    try:
+        for _ in range(600):
+            if ready.exists():
+                break
+            time.sleep(0.05)
+        memory = _TreeMemory(shell.pid, rescan=1e9)  # the tree as found now, never again
+        first = memory.sample()
+        assert 200 * 2**20 < first < 400 * 2**20
+        assert abs(memory.sample() - first) < 20 * 2**20
+    finally:
+        for pid in _descendants(shell.pid)[1:]:
+            os.kill(pid, signal.SIGKILL)
+        shell.wait(timeout=10)
+    assert memory.sample() == 0  # both ended
 
 
 def test_perf_measures_a_suite_its_steps_per_second_and_memory(tmp_path):
