@@ -147,3 +147,58 @@ def test_columns_input_for_is_each_copys_rnea_bitwise(system):
     assert columns.shape == (model.n, 9)
     assert np.array_equal(columns, one_by_one)
     assert not np.array_equal(columns[:, 0], columns[:, 1])  # each copy its own state
+
+
+def test_models_parsed_once_are_fresh_copies_equal_to_a_parse(tmp_path):
+    """``PinocchioArm`` parses its file once and copies the result: each model equals a fresh
+    ``buildModelFromMJCF`` of the file (and a URDF model its ``buildModelFromXML``), a change to
+    one model reaches no other, and an edited file is parsed again."""
+    import os
+    import shutil
+
+    import pinocchio as pin
+
+    from flatloops.parameters.mjcf import asset_path
+    from flatloops.parameters.robots import robot_urdf
+
+    path = tmp_path / "arm.xml"
+    shutil.copy(asset_path("planar_arm.xml"), path)
+    first, second = PinocchioArm(path), PinocchioArm(path)
+    assert first.pin_model == pin.buildModelFromMJCF(str(path)) == second.pin_model
+    assert first.pin_model is not second.pin_model
+    first.pin_model.inertias[1].mass = 99.0
+    first.pin_model.gravity.linear[:] = 1.0
+    assert PinocchioArm(path).pin_model == second.pin_model == pin.buildModelFromMJCF(str(path))
+    text = path.read_text()
+    assert 'mass="' in text
+    path.write_text(text.replace('mass="', 'mass="1', 1))  # a heavier first body
+    os.utime(path, ns=(0, 0))  # whatever the clock: a new modification time
+    edited = PinocchioArm(path).pin_model
+    assert edited == pin.buildModelFromMJCF(str(path)) and edited != second.pin_model
+    urdf = robot_urdf("ur5")
+    assert PinocchioArm(urdf=urdf).pin_model == pin.buildModelFromXML(urdf)
+
+
+@pytest.mark.parametrize("system", ["arm", "flexarm", "ur5", "panda"])
+def test_plants_built_from_a_parsed_spec_are_the_models_of_a_fresh_parse(system, monkeypatch):
+    """A serial arm's plant compiles a copy of the ``MjSpec`` parsed on first use: byte for byte
+    the model a fresh parse gives, with and without a payload and scaled inertias, and no edit
+    of one plant's spec (a payload body) reaches the next (the last build, after two payloads)."""
+    from flatloops.plants import serial
+    from flatloops.systems import SYSTEMS
+
+    def saved(model):
+        blob = np.empty(mujoco.mj_sizeModel(model), np.uint8)
+        mujoco.mj_saveModel(model, None, blob)
+        return blob.tobytes()
+
+    with SYSTEMS.get(system).plant() as plant:
+        spec = plant.spec
+    n = len(spec.joints)
+    scaled = {"payload_mass": 0.1, "inertia_scale": np.linspace(0.8, 1.2, n)}
+    options = [{}, {"payload_mass": 0.3}, scaled, {}]
+    cached = [saved(serial.build_model(spec, **o)) for o in options]
+    monkeypatch.setattr(serial.SerialArmSpec, "fresh", lambda self: self.load())  # parse every time
+    fresh = [saved(serial.build_model(spec, **o)) for o in options]
+    assert cached == fresh
+    assert cached[0] == cached[3] != cached[1] != cached[2]

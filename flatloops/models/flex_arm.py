@@ -39,6 +39,7 @@ import pinocchio as pin
 from flatloops.errors import InvalidParameter
 from flatloops.method.columns import per_copy
 from flatloops.method.kinematics import Identity
+from flatloops.models import pinocchio_source
 from flatloops.models.rnea_jets import rnea_jets
 
 LINK_JOINTS = ("shoulder", "elbow", "wrist")
@@ -61,7 +62,7 @@ class FlexArmModel:
 
     def __init__(self, mjcf: str | Path, stiffness, rotor_inertia):
         self.source = str(mjcf)
-        self.pin_model = pin.buildModelFromMJCF(str(mjcf))
+        self.pin_model = pinocchio_source.model_from_mjcf(mjcf)  # parsed once per file
         names = tuple(self.pin_model.names[1:])
         if names != LINK_JOINTS:
             raise InvalidParameter(f"the Pinocchio model of {mjcf} has the joints {names}, not the links "

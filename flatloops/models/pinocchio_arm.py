@@ -23,6 +23,7 @@ import pinocchio as pin
 
 from flatloops.method.columns import per_copy
 from flatloops.method.kinematics import Identity
+from flatloops.models import pinocchio_source
 from flatloops.models.base import TriangularModel
 
 
@@ -42,10 +43,10 @@ class PinocchioArm(TriangularModel):
         if (mjcf is None) == (urdf is None):
             raise ValueError("give exactly one of mjcf and urdf")
         self.source = (None if mjcf is None else str(mjcf), urdf, gravity)
-        if mjcf is not None:
-            self.pin_model = pin.buildModelFromMJCF(str(mjcf))
+        if mjcf is not None:  # parsed once per file, copied (flatloops.models.pinocchio_source)
+            self.pin_model = pinocchio_source.model_from_mjcf(mjcf)
         else:
-            self.pin_model = pin.buildModelFromXML(urdf)
+            self.pin_model = pinocchio_source.model_from_urdf(urdf)
         if not gravity:
             self.pin_model.gravity.linear[:] = 0.0
         self.pin_data = self.pin_model.createData()
