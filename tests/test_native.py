@@ -167,15 +167,20 @@ def test_the_vehicles_columns_kernels_are_bitwise_the_numpy_form(vehicle):
                         (name, copies, trial)
 
 
-def test_the_auv_measurement_kernel_is_bitwise_the_numpy_form():
-    """The AUV plant's measurement of many copies (what a batch calls at every instant), in C,
-    against its NumPy form on random positions and velocities over nine decades (cos and sin of
-    large headings), with NaN and inf, from a batch's row-major views and from strided ones:
-    every bit equal, and fresh arrays each call (a batch keeps them)."""
+@pytest.mark.parametrize("vehicle", ["auv", "rov"])
+def test_the_vehicles_measurement_kernels_are_bitwise_the_python_form(vehicle):
+    """The AUV's and the ROV's measurement of many copies (what a batch calls at every instant),
+    in C, against their Python form on random positions and velocities over nine decades (cos and
+    sin of large angles; the ROV's quaternions unnormalised, near the pitch's +-90 deg clamp),
+    with NaN and inf, from a batch's row-major views and from strided ones: every bit equal, and
+    fresh arrays each call (a batch keeps them). A zero quaternion, where the Python form divides
+    by zero, raises as it does."""
     from flatloops.plants.auv import AUVPlant
+    from flatloops.plants.rov import ROVPlant
 
-    with AUVPlant() as compiled, AUVPlant() as reference:
-        reference._kernel.append(None)  # the NumPy form
+    plant = {"auv": AUVPlant, "rov": ROVPlant}[vehicle]
+    with plant() as compiled, plant() as reference:
+        reference._kernel.append(None)  # the Python form
         nq, nv = compiled.model.nq, compiled.model.nv
         rng = np.random.default_rng(5)
         for copies in (1, 7, 64, 300):
@@ -184,15 +189,23 @@ def test_the_auv_measurement_kernel_is_bitwise_the_numpy_form():
                 qvel = rng.normal(size=(copies, nv)) * 10.0 ** rng.uniform(-3, 6)
                 if trial == 0:
                     qpos[0, :], qvel[-1, :] = np.nan, np.inf
+                if trial == 1 and vehicle == "rov":  # pitch at the clamp: 2 (w y - z x) = +-1
+                    half = 0.5 ** 0.5
+                    qpos[:, 3:7] = [[half, 0.0, s * half, 0.0] for s in rng.choice([-1, 1], copies)]
                 wide = np.zeros((copies, nq + 3))
                 wide[:, 1:nq + 1] = qpos  # a strided view, as an index into more columns gives
-                with np.errstate(invalid="ignore"):
+                with np.errstate(invalid="ignore", over="ignore"):
                     want = reference.measure_rows(qpos, qvel)
                     got = compiled.measure_rows(wide[:, 1:nq + 1], qvel)
                     again = compiled.measure_rows(qpos, qvel)
                 if compiled._kernel[0] is None:
                     pytest.skip("the C kernel cannot be built here (see the notice on stderr)")
                 for g, w in zip(got, want, strict=True):
-                    assert g.shape == w.shape == (copies, 3)
+                    assert g.shape == w.shape == (copies, {"auv": 3, "rov": 6}[vehicle])
                     assert np.array_equal(g, w, equal_nan=True), (copies, trial)
                 assert got[0] is not again[0] and np.array_equal(got[0], again[0], equal_nan=True)
+        if vehicle == "rov":
+            qpos[2, 3:7] = 0.0
+            for p in (compiled, reference):
+                with pytest.raises(ZeroDivisionError):
+                    p.measure_rows(qpos, qvel)

@@ -103,8 +103,9 @@ class AUVPlant(MujocoPlant):
         if not self._kernel:
             index = [self._q["x"], self._q["y"], self._q["yaw"], self._v["x"], self._v["y"], self._v["yaw"]]
             self._kernel.append(compiled_measure.planar_measure(index, self.model.nq, self.model.nv))
-        if self._kernel[0] is not None:
-            return self._kernel[0](qpos, qvel)  # the arithmetic below, in C (bitwise the same)
+        rows = None if self._kernel[0] is None else self._kernel[0](qpos, qvel)
+        if rows is not None:
+            return rows  # the arithmetic below, in C (bitwise the same)
         psi = qpos[:, self._q["yaw"]]
         c, s = cos_sin(psi)  # math.cos per copy, as measure()
         xd, yd = qvel[:, self._v["x"]], qvel[:, self._v["y"]]

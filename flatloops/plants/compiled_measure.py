@@ -1,13 +1,15 @@
-r"""The AUV plant's measurement of many copies in C (``flatloops/native/planar_measure.c``).
+r"""The vehicles' measurement of many copies in C (``flatloops/native/planar_measure.c``,
+``rov_measure.c``).
 
-A batch measures every copy at every control instant (:meth:`~flatloops.plants.auv.AUVPlant.measure_rows`):
-the heading's cosine and sine per copy through :func:`math.cos` (which is what makes the rows
-bitwise the single run's :meth:`~flatloops.plants.auv.AUVPlant.measure`) and a dozen array
-operations, about 24 us for 64 copies. The kernel does the same arithmetic in one call, about
-5 us: the batch's ``qpos`` and ``qvel`` are copied into arrays whose addresses were taken once
-(``np.copyto``, any strides), the results copied out (the callers keep them). Every value is
-bitwise the NumPy form's (the C file says why; ``tests/test_native.py`` holds it); where no
-kernel can be had the plant runs the NumPy form, with the same bits.
+A batch measures every copy at every control instant (the plants' ``measure_rows``). The AUV's
+NumPy form takes the heading's cosine and sine per copy through :func:`math.cos` (which keeps
+the rows bitwise the single run's ``measure``) and a dozen array operations, about 24 us for 64
+copies; the ROV's runs its quaternion-to-Euler conversion per copy in Python floats, about 6 us
+a copy. A kernel does the same arithmetic in one call: the batch's ``qpos`` and ``qvel`` are
+copied into arrays whose addresses were taken once (``np.copyto``, any strides), the results
+copied out (the callers keep them). Every value is bitwise the Python form's (the C files say
+why; ``tests/test_native.py`` holds it); where no kernel can be had the plants run their Python
+form, with the same bits.
 """
 
 from __future__ import annotations
@@ -19,39 +21,49 @@ import numpy as np
 from flatloops import native
 
 
-class PlanarMeasure:
-    """``(x13, x46)`` of copies from their ``qpos`` (copies, nq) and ``qvel`` (copies, nv), with
-    ``index`` the qpos addresses of x, y and yaw, then the qvel addresses of x, y and yaw."""
+class _Measure:
+    """``(x13, x46)`` of copies from their ``qpos`` (copies, nq) and ``qvel`` (copies, nv)
+    through C function ``function`` (``(qpos, qvel, *ints, x13, x46, copies)``, ``ints`` the
+    plant's addresses and sizes), ``n`` entries each."""
 
-    def __init__(self, library: ctypes.CDLL, index, nq: int, nv: int):
-        self._f = f = library.planar_measure
-        f.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_long] * 2 + [ctypes.c_void_p] * 2 + [ctypes.c_long]
-        f.restype = None
-        self._index = np.array(index, dtype=np.int64)
-        assert self._index.shape == (6,) and ctypes.sizeof(ctypes.c_long) == 8
-        self._address = self._index.ctypes.data
-        self._nq, self._nv = nq, nv
+    def __init__(self, function, ints, nq: int, nv: int, n: int):
+        self._f = function
+        function.argtypes = ([ctypes.c_void_p] * 2 + [ctypes.c_long] * len(ints)
+                             + [ctypes.c_void_p] * 2 + [ctypes.c_long])
+        function.restype = ctypes.c_long
+        self._ints = tuple(int(i) for i in ints)
+        self._nq, self._nv, self._n = nq, nv, n
         self._buffers: dict[int, tuple] = {}  # per copy count: arrays and their addresses
 
     def _for(self, copies: int) -> tuple:
         b = self._buffers.get(copies)
         if b is None:
             arrays = (np.zeros((copies, self._nq)), np.zeros((copies, self._nv)),
-                      np.zeros((copies, 3)), np.zeros((copies, 3)))
+                      np.zeros((copies, self._n)), np.zeros((copies, self._n)))
             b = self._buffers[copies] = (arrays, [a.ctypes.data for a in arrays])
         return b
 
-    def __call__(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The measured rows, or None where the kernel declines (the caller's Python form then
+        runs: it raises where that form raises)."""
         copies = len(qpos)
         (q, v, x13, x46), (aq, av, a13, a46) = self._for(copies)
         np.copyto(q, qpos)
         np.copyto(v, qvel)
-        self._f(aq, av, self._address, self._nq, self._nv, a13, a46, copies)
+        if self._f(aq, av, *self._ints, a13, a46, copies):
+            return None
         return x13.copy(), x46.copy()
 
 
-def planar_measure(index, nq: int, nv: int) -> PlanarMeasure | None:
-    """The kernel for a planar plant with these addresses (:class:`PlanarMeasure`), or None
-    where it cannot be had (announced once per process)."""
+def planar_measure(index, nq: int, nv: int) -> _Measure | None:
+    """The AUV's kernel, ``index`` the qpos addresses of x, y and yaw, then the qvel addresses of
+    x, y and yaw; None where it cannot be had (announced once per process)."""
     library = native.load("planar_measure")
-    return None if library is None else PlanarMeasure(library, index, nq, nv)
+    return None if library is None else _Measure(library.planar_measure, [*index, nq, nv], nq, nv, 3)
+
+
+def rov_measure(q: int, v: int, nq: int, nv: int) -> _Measure | None:
+    """The ROV's kernel, ``q`` and ``v`` the addresses of its free joint's positions and
+    velocities; None where it cannot be had (announced once per process)."""
+    library = native.load("rov_measure")
+    return None if library is None else _Measure(library.rov_measure, [q, v, nq, nv], nq, nv, 6)

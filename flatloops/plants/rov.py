@@ -22,7 +22,7 @@ import numpy as np
 from flatloops.method.attitude import euler_from_quaternion, quaternion_from_euler, rotation, rotation_entries
 from flatloops.parameters.mjcf import asset_path
 from flatloops.parameters.rov import BLUEROV2_HEAVY_6DOF, ROVParameters
-from flatloops.plants import callbacks, native_rov
+from flatloops.plants import callbacks, compiled_measure, native_rov
 from flatloops.plants.base import MujocoPlant, load_model
 from flatloops.plants.rov_hydrodynamics import (
     ACTUATORS,
@@ -63,6 +63,7 @@ class ROVPlant(MujocoPlant):
         self.hydrodynamics = ROVHydrodynamics(model, params, current, waves, failure)
         joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "free")
         self._q, self._v = int(model.jnt_qposadr[joint]), int(model.jnt_dofadr[joint])
+        self._kernel: list = []  # the compiled measure_rows (flatloops.plants.compiled_measure), or None
         self._open = False
         self.native = False  #: whether the callback runs in C (else the Python reference)
         if hydrodynamics:
@@ -109,6 +110,11 @@ class ROVPlant(MujocoPlant):
 
     def measure_rows(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         q, v = self._q, self._v
+        if not self._kernel:
+            self._kernel.append(compiled_measure.rov_measure(q, v, self.model.nq, self.model.nv))
+        rows = None if self._kernel[0] is None else self._kernel[0](qpos, qvel)
+        if rows is not None:
+            return rows  # _state of each copy, in C (bitwise the same)
         states = [self._state(a, b) for a, b in zip(qpos[:, q:q + 7].tolist(), qvel[:, v:v + 6].tolist(),
                                                     strict=True)]
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])
