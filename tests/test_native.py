@@ -180,7 +180,7 @@ def test_the_vehicles_measurement_kernels_are_bitwise_the_python_form(vehicle):
 
     plant = {"auv": AUVPlant, "rov": ROVPlant}[vehicle]
     with plant() as compiled, plant() as reference:
-        reference._kernel.append(None)  # the Python form
+        reference._compiled.kernel = None  # the Python form
         nq, nv = compiled.model.nq, compiled.model.nv
         rng = np.random.default_rng(5)
         for copies in (1, 7, 64, 300):
@@ -198,7 +198,7 @@ def test_the_vehicles_measurement_kernels_are_bitwise_the_python_form(vehicle):
                     want = reference.measure_rows(qpos, qvel)
                     got = compiled.measure_rows(wide[:, 1:nq + 1], qvel)
                     again = compiled.measure_rows(qpos, qvel)
-                if compiled._kernel[0] is None:
+                if compiled._compiled.kernel is None:
                     pytest.skip("the C kernel cannot be built here (see the notice on stderr)")
                 for g, w in zip(got, want, strict=True):
                     assert g.shape == w.shape == (copies, {"auv": 3, "rov": 6}[vehicle])

@@ -54,7 +54,10 @@ class AUVPlant(MujocoPlant):
         self._q = {j: int(model.jnt_qposadr[i]) for j, i in jid.items()}
         self._v = {j: int(model.jnt_dofadr[i]) for j, i in jid.items()}
         self._open = False
-        self._kernel: list = []  # the compiled measure_rows (flatloops.plants.compiled_measure), or None
+        index = [self._q["x"], self._q["y"], self._q["yaw"], self._v["x"], self._v["y"], self._v["yaw"]]
+        #: measure_rows in C (flatloops.plants.compiled_measure), made on first use
+        self._compiled = compiled_measure.MeasureKernel(compiled_measure.planar_measure, index, model.nq,
+                                                        model.nv)
         #: whether the hydrodynamics run in C (else the Python callback: the reference, and the
         #: fallback where the C one cannot be built or serve this plant)
         self.native = False
@@ -100,10 +103,7 @@ class AUVPlant(MujocoPlant):
                 np.array([c * xd + s * yd, -s * xd + c * yd, v[self._v["yaw"]]]))
 
     def measure_rows(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if not self._kernel:
-            index = [self._q["x"], self._q["y"], self._q["yaw"], self._v["x"], self._v["y"], self._v["yaw"]]
-            self._kernel.append(compiled_measure.planar_measure(index, self.model.nq, self.model.nv))
-        rows = None if self._kernel[0] is None else self._kernel[0](qpos, qvel)
+        rows = self._compiled.rows(qpos, qvel)
         if rows is not None:
             return rows  # the arithmetic below, in C (bitwise the same)
         psi = qpos[:, self._q["yaw"]]

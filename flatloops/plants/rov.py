@@ -63,7 +63,9 @@ class ROVPlant(MujocoPlant):
         self.hydrodynamics = ROVHydrodynamics(model, params, current, waves, failure)
         joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "free")
         self._q, self._v = int(model.jnt_qposadr[joint]), int(model.jnt_dofadr[joint])
-        self._kernel: list = []  # the compiled measure_rows (flatloops.plants.compiled_measure), or None
+        #: measure_rows in C (flatloops.plants.compiled_measure), made on first use
+        self._compiled = compiled_measure.MeasureKernel(compiled_measure.rov_measure, self._q, self._v,
+                                                        model.nq, model.nv)
         self._open = False
         self.native = False  #: whether the callback runs in C (else the Python reference)
         if hydrodynamics:
@@ -109,12 +111,10 @@ class ROVPlant(MujocoPlant):
         return np.array(eta), np.array(nu)
 
     def measure_rows(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        q, v = self._q, self._v
-        if not self._kernel:
-            self._kernel.append(compiled_measure.rov_measure(q, v, self.model.nq, self.model.nv))
-        rows = None if self._kernel[0] is None else self._kernel[0](qpos, qvel)
+        rows = self._compiled.rows(qpos, qvel)
         if rows is not None:
             return rows  # _state of each copy, in C (bitwise the same)
+        q, v = self._q, self._v
         states = [self._state(a, b) for a, b in zip(qpos[:, q:q + 7].tolist(), qvel[:, v:v + 6].tolist(),
                                                     strict=True)]
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])
