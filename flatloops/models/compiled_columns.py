@@ -27,10 +27,10 @@ class ColumnsKernel:
     parameters ``params`` (an array the C functions read)."""
 
     def __init__(self, library: ctypes.CDLL, rows: int, prefix: str, params: np.ndarray):
-        self.rows = rows
         self._params = np.ascontiguousarray(params, float)
         self._p = self._params.ctypes.data
         self._buffers: dict[int, native.Buffers] = {}
+        self._shapes = lambda copies: [(rows, copies)] * 6  # inputs 0-3, outputs 4-5
         self._library = library
         self._rate = self._function(f"{prefix}_rate", 3)
         self._pull_back = self._function(f"{prefix}_pull_back", 6)
@@ -43,7 +43,7 @@ class ColumnsKernel:
 
     def _in(self, *values) -> native.Buffers:
         """The buffers for these columns (inputs 0-3, outputs 4-5), the values copied in."""
-        b = native.Buffers.cached(self._buffers, self.rows, values[0].shape[1], 6)
+        b = native.Buffers.cached(self._buffers, values[0].shape[1], self._shapes)
         for k, value in enumerate(values):
             np.copyto(b.arrays[k], value)
         return b

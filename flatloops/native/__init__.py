@@ -101,20 +101,21 @@ def load(name: str, flags: tuple[str, ...] = (), tag: str = "") -> ctypes.CDLL |
 
 
 class Buffers:
-    """Arrays a kernel reads and writes, shaped (``rows``, ``copies``), with their addresses
-    taken once: copying an input into one (``np.copyto``, about 0.6 us, any strides) is cheaper
-    than handing ``ctypes`` the input's own pointer (``ndarray.ctypes.data``, about 2 us)."""
+    """Arrays a kernel reads and writes, of the given ``shapes``, with their addresses taken
+    once: copying an input into one (``np.copyto``, about 0.6 us, any strides) is cheaper than
+    handing ``ctypes`` the input's own pointer (``ndarray.ctypes.data``, about 2 us)."""
 
-    def __init__(self, rows: int, copies: int, count: int):
+    def __init__(self, shapes):
         import numpy as np
 
-        self.arrays = [np.zeros((rows, copies)) for _ in range(count)]
+        self.arrays = [np.zeros(shape) for shape in shapes]
         self.addresses = [a.ctypes.data for a in self.arrays]
 
     @classmethod
-    def cached(cls, cache: dict, rows: int, copies: int, count: int) -> Buffers:
-        """The buffers for ``copies`` in ``cache`` (made on first use)."""
+    def cached(cls, cache: dict, copies: int, shapes) -> Buffers:
+        """The buffers for ``copies`` in ``cache``, made on first use with the shapes
+        ``shapes(copies)`` gives."""
         buffers = cache.get(copies)
         if buffers is None:
-            buffers = cache[copies] = cls(rows, copies, count)
+            buffers = cache[copies] = cls(shapes(copies))
         return buffers

@@ -32,22 +32,15 @@ class _Measure:
                              + [ctypes.c_void_p] * 2 + [ctypes.c_long])
         function.restype = ctypes.c_long
         self._ints = tuple(int(i) for i in ints)
-        self._nq, self._nv, self._n = nq, nv, n
-        self._buffers: dict[int, tuple] = {}  # per copy count: arrays and their addresses
-
-    def _for(self, copies: int) -> tuple:
-        b = self._buffers.get(copies)
-        if b is None:
-            arrays = (np.zeros((copies, self._nq)), np.zeros((copies, self._nv)),
-                      np.zeros((copies, self._n)), np.zeros((copies, self._n)))
-            b = self._buffers[copies] = (arrays, [a.ctypes.data for a in arrays])
-        return b
+        self._buffers: dict[int, native.Buffers] = {}  # per copy count: qpos, qvel, x13, x46
+        self._shapes = lambda copies: [(copies, nq), (copies, nv), (copies, n), (copies, n)]
 
     def __call__(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """The measured rows, or None where the kernel declines (the caller's Python form then
         runs: it raises where that form raises)."""
         copies = len(qpos)
-        (q, v, x13, x46), (aq, av, a13, a46) = self._for(copies)
+        b = native.Buffers.cached(self._buffers, copies, self._shapes)
+        (q, v, x13, x46), (aq, av, a13, a46) = b.arrays, b.addresses
         np.copyto(q, qpos)
         np.copyto(v, qvel)
         if self._f(aq, av, *self._ints, a13, a46, copies):
