@@ -279,6 +279,33 @@ def test_a_columns_step_that_fails_where_no_copy_does_is_refused():
         _batched(started)
 
 
+@pytest.mark.parametrize("system", ["arm", "auv"])
+def test_a_batch_told_its_estimates_are_not_kept_skips_them_and_steps_the_same(system, monkeypatch):
+    """``report_estimates = False`` (a batch without recordings): the same outputs bit for bit,
+    no estimates, and ``flatness-dob`` no longer solves for its input-units estimate."""
+    started = [[_start(system, "flatness-dob", "bias", tr) for tr in (2, 3)] for _ in range(2)]
+    for s in started[0] + started[1]:
+        s.case.plant.close()  # only the laws step here
+    kept, skipped = (type(copies[0].law).batch([s.law for s in copies]) for copies in started)
+    assert kept.report_estimates
+    skipped.report_estimates = False
+    from flatloops.controllers import disturbance_observer
+
+    solves = []
+    solve = disturbance_observer.solve
+    monkeypatch.setattr(disturbance_observer, "solve", lambda *a: solves.append(1) or solve(*a))
+    rng = np.random.default_rng(3)
+    n = SYSTEMS.get(system).n
+    for k in range(3):
+        x13, x46 = (rng.normal(size=(2, n)) * 0.3 for _ in range(2))
+        ref = Reference(*(rng.normal(size=(2, n)) * 0.3 for _ in range(3)))
+        a, b = kept.step(0.001 * k, x13, x46, ref), skipped.step(0.001 * k, x13, x46, ref)
+        for field in ("u", "x46_star", "x46_star_dot", "lyapunov"):
+            assert np.array_equal(getattr(a, field), getattr(b, field)), field
+        assert a.estimates["input_disturbance"].shape == (2, n) and b.estimates is None
+    assert len(solves) == 3  # the kept batch's, one per instant
+
+
 def test_recordings_keep_the_states_and_estimates():
     started = [_start("auv", "flatness-dob", "bias", tr) for tr in (2, 3)]
     runs = _batched(started, keep_states=True)

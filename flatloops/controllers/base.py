@@ -304,6 +304,11 @@ class Controller:
     columns: bool = False
     column_constants: tuple[str, ...] = ()  #: per-copy constants a vectorised batch stacks
     column_state: tuple[str, ...] = ()  #: what ``step`` updates, stacked in a vectorised batch
+    #: whether the runner keeps the ``estimates`` a step reports: a batch that keeps no
+    #: recording sets it False on its vectorised prototype, and a law may then leave out an
+    #: estimate that costs (``flatness-dob``'s input disturbance: a solve per copy); nothing
+    #: else may depend on it
+    report_estimates: bool = True
 
     def __init__(self, setup: Setup):
         self.setup = setup

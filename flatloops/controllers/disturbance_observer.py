@@ -13,7 +13,9 @@ what the model gets wrong is lumped in), from the measured :math:`x_n` and the m
 Parameter ``bandwidth`` :math:`\omega_o` [rad/s]: default five times the largest last-stage
 gain, at most half the Nyquist rate :math:`\pi/T`; a value at or above :math:`\pi/T` is
 refused. The estimate in input units, :math:`\hat d = g_n^{-1}\hat\sigma`, is reported as
-``estimates["input_disturbance"]`` (the ``bias`` scenario's truth beside it in the recording).
+``estimates["input_disturbance"]`` (the ``bias`` scenario's truth beside it in the recording),
+where the runner keeps estimates (:attr:`~flatloops.controllers.Controller.report_estimates`:
+a batch without recordings skips its solve per copy, ~4 us a copy on the arm).
 """
 
 from __future__ import annotations
@@ -61,7 +63,9 @@ class DisturbanceObserverLoops(SuccessiveLoops):
         model, observer = self.model, self.observer
         sigma = observer.sigma_hat
         u, virtual, _, v = successive_loops(model, self.stage_gains, x13, x46, ref, disturbance=sigma)
-        estimate = solve(model.last_gain(x13, x46), sigma)  # in input units [N m or N]
+        estimates = None
+        if self.report_estimates:  # in input units [N m or N]
+            estimates = {"input_disturbance": solve(model.last_gain(x13, x46), sigma)}
         observer.update(model.last_state(x13, x46), model.last_rate(x13, x46, u))
         star = virtual[0]
-        return ControlOutput(u, star[0], star[1], v, {"input_disturbance": estimate})
+        return ControlOutput(u, star[0], star[1], v, estimates)

@@ -481,7 +481,7 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
     n = len(references[0].p[0])
     episode = BatchEpisode(plants, references, t, rate, n, initial_states, noises, delay, labels,
                            input_biases, nthread, keep_states)
-    law = _vectorised(controllers, episode.active)
+    law = _vectorised(controllers, episode.active, keep_states)
     log = episode.compute
     try:
         while True:
@@ -515,10 +515,10 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
             if not episode.apply(out, ended, no_v):
                 break
             if law is not None and stepped_alone:  # the copies' own objects moved on
-                law = _vectorised(controllers, episode.active)
+                law = _vectorised(controllers, episode.active, keep_states)
             elif law is not None and len(episode.active) != len(active):
                 _sync(law)
-                law = _vectorised(controllers, episode.active)
+                law = _vectorised(controllers, episode.active, keep_states)
     except KeyboardInterrupt:
         for i in episode.active:
             episode.status[int(i)] = "interrupted"
@@ -536,13 +536,18 @@ def _columns_bug(controller, exc: Exception, t: float) -> ColumnsMismatch:
                            "elementwise over the copies axis or remove columns = True")
 
 
-def _vectorised(controllers, active):
-    """The vectorised batch of the active copies' controllers, or None (called one by one)."""
+def _vectorised(controllers, active, estimates: bool):
+    """The vectorised batch of the active copies' controllers, or None (called one by one);
+    ``estimates``: whether the episode keeps them (a batch with ``report_estimates`` is told)."""
     batch = getattr(type(controllers[0]), "batch", None)
     if batch is None:
         return None
     law = batch([controllers[i] for i in active])
-    return None if isinstance(law, LoopedBatch) else law
+    if isinstance(law, LoopedBatch):
+        return None
+    if hasattr(law, "report_estimates"):
+        law.report_estimates = estimates
+    return law
 
 
 def _sync(law) -> None:
