@@ -148,3 +148,37 @@ def test_a_run_that_cannot_start_has_no_compute_times():
 @pytest.mark.parametrize("empty", [None])
 def test_summary_of_no_times_is_none(empty):
     assert summary(empty, 1e-3) is None and real_time(None) is None
+
+
+def test_copies_timed_only_by_shared_calls_share_one_log_and_one_summary():
+    """A batch's log: copies every one of whose times is a share of calls that served all
+    copies get one read-only object, summarised once; a copy also timed alone, or one with
+    solver reports, gets its own; every summary equals one computed afresh from plain arrays."""
+    from flatloops.util.compute_time import ComputeLog, StepTimes
+
+    rng = np.random.default_rng(5)
+    log = ComputeLog(50, copies=4)
+    for k in range(40):
+        if k == 30:  # copy 2 stepped alone here (the others too: a copy ended)
+            for i in range(4):
+                log.wall[i, k], log.cpu[i, k] = 1e-4 * (i + 1), 0.5e-4 * (i + 1)
+        else:
+            w = rng.uniform(1e-5, 1e-3)
+            log.share(k, np.arange(4), w, 0.5 * w)
+    log.solved(3, SolverReport(7, "converged"), copy=3)
+    times = [log.of(i, 40) for i in range(4)]
+    assert times[0] is not times[1]  # both were timed alone at instant 30
+    log2 = ComputeLog(50, copies=3)
+    for k in range(40):
+        log2.share(k, np.arange(3), 2e-4 + 1e-6 * k, 1e-4)
+    shared = [log2.of(i, 40) for i in range(3)]
+    assert shared[0] is shared[1] is shared[2] and not shared[0].wall.flags.writeable
+    assert log2.of(0, 20) is not shared[0] and len(log2.of(0, 20).wall) == 20
+    for t in times + shared:
+        fresh = StepTimes(*(np.array(a) for a in t[:3]), dict(t.statuses), t.amortised)
+        assert summary(t, 1e-3) == summary(fresh, 1e-3)
+    assert summary(times[3], 1e-3)["solver"]["iterations_total"] == 7
+    first = summary(shared[0], 1e-3)
+    first["wall_median"] = -1.0  # a caller's change to its row does not reach the next copy's
+    median = 2e-4 + 1e-6 * 20  # of k = 1..39: the first step apart
+    assert summary(shared[1], 1e-3)["wall_median"] == pytest.approx(median)

@@ -75,6 +75,7 @@ class ComputeLog:
         self.copies = copies
         # a batch's instants where one call served every copy: one value each (cheaper to write)
         self._all_wall, self._all_cpu = (np.full(size, np.nan) for _ in range(2)) if copies else (None, None)
+        self._shared: dict[tuple, StepTimes] = {}  # of(): the copies timed only by the shared calls
 
     def share(self, k: int, copies: np.ndarray, wall: float, cpu: float) -> None:
         """At instant ``k`` of a batch, ``copies`` (copy numbers) each took ``wall`` and ``cpu``
@@ -96,8 +97,19 @@ class ComputeLog:
             self.statuses[copy][str(status)] += 1
 
     def of(self, copy: int, samples: int) -> StepTimes:
-        """Copy ``copy``'s first ``samples`` times (a batch's log)."""
+        """Copy ``copy``'s first ``samples`` times (a batch's log). The copies whose every time
+        is a share of calls that served them all get one object (read-only arrays), whose
+        :func:`summary` is then computed once for all of them."""
         s = slice(0, samples)
+        alone = (self.wall[copy, s], self.cpu[copy, s], self.iterations[copy, s])
+        if not self.statuses[copy] and all(np.isnan(a).all() for a in alone):
+            key = (samples, bool(self.amortised[copy]))
+            if key not in self._shared:
+                arrays = self._all_cpu[s].copy(), self._all_wall[s].copy(), self.iterations[copy, s].copy()
+                for a in arrays:
+                    a.setflags(write=False)
+                self._shared[key] = StepTimes(*arrays, {}, key[1])
+            return self._shared[key]
         cpu, wall = self.cpu[copy, s].copy(), self.wall[copy, s].copy()
         shared = ~np.isnan(self._all_wall[s])
         if shared.any():
@@ -122,11 +134,33 @@ class StepTimes(NamedTuple):
     amortised: bool
 
 
+#: the last :func:`summary`: (times, period, result); the copies of a batch that
+#: :meth:`ComputeLog.of` gave one object share it
+_last: list = [None, None, None]
+
+
 def summary(times: StepTimes | None, period: float) -> dict | None:
     """The row's ``compute`` of a run's step times at control ``period`` [s] (module
     docstring); None when the run has no times (no step ran, or an environment's run)."""
     if times is None:
         return None
+    if times is _last[0] and period == _last[1]:
+        return _copy(_last[2])
+    out = _summary(times, period)
+    _last[:] = times, period, out
+    return _copy(out)
+
+
+def _copy(out: dict | None) -> dict | None:
+    if out is None:
+        return None
+    copied = {**out}
+    if "solver" in out:
+        copied["solver"] = {**out["solver"], "status": dict(out["solver"]["status"])}
+    return copied
+
+
+def _summary(times: StepTimes, period: float) -> dict | None:
     wall, cpu = times.wall, times.cpu
     timed = np.isfinite(wall)
     if not timed.any():
