@@ -74,3 +74,20 @@ def measure_envs(system: str = "arm", num_envs: int = NUM_ENVS, steps: int = STE
 
     best["floor"] = 1.0 / _system_floor(system, repeat, steps, threads=1)  # the rollout on one thread
     return best
+
+
+def print_envs(system: str, repeat: int, num_envs: int = NUM_ENVS, steps: int = STEPS) -> None:
+    """The figures of :func:`measure_envs`, one line each (``python -m bench perf --envs``)."""
+    rates = measure_envs(system, num_envs, steps, repeat)
+    print(f"environments ({system}, {num_envs} copies, trajectory 3, copy-steps per second, "
+          f"best of {repeat}):")
+    print(f"  {'TrackingVectorEnv (the batched path)':<50} {rates['vector']:10.0f}")
+    print(f"  {'SyncVectorEnv of TrackingEnv':<50} {rates['sync']:10.0f}   "
+          f"(vector / sync {rates['vector'] / rates['sync']:.2f}x)")
+    print(f"  {'physics floor: mujoco.rollout, 1 thread':<50} {rates['floor']:10.0f}   "
+          f"(vector's cost per copy-step / floor's {rates['floor'] / rates['vector']:.2f}x)")
+    if rates["reacher"] is None:
+        print(f"  {'Reacher-v5 (SyncVectorEnv)':<50} {'n/a':>10}   (needs imageio: pip install imageio)")
+    else:
+        print(f"  {'Reacher-v5 (SyncVectorEnv)':<50} {rates['reacher']:10.0f}   "
+              f"(vector / Reacher {rates['vector'] / rates['reacher']:.2f}x)")

@@ -130,9 +130,14 @@ def test_copies_that_cannot_batch_step_through_their_own_environment(monkeypatch
     sync.close()
 
 
-def test_perf_measures_the_vector_environment_against_sync_and_reacher():
-    from bench.perf_envs import measure_envs
+def test_perf_measures_the_vector_environment_against_sync_and_reacher(capsys):
+    from bench.perf_envs import measure_envs, print_envs
 
+    print_envs("arm", 1, num_envs=3, steps=20)  # what perf --envs prints (its import was once lost)
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "environments (arm, 3 copies, trajectory 3, copy-steps per second, best of 1):"
+    assert [line.split()[0] for line in lines[1:]] == ["TrackingVectorEnv", "SyncVectorEnv", "physics",
+                                                       "Reacher-v5"]
     rates = measure_envs("arm", num_envs=3, steps=20, repeat=1)
     assert rates.keys() == {"vector", "sync", "reacher", "floor"}
     assert rates["vector"] > 0 and rates["sync"] > 0  # figures, not a timed target (bench perf --envs)
