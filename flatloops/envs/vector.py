@@ -36,6 +36,7 @@ from gymnasium.vector.utils import batch_space
 from flatloops.controllers import ControlOutput
 from flatloops.envs.tracking import TrackingEnv
 from flatloops.errors import InvalidParameter
+from flatloops.method.columns import squared_norm
 from flatloops.runner.batch import BatchEpisode, batchable, state_shape
 from flatloops.runner.case import DEFAULT_RATE
 from flatloops.runner.metrics import compute_metrics
@@ -138,8 +139,8 @@ class TrackingVectorEnv(VectorEnv):
         infos: dict = {}
         restarting = [i for i in range(self.num_envs) if self._autoreset[i]]
         for group in list(self._groups):
-            for i, (reward, term, trunc) in group.step(self, actions, infos).items():
-                rewards[i], terminated[i], truncated[i] = reward, term, trunc
+            rows, *outcome = group.step(self, actions, infos)
+            rewards[rows], terminated[rows], truncated[rows] = outcome
         self._groups = [g for g in self._groups if g.running]
         if restarting:
             infos = self._begin(restarting, [None] * len(restarting), infos)
@@ -198,9 +199,9 @@ class _Group:
 
     running = True
 
-    def step(self, vec: TrackingVectorEnv, actions: np.ndarray, infos: dict) -> dict[int, tuple]:
-        """Step the running copies: ``{copy: (reward, terminated, truncated)}``, their infos
-        added to ``infos``."""
+    def step(self, vec: TrackingVectorEnv, actions: np.ndarray, infos: dict) -> tuple:
+        """Step the running copies: ``(copies, rewards, terminated, truncated)``, arrays of one
+        entry per copy stepped; their infos added to ``infos``."""
         raise NotImplementedError
 
     def observe(self, vec: TrackingVectorEnv, infos: dict) -> dict:
@@ -229,16 +230,17 @@ class _OneByOne(_Group):
         return infos
 
     def step(self, vec, actions, infos):
-        out = {}
-        for i in list(self.members):
+        rows, out = list(self.members), []
+        for i in rows:
             obs, reward, term, trunc, info = vec.envs[i].step(actions[i])
             vec._obs[i] = obs
-            out[i] = (reward, term, trunc)
+            out.append((reward, term, trunc))
             infos = vec._add_info(infos, info, i)
             if term or trunc:
                 self.members.remove(i)
         self.running = bool(self.members)
-        return out
+        rewards, terminated, truncated = (np.array(column) for column in zip(*out, strict=True))
+        return np.array(rows, int), rewards.astype(float), terminated.astype(bool), truncated.astype(bool)
 
 
 class _Batch(_Group):
@@ -253,6 +255,13 @@ class _Batch(_Group):
                                     [noises[i] for i in members], first.delay, ["agent"] * len(members),
                                     [c.input_bias for c in cases], nthread=vec.nthread, keep_states=True)
         self._flat = slice(0, vec.system.n)
+        self._effort_weight = vec.envs[members[0]].effort_weight  # one for every copy (the constructor's)
+
+    def _rewards(self, e13: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """:meth:`TrackingEnv.reward <flatloops.envs.tracking.TrackingEnv.reward>` of every row of
+        ``e13`` and ``u`` at once, its very operations (``squared_norm`` per row is the BLAS dot
+        of ``e13 @ e13``): the test of every copy against its single environment holds it to them."""
+        return -(squared_norm(e13.T) + self._effort_weight * squared_norm(u.T))
 
     def sync(self):
         episode = self.episode
@@ -281,24 +290,27 @@ class _Batch(_Group):
         going = episode.apply(ControlOutput(u))
         if going:
             infos = self.observe(vec, infos)
-        still = set(episode.active.tolist())
-        out = {}
-        for j, local in enumerate(running.tolist()):
+        rewards = self._rewards(episode.e13[running, k], u)
+        rows = self.members[running]
+        terminated, truncated = np.zeros(len(running), bool), np.zeros(len(running), bool)
+        ended_any = len(episode.active) < len(running)
+        still = set(episode.active.tolist()) if ended_any else ()
+        for j, local in enumerate(running.tolist() if ended_any else ()):
+            if local in still:
+                continue
             i = int(self.members[local])
             env = vec.envs[i]
-            reward = env.reward(episode.e13[local, k], u[j])
             status = episode.status[local]
-            term = status in ("diverged", "failed")
-            ended = local not in still
-            out[i] = (reward, term, ended and not term)
-            if ended:  # the info of the instant last observed, and the benchmark's metrics
-                x13, x46 = episode.x13[local, k].copy(), episode.x46[local, k].copy()
-                p = episode._ref_fields[0][k, episode._ref_of[local]]
-                run = episode.run(local)
-                info = {"t": float(episode.t[k]), "x13": x13, "x46": x46, "e13": x13[self._flat] - p,
-                        "status": status,
-                        "metrics": compute_metrics(run, env.system.steady_after).as_dict(),
-                        "failure": str(run.failure) if run.failure else None}
-                infos = vec._add_info(infos, info, i)
+            terminated[j] = term = status in ("diverged", "failed")
+            truncated[j] = not term
+            # the info of the instant last observed, and the benchmark's metrics
+            x13, x46 = episode.x13[local, k].copy(), episode.x46[local, k].copy()
+            p = episode._ref_fields[0][k, episode._ref_of[local]]
+            run = episode.run(local)
+            info = {"t": float(episode.t[k]), "x13": x13, "x46": x46, "e13": x13[self._flat] - p,
+                    "status": status,
+                    "metrics": compute_metrics(run, env.system.steady_after).as_dict(),
+                    "failure": str(run.failure) if run.failure else None}
+            infos = vec._add_info(infos, info, i)
         self.running = bool(len(episode.active))
-        return out
+        return rows, rewards, terminated, truncated
