@@ -137,7 +137,7 @@ class TrackingVectorEnv(VectorEnv):
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
         infos: dict = {}
-        restarting = [i for i in range(self.num_envs) if self._autoreset[i]]
+        restarting = np.flatnonzero(self._autoreset).tolist()
         for group in list(self._groups):
             rows, *outcome = group.step(self, actions, infos)
             rewards[rows], terminated[rows], truncated[rows] = outcome
@@ -256,6 +256,7 @@ class _Batch(_Group):
                                     [c.input_bias for c in cases], nthread=vec.nthread, keep_states=True)
         self._flat = slice(0, vec.system.n)
         self._effort_weight = vec.envs[members[0]].effort_weight  # one for every copy (the constructor's)
+        self._every = bool(np.array_equal(self.members, np.arange(vec.num_envs)))  # the group of all copies
 
     def _rewards(self, e13: np.ndarray, u: np.ndarray) -> np.ndarray:
         """:meth:`TrackingEnv.reward <flatloops.envs.tracking.TrackingEnv.reward>` of every row of
@@ -275,11 +276,15 @@ class _Batch(_Group):
         true13, true46 = episode._true
         rows = self.members[episode.active]
         vec._obs[rows] = np.concatenate([x13, x46, *ref], axis=1)
-        _put(vec, infos, "t", rows, np.full(len(rows), float(t)))
-        _put(vec, infos, "x13", rows, true13)
-        _put(vec, infos, "x46", rows, true46)
-        _put(vec, infos, "e13", rows, true13[:, self._flat] - ref[0])
-        _put(vec, infos, "status", rows, np.full(len(rows), "ok", dtype=object))
+        values = {"t": np.full(len(rows), float(t)), "x13": true13, "x46": true46,
+                  "e13": true13[:, self._flat] - ref[0], "status": np.full(len(rows), "ok", dtype=object)}
+        if not infos and self._every and len(rows) == vec.num_envs:  # every copy, in order: what
+            for key, value in values.items():  # _put makes, its fresh arrays at once
+                infos[key] = value if key in ("t", "e13", "status") else value.copy()
+                infos["_" + key] = np.ones(vec.num_envs, dtype=np.bool_)
+            return infos
+        for key, value in values.items():
+            _put(vec, infos, key, rows, value)
         return infos
 
     def step(self, vec, actions, infos):
