@@ -167,6 +167,48 @@ def test_the_vehicles_columns_kernels_are_bitwise_the_numpy_form(vehicle):
                         (name, copies, trial)
 
 
+@pytest.mark.parametrize(("backstepping", "disturbed"),
+                         [(False, False), (True, False), (False, True), (True, True)])
+def test_the_auv_s_fused_successive_loops_are_bitwise_the_numpy_form_stage_by_stage(backstepping, disturbed):
+    """``auv_loops`` (the whole two-stage law of a batch in one C call: flatness, backstepping,
+    flatness-dob, flatness-i) against the engine's stage-by-stage NumPy form, on random states,
+    references, per-copy gains and disturbance estimates over nine decades (NaN and inf too):
+    the input, the jet of x46*, both errors and V, every bit."""
+    from flatloops.method.loops import successive_loops
+    from flatloops.models.auv import AUVModel
+    from flatloops.scenarios import _auv_mismatch
+    from flatloops.trajectories.base import Reference
+
+    for params in (None, _auv_mismatch()):
+        fused = AUVModel() if params is None else AUVModel(params)
+        reference = AUVModel() if params is None else AUVModel(params)
+        if fused._kernel() is None:
+            pytest.skip("the C kernel cannot be built here (see the notice on stderr)")
+        reference._compiled.append(None)  # the NumPy form, stage by stage
+        assert reference.fused_loops(np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 3, 2)),
+                                     [np.ones((2, 3, 2)), np.ones((1, 3, 2))]) is None
+        rng = np.random.default_rng(5)
+        for copies in (1, 6, 64):
+            for trial in range(12):
+                scale = 10.0 ** rng.uniform(-3, 6)
+                x13, x46 = (rng.normal(size=(3, copies)) * scale for _ in range(2))
+                ref = Reference(*(rng.normal(size=(3, copies)) * scale for _ in range(3)))
+                k1, k2 = rng.uniform(0.1, 20, size=(3, copies)), rng.uniform(0.1, 20, size=(3, copies))
+                gains = [np.array([k1, k1]), k2[None]]  # as a batch stacks the stage gains
+                sigma = rng.normal(size=(3, copies)) * scale if disturbed else None
+                if trial == 0:
+                    x13[2, 0], x46[1, -1], ref.v[0, 0] = np.nan, np.inf, -np.inf
+                view = np.ascontiguousarray(x13.T).T  # copies-first storage, as a batch's
+                with np.errstate(invalid="ignore", over="ignore"):
+                    want = successive_loops(reference, gains, x13, x46, ref, backstepping,
+                                            disturbance=sigma)
+                    got = successive_loops(fused, gains, view, x46, ref, backstepping, disturbance=sigma)
+                for name, a, b in (("u", got.u, want.u), ("x46*", got.virtual[0], want.virtual[0]),
+                                   ("z1", got.errors[0], want.errors[0]), ("z2", got.errors[1], want.errors[1]),
+                                   ("V", got.lyapunov, want.lyapunov)):
+                    assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True), (name, copies, trial)
+
+
 @pytest.mark.parametrize("vehicle", ["auv", "rov"])
 def test_the_vehicles_measurement_kernels_are_bitwise_the_python_form(vehicle):
     """The AUV's and the ROV's measurement of many copies (what a batch calls at every instant),

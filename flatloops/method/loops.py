@@ -142,9 +142,17 @@ def successive_loops(model, gains, x13: np.ndarray, x46: np.ndarray, reference,
             - \hat\sigma)`; None for none.
     """
     n = model.stages
+    alpha = np.asarray(reference[:])  # [:] : a plain tuple, which NumPy converts faster
+    fused = getattr(model, "fused_loops", None) if n == 2 and x13.ndim == 2 else None
+    out = None if fused is None else fused(x13, x46, alpha, gains, backstepping, disturbance)
+    if out is not None:  # every stage in one compiled call, the same bits (the AUV's batches)
+        u, star, z1, z2 = out
+        v = 0.0
+        v += squared_norm(z1)
+        v += squared_norm(z2)
+        return LoopsResult(u, [star], [z1, z2], 0.5 * v)
     if states is None:
         states = model.stage_states(x13, x46)
-    alpha = np.asarray(reference[:])  # [:] : a plain tuple, which NumPy converts faster
     errors, virtual = [], []
     v = 0.0
     z = None

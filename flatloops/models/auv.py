@@ -40,6 +40,17 @@ class AUVModel(KernelModel, TriangularModel):
         self._compiled: list = []  # the C columns kernel (KernelModel), made on the first columns call
         self.stage1 = _PlanarYawColumns(self._kernel)
 
+    def fused_loops(self, x13, x46, reference, gains, backstepping=False, disturbance=None):
+        """The two-stage successive loops of columns in one compiled call (see
+        :meth:`TriangularModel.fused_loops <flatloops.models.base.TriangularModel.fused_loops>`),
+        or None without the kernel or for gains not stacked as jets of columns."""
+        kernel = self._kernel() if np.ndim(x46) == 2 else None
+        m = np.shape(x46)[-1]
+        if (kernel is None or np.shape(reference) != (3, 3, m) or np.shape(gains[0]) != (2, 3, m)
+                or np.shape(gains[1]) != (1, 3, m)):
+            return None
+        return kernel.loops(x13, x46, reference, gains[0], gains[1][0], disturbance, backstepping)
+
     def drift(self, x13, x46):
         if np.ndim(x46) == 2 and self._kernel() is not None:
             return self._kernel().drift(x46)

@@ -37,6 +37,13 @@ class TriangularModel(ABC):
     #: the values of one vector bitwise (:mod:`flatloops.method.columns`; batched runs rely on it)
     columns: bool = False
 
+    def fused_loops(self, x13, x46, reference, gains, backstepping=False, disturbance=None):
+        """The whole two-stage successive loops for columns in one compiled call, or None (the
+        default: :func:`~flatloops.method.loops.successive_loops` then goes stage by stage).
+        A model that gives it returns ``(u, jet of x46*, z1, z2)``, every value bitwise the
+        stage-by-stage form's (the AUV's: ``auv_loops`` in ``flatloops/native/auv_columns.c``)."""
+        return None
+
     def same_as(self, other: TriangularModel) -> bool:
         """Whether ``other`` is the same model (type and parameters): copies of one batch share
         one model object when it is."""

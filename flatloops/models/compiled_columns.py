@@ -69,6 +69,12 @@ class AUVColumns(ColumnsKernel):
         constants = np.array([p.Mu, p.Mv, p.Mr, p.Xu, p.Yv, p.Nr, p.Du, p.Dv, p.Dr])  # auv_columns.c's layout
         super().__init__(library, 3, "planar", constants)
         self._drift, self._input_for = self._function("auv_drift", 3), self._function("auv_input_for", 4)
+        self._loops = self._function("auv_loops", 13)
+        self._loops.argtypes[7] = ctypes.c_long  # backstepping
+        self._loop_buffers: dict[int, native.Buffers] = {}
+        # x13, x46, ref (p, v, a), K1 (2 rows), K2, sigma; then u, x46* (2 rows), z1, z2, work
+        self._loop_shapes = lambda m: [(3, m), (3, m), (3, 3, m), (2, 3, m), (3, m), (3, m),
+                                       (3, m), (2, 3, m), (3, m), (3, m), (5, 3, m)]
 
     def drift(self, x46: np.ndarray) -> np.ndarray:
         b = self._in(x46)
@@ -79,6 +85,20 @@ class AUVColumns(ColumnsKernel):
         b = self._in(x46, x46_dot)
         self._input_for(self._p, b.addresses[0], b.addresses[1], b.addresses[4], x46.shape[1])
         return b.arrays[4].copy()
+
+    def loops(self, x13, x46, reference, k1, k2, disturbance, backstepping: bool):
+        """The two-stage successive loops in one call (``auv_loops``): ``(u, jet of x46*, z1,
+        z2)``, bitwise :func:`~flatloops.method.loops.successive_loops` stage by stage."""
+        m = x46.shape[1]
+        b = native.Buffers.cached(self._loop_buffers, m, self._loop_shapes)
+        arrays, a = b.arrays, b.addresses
+        for k, value in enumerate((x13, x46, reference, k1, k2)):
+            np.copyto(arrays[k], value)
+        if disturbance is not None:
+            np.copyto(arrays[5], disturbance)
+        self._loops(self._p, a[0], a[1], a[2], a[3], a[4], None if disturbance is None else a[5],
+                    int(backstepping), a[6], a[7], a[8], a[9], a[10], m)
+        return arrays[6].copy(), arrays[7].copy(), arrays[8].copy(), arrays[9].copy()
 
 
 class ROVColumns(ColumnsKernel):

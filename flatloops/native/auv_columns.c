@@ -61,3 +61,41 @@ void planar_pull_back(const double *x13, const double *x46, const double *w, con
     star_dot[2 * m + j] = wd[2 * m + j];
   }
 }
+
+/* The two-stage successive loops of flatloops/method/loops.py (successive_loops) on the AUV, in
+ * one call: every stage's arithmetic in the NumPy columns form's order, through the functions
+ * above (which that form calls one by one), so that each value is bitwise that form's.
+ *
+ * ref: the reference jet alpha_0 (rows p, v, a; each (3, m)); k1: stage 1's gains as a jet
+ * (2 rows), k2: stage 2's; sigma: the disturbance estimate subtracted from stage 2's rate (or
+ * NULL); backstepping: nonzero adds the cross term R^T z1 (Eq. 66) to stage 2's rate.
+ * Out: u (3, m), the jet of x46* (2 rows), z1 = x13 - p and z2 = x46 - x46*. work: 5 rows of
+ * (3, m). V is left to the caller (a BLAS dot per copy in NumPy, as the single run's). */
+void auv_loops(const double *p, const double *x13, const double *x46, const double *ref,
+               const double *k1, const double *k2, const double *sigma, long backstepping,
+               double *u, double *star, double *z1, double *z2, double *work, long m) {
+  const long n = 3 * m;
+  const double *ref_p = ref, *ref_v = ref + n, *ref_a = ref + 2 * n;
+  double *rx46 = work, *rate = work + n, *cross = work + 3 * n, *scratch = work + 4 * n;
+  double *star_dot = star + n;
+  planar_rate(x13, x46, rx46, m);               /* states[0][1] = R x46 */
+  for (long i = 0; i < n; i++) {                /* z = states[0] - alpha[:2]; rate = alpha[1:3] - K1 z */
+    double zd;
+    z1[i] = x13[i] - ref_p[i];
+    zd = rx46[i] - ref_v[i];
+    rate[i] = ref_v[i] - k1[i] * z1[i];
+    rate[n + i] = ref_a[i] - k1[n + i] * zd;
+  }
+  planar_pull_back(x13, x46, rate, rate + n, star, star_dot, m);  /* alpha_1 = (x46*, x46*') */
+  if (backstepping)                             /* coupling_transpose: R^T z1 */
+    planar_pull_back(x13, x46, z1, z1, cross, scratch, m);
+  for (long i = 0; i < n; i++) {                /* z = x46 - x46*; rate = x46*' - K2 z (- cross - sigma) */
+    double r;
+    z2[i] = x46[i] - star[i];
+    r = star_dot[i] - k2[i] * z2[i];
+    if (backstepping) r = r - cross[i];
+    if (sigma) r = r - sigma[i];
+    rate[i] = r;
+  }
+  auv_input_for(p, x46, rate, u, m);            /* u = g^-1 (rate - f) */
+}
