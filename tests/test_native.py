@@ -203,9 +203,10 @@ def test_the_auv_s_fused_successive_loops_are_bitwise_the_numpy_form_stage_by_st
                     want = successive_loops(reference, gains, x13, x46, ref, backstepping,
                                             disturbance=sigma)
                     got = successive_loops(fused, gains, view, x46, ref, backstepping, disturbance=sigma)
-                for name, a, b in (("u", got.u, want.u), ("x46*", got.virtual[0], want.virtual[0]),
-                                   ("z1", got.errors[0], want.errors[0]), ("z2", got.errors[1], want.errors[1]),
-                                   ("V", got.lyapunov, want.lyapunov)):
+                pairs = (("u", got.u, want.u), ("x46*", got.virtual[0], want.virtual[0]),
+                         ("z1", got.errors[0], want.errors[0]), ("z2", got.errors[1], want.errors[1]),
+                         ("V", got.lyapunov, want.lyapunov))
+                for name, a, b in pairs:
                     assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True), (name, copies, trial)
 
 
