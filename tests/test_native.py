@@ -149,7 +149,7 @@ def test_the_vehicles_columns_kernels_are_bitwise_the_numpy_form(vehicle):
         compiled, reference = make(), make()
         if compiled._kernel() is None:
             pytest.skip("the C kernel cannot be built here (see the notice on stderr)")
-        reference._compiled.append(None)  # the NumPy form
+        reference._compiled.kernel = None  # the NumPy form
         assert reference._kernel() is None
         rng = np.random.default_rng(11)
         for copies in (1, 6, 64, 500):
@@ -184,7 +184,7 @@ def test_the_auv_s_fused_successive_loops_are_bitwise_the_numpy_form_stage_by_st
         reference = AUVModel() if params is None else AUVModel(params)
         if fused._kernel() is None:
             pytest.skip("the C kernel cannot be built here (see the notice on stderr)")
-        reference._compiled.append(None)  # the NumPy form, stage by stage
+        reference._compiled.kernel = None  # the NumPy form, stage by stage
         assert reference.fused_loops(np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 3, 2)),
                                      [np.ones((2, 3, 2)), np.ones((1, 3, 2))]) is None
         rng = np.random.default_rng(5)

@@ -37,7 +37,7 @@ class AUVModel(KernelModel, TriangularModel):
 
     def __init__(self, params: AUVParameters = BLUEROV2_HEAVY):
         self.params = params
-        self._compiled: list = []  # the C columns kernel (KernelModel), made on the first columns call
+        self._compiled = self.lazy_kernel()  # the C columns kernel (KernelModel), made on first use
         self.stage1 = _PlanarYawColumns(self._kernel)
 
     def fused_loops(self, x13, x46, reference, gains, backstepping=False, disturbance=None):

@@ -138,18 +138,21 @@ def compiled_columns(name: str, params) -> ColumnsKernel | None:
 
 class KernelModel:
     """A mixin for a model whose columns arithmetic runs in kernel ``kernel`` (a name of
-    :func:`compiled_columns`) where it can be had: ``self._compiled`` (a list the model makes
-    empty) holds it from the first columns call on, or None for the NumPy form."""
+    :func:`compiled_columns`) where it can be had: ``self._compiled`` (:meth:`lazy_kernel`, made
+    in the model's ``__init__``) makes it on the first columns call, or gives None for the NumPy
+    form."""
 
     kernel: str
     params: object
-    _compiled: list
+    _compiled: native.Lazy
+
+    def lazy_kernel(self) -> native.Lazy:
+        """The holder of this model's kernel, made on first use."""
+        return native.Lazy(compiled_columns, self.kernel, self.params)
 
     def _kernel(self) -> ColumnsKernel | None:
         """The compiled columns arithmetic, or None."""
-        if not self._compiled:
-            self._compiled.append(compiled_columns(self.kernel, self.params))
-        return self._compiled[0]
+        return self._compiled.get()
 
 
 class KernelStage1:

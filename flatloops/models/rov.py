@@ -51,7 +51,7 @@ class ROVModel(KernelModel, TriangularModel):
     def __init__(self, params: ROVParameters = BLUEROV2_HEAVY_6DOF, allocation: str = "pinv",
                  limits=None):
         self.params = params
-        self._compiled: list = []  # the C columns kernel (KernelModel), made on the first columns call
+        self._compiled = self.lazy_kernel()  # the C columns kernel (KernelModel), made on first use
         self.stage1 = _EulerColumns(self._kernel)
         self.thrust_matrix = np.array(allocation_matrix())  #: B (6 x 8)
         self.limits = np.full(THRUSTERS, THRUST_LIMIT) if limits is None else np.array(limits, float)

@@ -100,6 +100,22 @@ def load(name: str, flags: tuple[str, ...] = (), tag: str = "") -> ctypes.CDLL |
         return None
 
 
+class Lazy:
+    """A kernel made on first use, ``make(*args)``, which gives None where it cannot be had (the
+    caller then runs its Python form). ``kernel`` is False until made, then the kernel or None (a
+    test sets None for the Python form). A shallow copy of its holder shares it."""
+
+    def __init__(self, make, *args):
+        self._make, self._args = make, args
+        self.kernel = False
+
+    def get(self):
+        """The kernel, made on the first call, or None."""
+        if self.kernel is False:
+            self.kernel = self._make(*self._args)
+        return self.kernel
+
+
 class Buffers:
     """Arrays a kernel reads and writes, of the given ``shapes``, with their addresses taken
     once: copying an input into one (``np.copyto``, about 0.6 us, any strides) is cheaper than

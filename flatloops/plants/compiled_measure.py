@@ -48,20 +48,14 @@ class _Measure:
         return x13.copy(), x46.copy()
 
 
-class MeasureKernel:
+class MeasureKernel(native.Lazy):
     """A plant's compiled ``measure_rows``: ``make(*args)`` (:func:`planar_measure`,
-    :func:`rov_measure`) on first use. ``kernel`` is the kernel once made, None where it cannot
-    be had (and where a test sets it so, for the Python form)."""
-
-    def __init__(self, make, *args):
-        self._make, self._args = make, args
-        self.kernel: _Measure | None | bool = False  # False: not made yet
+    :func:`rov_measure`) on first use (:class:`flatloops.native.Lazy`)."""
 
     def rows(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """The kernel's rows, or None: the plant's Python form is to run."""
-        if self.kernel is False:
-            self.kernel = self._make(*self._args)
-        return None if self.kernel is None else self.kernel(qpos, qvel)
+        kernel = self.get()
+        return None if kernel is None else kernel(qpos, qvel)
 
 
 def planar_measure(index, nq: int, nv: int) -> _Measure | None:
