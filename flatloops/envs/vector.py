@@ -291,12 +291,12 @@ class _Batch(_Group):
         episode = self.episode
         running = episode.active.copy()
         k = episode.k
-        u = actions[self.members[running]]
+        rows = self.members[running]
+        u = actions[rows]
         going = episode.apply(ControlOutput(u))
         if going:
             infos = self.observe(vec, infos)
         rewards = self._rewards(episode.e13[running, k], u)
-        rows = self.members[running]
         terminated, truncated = np.zeros(len(running), bool), np.zeros(len(running), bool)
         ended_any = len(episode.active) < len(running)
         still = set(episode.active.tolist()) if ended_any else ()
