@@ -43,10 +43,7 @@ class ColumnsKernel:
 
     def _in(self, *values) -> native.Buffers:
         """The buffers for these columns (inputs 0-3, outputs 4-5), the values copied in."""
-        b = native.Buffers.cached(self._buffers, values[0].shape[1], self._shapes)
-        for k, value in enumerate(values):
-            np.copyto(b.arrays[k], value)
-        return b
+        return native.Buffers.cached(self._buffers, values[0].shape[1], self._shapes).fill(*values)
 
     def rate(self, x13: np.ndarray, x46: np.ndarray) -> np.ndarray:
         b = self._in(x13, x46)
@@ -90,12 +87,9 @@ class AUVColumns(ColumnsKernel):
         """The two-stage successive loops in one call (``auv_loops``): ``(u, jet of x46*, z1,
         z2)``, bitwise :func:`~flatloops.method.loops.successive_loops` stage by stage."""
         m = x46.shape[1]
-        b = native.Buffers.cached(self._loop_buffers, m, self._loop_shapes)
+        inputs = (x13, x46, reference, k1, k2) + (() if disturbance is None else (disturbance,))
+        b = native.Buffers.cached(self._loop_buffers, m, self._loop_shapes).fill(*inputs)
         arrays, a = b.arrays, b.addresses
-        for k, value in enumerate((x13, x46, reference, k1, k2)):
-            np.copyto(arrays[k], value)
-        if disturbance is not None:
-            np.copyto(arrays[5], disturbance)
         self._loops(self._p, a[0], a[1], a[2], a[3], a[4], None if disturbance is None else a[5],
                     int(backstepping), a[6], a[7], a[8], a[9], a[10], m)
         return arrays[6].copy(), arrays[7].copy(), arrays[8].copy(), arrays[9].copy()

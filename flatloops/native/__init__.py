@@ -135,3 +135,12 @@ class Buffers:
         if buffers is None:
             buffers = cache[copies] = cls(shapes(copies))
         return buffers
+
+    def fill(self, *values) -> Buffers:
+        """Copy ``values`` into the first arrays, in order (any strides, broadcast as
+        ``np.copyto`` does); return these buffers."""
+        import numpy as np
+
+        for array, value in zip(self.arrays, values, strict=False):  # the rest are outputs
+            np.copyto(array, value)
+        return self

@@ -39,10 +39,8 @@ class _Measure:
         """The measured rows, or None where the kernel declines (the caller's Python form then
         runs: it raises where that form raises)."""
         copies = len(qpos)
-        b = native.Buffers.cached(self._buffers, copies, self._shapes)
-        (q, v, x13, x46), (aq, av, a13, a46) = b.arrays, b.addresses
-        np.copyto(q, qpos)
-        np.copyto(v, qvel)
+        b = native.Buffers.cached(self._buffers, copies, self._shapes).fill(qpos, qvel)
+        (_, _, x13, x46), (aq, av, a13, a46) = b.arrays, b.addresses
         if self._f(aq, av, *self._ints, a13, a46, copies):
             return None
         return x13.copy(), x46.copy()
