@@ -139,18 +139,17 @@ class ColumnBatch:
         if hasattr(model, "columns_of"):  # a model with per-copy constants of its own (the ROV's limits)
             proto.model = model.columns_of([c.model for c in controllers])
         self.proto = proto
-        self._estimates = True
 
     @property
     def report_estimates(self) -> bool:
         """Whether the caller keeps the estimates (the prototype's
-        :attr:`~flatloops.controllers.Controller.report_estimates`; False: every output's
-        ``estimates`` is None)."""
-        return self._estimates
+        :attr:`~flatloops.controllers.Controller.report_estimates`, True where its class has
+        none; False: every output's ``estimates`` is None)."""
+        return getattr(self.proto, "report_estimates", True)
 
     @report_estimates.setter
     def report_estimates(self, keep: bool) -> None:
-        self._estimates = self.proto.report_estimates = bool(keep)
+        self.proto.report_estimates = bool(keep)
 
     def step(self, t, x13: np.ndarray, x46: np.ndarray, ref: Reference) -> ControlOutput:
         """Inputs of all copies; arguments and results one row per copy (the batch
@@ -162,7 +161,7 @@ class ColumnBatch:
         if u.ndim != 2 or u.shape[1] != copies:
             raise ColumnsMismatch(f"its columns step returned an input of shape {u.shape}; with "
                                   f"{copies} copies it must be (n, {copies})")
-        if estimates is not None and self._estimates:
+        if estimates is not None and self.report_estimates:
             estimates = {name: np.moveaxis(np.asarray(value), -1, 0) for name, value in estimates.items()}
         else:
             estimates = None
