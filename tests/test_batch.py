@@ -192,6 +192,21 @@ class Flaky:
         return ControlOutput(u, None, None, float(u @ u) if self.with_v else None)
 
 
+class TurnsNaN(SuccessiveLoops):
+    """``flatness`` copy by copy (the class declares no columns); the copy made with ``nan_at``
+    returns a NaN input from then on [s], the one made with ``huge_v_at`` a V of 1e300."""
+
+    def __init__(self, setup, nan_at=None, huge_v_at=None):
+        super().__init__(setup)
+        self.nan_at, self.huge_v_at = nan_at, huge_v_at
+
+    def step(self, t, x13, x46, ref):
+        out = super().step(t, x13, x46, ref)
+        if self.huge_v_at is not None and t >= self.huge_v_at:
+            out = out._replace(lyapunov=1e300)
+        return out._replace(u=out.u * np.nan) if self.nan_at is not None and t >= self.nan_at else out
+
+
 class ColumnsThatRaise(IntegralSuccessiveLoops):
     """flatness-i whose vectorised call raises from 0.25 s on, where no copy's own step does: a
     bug of its columns form, which the batch must report (never hide behind copy-by-copy)."""
@@ -255,6 +270,60 @@ def test_copies_of_two_data_layouts_share_a_batch_and_end_alone():
     columns = [_start("arm", "flatness", scenario, tr) for scenario, tr in cases]  # the vectorised law
     for (scenario, tr), run in zip(cases, _batched(columns), strict=True):
         _assert_same_run(run, _single(_start("arm", "flatness", scenario, tr)), f"{scenario} {tr} columns")
+
+
+@pytest.mark.parametrize("system", ["arm", "auv", "rov"])
+def test_the_episode_kernel_keeps_the_records_and_inputs_of_the_numpy_form(system, monkeypatch):
+    """An instant's bookkeeping in C (flatloops/native/episode.c: records, the runaway bound,
+    inputs and bias on the actuators, the reset check, the gather of two data layouts) against
+    the episode without the kernel: the same runs bit for bit on every scenario that reaches it,
+    vectorised and copy by copy, with a copy whose input turns NaN and one whose V runs away (their
+    bounds fail: the NumPy form ends them); and the kernel did the instants where every copy ran."""
+    from flatloops.runner import batch, episode_kernel
+
+    cases = [("nominal", 1), ("mismatch", 2), ("noise", 3), ("disturbance", 4), ("saturation", 5),
+             ("bias", 6)]
+
+    def started(flaky):
+        out = [_start(system, "flatness", scenario, tr) for scenario, tr in cases]
+        for j, s in enumerate(out if flaky else ()):  # copy 1 turns NaN, or copy 3's V runs away
+            s.law = TurnsNaN(s.law.setup, nan_at=0.3 if (flaky, j) == ("nan", 1) else None,
+                             huge_v_at=0.2 if (flaky, j) == ("v", 3) else None)
+        return out
+
+    done = []
+    record = episode_kernel.EpisodeKernel.record
+    monkeypatch.setattr(episode_kernel.EpisodeKernel, "record",
+                        lambda self, *a: done.append(record(self, *a)) or done[-1])
+    kinds = (None, "nan", "v")
+    kernel = [_batched(started(flaky)) for flaky in kinds]
+    assert done.count(True) > 0.25 * len(done)  # the instants before a copy ended and every vectorised one
+    assert done.count(False) == 2  # the NaN's and the huge V's instants: the NumPy form decided
+    monkeypatch.setattr(batch, "episode_kernel", lambda episode: None)
+    numpy = [_batched(started(flaky)) for flaky in kinds]
+    assert [r.status for r in numpy[1]] == ["ok", "diverged", "ok", "ok", "ok", "ok"]
+    assert [r.status for r in numpy[2]] == ["ok", "ok", "ok", "diverged", "ok", "ok"]
+    for runs, alike in zip(kernel, numpy, strict=True):
+        for (scenario, tr), a, b in zip(cases, runs, alike, strict=True):
+            _assert_same_run(a, b, f"{system} {scenario} {tr}")
+
+
+def test_a_copy_mujoco_resets_ends_alone_with_the_kernel_and_without(monkeypatch):
+    """The arm at 100 Hz with K2 = 5000 on one copy: MuJoCo resets it (unstable physics) within
+    a few steps; the kernel's reset check ends it alone, as the NumPy form and the single run do."""
+    from flatloops.runner import batch
+
+    def started():
+        return [start_case("arm", tr, 0.3, rate=100.0, k2=5000.0 if tr == 1 else None) for tr in (2, 1, 3)]
+
+    kernel = _batched(started())
+    assert [r.status for r in kernel] == ["ok", "diverged", "ok"]
+    assert "unstable physics" in str(kernel[1].failure)
+    monkeypatch.setattr(batch, "episode_kernel", lambda episode: None)
+    for tr, a, b in zip((2, 1, 3), kernel, _batched(started()), strict=True):
+        _assert_same_run(a, b, f"trajectory {tr}")
+    for tr, run, alone in zip((2, 1, 3), kernel, started(), strict=True):
+        _assert_same_run(run, _single(alone), f"trajectory {tr} alone")
 
 
 def test_a_vectorised_law_that_raises_goes_on_copy_by_copy_from_the_copies_state():

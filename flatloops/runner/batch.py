@@ -43,6 +43,7 @@ from flatloops.controllers.vectorised import ColumnsMismatch, LoopedBatch
 from flatloops.errors import ControllerFailure, Divergence, InvalidParameter, RunFailure
 from flatloops.plants import callbacks
 from flatloops.plants.base import MujocoPlant
+from flatloops.runner.episode_kernel import episode_kernel
 from flatloops.runner.sim import RUNAWAY, Noise, Run, _why
 from flatloops.trajectories.base import Reference
 from flatloops.util import debug
@@ -141,7 +142,7 @@ class BatchEpisode:
         self.substeps = substeps.pop()
         for plant, state in zip(plants, initial_states, strict=True):
             plant.reset(*state)
-        n_state = len(initial_states[0][0])
+        n_state = self._n_state = len(initial_states[0][0])
         self._flat = slice(0, n)
         size = self.steps + 1
         # the references, one stack per distinct object: (size, distinct, n) per field
@@ -219,18 +220,24 @@ class BatchEpisode:
                            for (_, dofs), rows in groups.items()]
         self._measure = plants[0].measure_rows
         self._true = None
+        self._kernel = episode_kernel(self)  # the bookkeeping in C (None: the NumPy form)
 
     # -- one control instant -------------------------------------------------------------
     def observe(self):
         """``(t, x13, x46, ref)`` of the active copies (rows), as measured."""
         k, act = self.k, self._rows()
+        qpos, qvel = self._qpos, self._qvel
         if len(self._parts) > 1:
-            for part in self._parts:
-                self._qpos[part.index], self._qvel[part.index] = part.qpos, part.qvel
-        x13, x46 = self._measure(self._qpos[act], self._qvel[act])
+            if self._kernel is not None:
+                qpos, qvel = self._kernel.gather()
+            else:
+                for part in self._parts:
+                    qpos[part.index], qvel[part.index] = part.qpos, part.qvel
+        x13, x46 = self._measure(qpos[act], qvel[act])
         self._true = (x13, x46)
         rows = self._ref_rows(act)
-        ref = self._sample(*(f[k] if rows is None else f[k][rows] for f in self._ref_fields))
+        # take: a gather along one axis, half the time of indexing with the array here
+        ref = self._sample(*[f[k] if rows is None else f[k].take(rows, axis=0) for f in self._ref_fields])
         self._p = ref[0]
         if self._n13 is not None:
             if isinstance(act, slice):  # every copy runs: the noisy ones are a fixed index
@@ -265,6 +272,9 @@ class BatchEpisode:
         inputs for one period and step the physics. False once no copy is left."""
         k, act = self.k, self.active
         ended = ended or {}
+        if (self._kernel is not None and not ended and not no_lyapunov and not self._delay
+                and len(act) == self.copies and self._apply_kernel(k, out)):
+            return bool(len(self.active))
         if ended:
             rec = np.delete(act, sorted(ended))
             ok = np.setdiff1d(np.arange(len(act)), sorted(ended))
@@ -317,6 +327,32 @@ class BatchEpisode:
         self._step(u, x13, x46)
         return bool(len(self.active))
 
+    def _apply_kernel(self, k: int, out: ControlOutput) -> bool:
+        """:meth:`apply` while every copy runs, its records, bound and inputs in C
+        (:mod:`flatloops.runner.episode_kernel`); False where a bound fails (nothing but the
+        records was done: :meth:`apply`'s NumPy form then decides, writing the same records)."""
+        hold = k != self.steps
+        x13, x46 = self._true
+        if not self._kernel.record(k, out.u, out.x46_star, out.lyapunov, x13, self._seen, self._p, hold,
+                                   _SAFE_U, _SAFE_V):
+            return False
+        if self.keep_states:
+            self._keep(k, self.active, slice(None), out, x13, x46)
+        self.k = k + 1
+        if not hold:
+            self.active = self.active[:0]
+            return True
+        self._disturb(True)
+        for part, _, _ in self._stepping():
+            part.batch.step(ids=None, nstep=self.substeps)
+        if self._kernel.resets():
+            before = self._kernel.before
+            lost = {}
+            for part, mine, _ in self._stepping():
+                lost.update(self._reset_in(part, mine, part.time <= before[part.rows], x13, x46))
+            self._end(lost)
+        return True
+
     def _stepping(self):
         """Per part: its active copies as positions in ``self.active`` and as its own rows
         (None where every copy of the part runs), recomputed when copies end."""
@@ -364,29 +400,40 @@ class BatchEpisode:
                 part.ctrl[:, self._act] = mine_u
             else:
                 part.ctrl[np.ix_(local, self._act)] = mine_u
-        for rows, _, targets in self._disturbed if whole else self._disturbed_active():
-            first = int(rows[0])
-            now = self._parts[self._part_of[first]].time[self._local[first]]
-            force = self.plants[first].applied_force(now)  # one force for the group, held on each copy
-            for part, index in targets:
-                part.qfrc[index] = force
+        self._disturb(whole)
         lost = {}
         for part, mine, local in self._stepping():
             before = part.time.copy() if local is None else part.time[local]
             part.batch.step(ids=None if local is None else local, nstep=self.substeps)
             reset = (part.time if local is None else part.time[local]) <= before
             if reset.any():
-                for j in np.flatnonzero(reset):
-                    position = int(mine[j])
-                    i = int(self.active[position])
-                    plant = self.plants[i]
-                    part.batch.get_data(int(self._local[i]), plant.data)
-                    reason = plant.bad_physics() or "MuJoCo reset the simulation (unstable physics)"
-                    state = np.concatenate([x13[position], x46[position]])
-                    lost[position] = Divergence(self.t[self.k], state, f"{reason} in the control step that "
-                                                f"began at t = {self.t[self.k - 1]:.4f} s")
+                lost.update(self._reset_in(part, mine, reset, x13, x46))
         if lost:
             self._end(lost)
+
+    def _disturb(self, whole: bool) -> None:
+        """Hold each disturbed group's force for the next step (``whole``: every copy runs)."""
+        for rows, _, targets in self._disturbed if whole else self._disturbed_active():
+            first = int(rows[0])
+            now = self._parts[self._part_of[first]].time[self._local[first]]
+            force = self.plants[first].applied_force(now)  # one force for the group, held on each copy
+            for part, index in targets:
+                part.qfrc[index] = force
+
+    def _reset_in(self, part: _Physics, mine, reset: np.ndarray, x13, x46) -> dict[int, RunFailure]:
+        """The failures of the copies of ``part`` that MuJoCo reset (``reset``: per row of
+        ``mine``, their positions among the active copies), by position."""
+        lost = {}
+        for j in np.flatnonzero(reset):
+            position = int(mine[j])
+            i = int(self.active[position])
+            plant = self.plants[i]
+            part.batch.get_data(int(self._local[i]), plant.data)
+            reason = plant.bad_physics() or "MuJoCo reset the simulation (unstable physics)"
+            state = np.concatenate([x13[position], x46[position]])
+            lost[position] = Divergence(self.t[self.k], state, f"{reason} in the control step that "
+                                        f"began at t = {self.t[self.k - 1]:.4f} s")
+        return lost
 
     def _keep(self, k, rec, ok, out, x13, x46) -> None:
         """The states, setpoints and estimates at instant k (``keep_states``)."""
