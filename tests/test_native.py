@@ -252,3 +252,47 @@ def test_the_vehicles_measurement_kernels_are_bitwise_the_python_form(vehicle):
             for p in (compiled, reference):
                 with pytest.raises(ZeroDivisionError):
                     p.measure_rows(qpos, qvel)
+
+
+@pytest.mark.parametrize("law", ["ctc", "smc"])
+def test_the_auv_s_fused_ctc_and_smc_are_bitwise_their_numpy_form(law):
+    """``auv_ctc`` and ``auv_smc`` (a batch's whole ctc or smc step on the AUV in one C call)
+    against the law's NumPy columns form, on random states, references and per-copy constants
+    over nine decades (NaN and inf too, smc's surface inside and outside its boundary layer): the
+    input, the setpoint (and ctc's its derivative) and V, every bit."""
+    from flatloops.controllers.vectorised import ColumnBatch
+    from flatloops.models.auv import AUVModel
+    from flatloops.runner.case import start_case
+    from flatloops.trajectories.base import Reference
+
+    cases = [start_case("auv", tr, 0.1, controller=law, scenarios=(scenario,))
+             for tr, scenario in ((1, "nominal"), (2, "mismatch"), (3, "nominal"))]
+    for c in cases:
+        c.case.plant.close()
+    fused, numpy = (ColumnBatch([s.law for s in cases]) for _ in range(2))
+    if fused.proto.model._kernel() is None:
+        pytest.skip("the C kernel cannot be built here (see the notice on stderr)")
+    model = numpy.proto.model = AUVModel(fused.proto.model.params)
+    model._compiled.kernel = None  # the NumPy form
+    numpy.proto._stage1 = model.stage1
+    shapes = {"ctc": [(3, 3)] * 2, "smc": [(3, 3), (3, 3), (3,), (3,)]}[law]
+    constants = tuple(np.ones(shape) for shape in shapes)
+    assert fused.proto.model.fused_law(law, np.zeros((3, 3)), np.zeros((3, 3)), [np.zeros((3, 3))] * 3,
+                                       constants) is not None
+    assert model.fused_law(law, np.zeros((3, 3)), np.zeros((3, 3)), [np.zeros((3, 3))] * 3, constants) is None
+    rng = np.random.default_rng(11)
+    for trial in range(30):
+        scale = 10.0 ** rng.uniform(-3, 6)
+        x13, x46 = (rng.normal(size=(3, 3)) * scale for _ in range(2))
+        ref = Reference(*(rng.normal(size=(3, 3)) * scale for _ in range(3)))
+        if trial == 0:
+            x13[2, 0], x46[1, -1], ref.v[0, 0] = np.nan, np.inf, -np.inf
+        rows = tuple(np.ascontiguousarray(a.T) for a in (x13, x46))  # a batch's rows
+        with np.errstate(invalid="ignore", over="ignore"):
+            got = fused.step(0.0, *rows, Reference(*(np.ascontiguousarray(f.T) for f in ref)))
+            want = numpy.step(0.0, *rows, Reference(*(np.ascontiguousarray(f.T) for f in ref)))
+        for name in ("u", "x46_star", "x46_star_dot", "lyapunov"):
+            a, b = getattr(got, name), getattr(want, name)
+            assert (a is None) == (b is None), name
+            if a is not None:
+                assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True), (law, name, trial)

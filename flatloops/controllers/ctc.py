@@ -16,6 +16,8 @@ Matched gains: :math:`K_p = K_1 K_2`, :math:`K_d = K_1 + K_2` give the poles
 
 from __future__ import annotations
 
+import numpy as np
+
 from flatloops.controllers.base import ControlOutput
 from flatloops.controllers.flatness import SuccessiveLoops
 from flatloops.method.loops import lyapunov, outer_loop
@@ -32,6 +34,11 @@ class ComputedTorque(SuccessiveLoops):
 
     def step(self, t, x13, x46, ref):
         k1, k2 = self.gains.k1, self.gains.k2
+        fused = getattr(self.model, "fused_law", None) if np.ndim(x13) == 2 else None
+        out = None if fused is None else fused("ctc", x13, x46, ref, (k1, k2))
+        if out is not None:  # the whole law in one compiled call, the same bits (the AUV's batches)
+            u, star, e13, e46 = out
+            return ControlOutput(u, star[0], star[1], lyapunov(e13, e46))
         p, v, a = ref
         stage1 = self._stage1
         e13, x46_star, x46_star_dot, e46 = outer_loop(stage1, k1, x13, x46, p, v, a)

@@ -67,6 +67,11 @@ class SlidingMode(Controller):
         self.phi, self.eta = self.param("boundary_layer"), self.param("switching_gain")
 
     def step(self, t, x13, x46, ref):
+        fused = getattr(self.model, "fused_law", None) if np.ndim(x13) == 2 else None
+        out = None if fused is None else fused("smc", x13, x46, ref, (self.lam, self.k2, self.phi, self.eta))
+        if out is not None:  # the whole law in one compiled call, the same bits (the AUV's batches)
+            u, x46_star, s = out
+            return ControlOutput(u, x46_star, None, 0.5 * squared_norm(s))
         p, v, a = ref
         stage1 = self.model.stage1
         e = x13 - p

@@ -51,6 +51,19 @@ class AUVModel(KernelModel, TriangularModel):
             return None
         return kernel.loops(x13, x46, reference, gains[0], gains[1][0], disturbance, backstepping)
 
+    def fused_law(self, law, x13, x46, reference, constants):
+        """``ctc``'s or ``smc``'s step on columns in one compiled call (see
+        :meth:`TriangularModel.fused_law <flatloops.models.base.TriangularModel.fused_law>`), or
+        None without the kernel or for constants not stacked per copy."""
+        kernel = self._kernel() if np.ndim(x46) == 2 else None
+        m = np.shape(x46)[-1]
+        shapes = {"ctc": ((3, m), (3, m)), "smc": ((3, m), (3, m), (m,), (m,))}.get(law)
+        if (kernel is None or shapes is None or len(reference) != 3
+                or any(np.shape(f) != (3, m) for f in reference)
+                or tuple(np.shape(c) for c in constants) != shapes):
+            return None
+        return kernel.law(law, x13, x46, reference, constants)
+
     def drift(self, x13, x46):
         if np.ndim(x46) == 2 and self._kernel() is not None:
             return self._kernel().drift(x46)

@@ -44,6 +44,14 @@ class TriangularModel(ABC):
         stage-by-stage form's (the AUV's: ``auv_loops`` in ``flatloops/native/auv_columns.c``)."""
         return None
 
+    def fused_law(self, law: str, x13, x46, reference, constants: tuple):
+        """A built-in law's whole step for columns in one compiled call, or None (the default:
+        the law runs its NumPy columns form). ``law``: ``"ctc"`` (``constants`` K1, K2; gives
+        ``(u, jet of x46*, e13, e46)``) or ``"smc"`` (lam, K2, phi, eta; gives ``(u, x46*, s)``),
+        every value bitwise that form's (the AUV's: ``auv_ctc`` and ``auv_smc`` in
+        ``flatloops/native/auv_columns.c``)."""
+        return None
+
     def same_as(self, other: TriangularModel) -> bool:
         """Whether ``other`` is the same model (type and parameters): copies of one batch share
         one model object when it is."""

@@ -73,10 +73,35 @@ class AUVColumns(ColumnsKernel):
         self._loop_shapes = lambda m: [(3, m), (3, m), (3, 3, m), (2, 3, m), (3, m), (3, m),
                                        (3, m), (2, 3, m), (3, m), (3, m), (5, 3, m)]
 
+        self._ctc, self._smc = self._function("auv_ctc", 11), self._function("auv_smc", 12)
+        self._law_buffers: dict[tuple, native.Buffers] = {}
+        # x13, x46, ref (p, v, a), then the law's constants, then its outputs and the work rows
+        self._law_shapes = {
+            "ctc": lambda m: [(3, m), (3, m), (3, 3, m), (3, m), (3, m), (3, m), (2, 3, m), (3, m), (3, m),
+                              (5, 3, m)],
+            "smc": lambda m: [(3, m), (3, m), (3, 3, m), (3, m), (3, m), (m,), (m,), (3, m), (3, m), (3, m),
+                              (5, 3, m)],
+        }
+
     def drift(self, x46: np.ndarray) -> np.ndarray:
         b = self._in(x46)
         self._drift(self._p, b.addresses[0], b.addresses[4], x46.shape[1])
         return b.arrays[4].copy()
+
+    def law(self, name: str, x13, x46, reference, constants):
+        """``ctc``'s step (``auv_ctc``: ``(u, jet of x46*, e13, e46)``; constants K1, K2) or
+        ``smc``'s (``auv_smc``: ``(u, x46*, s)``; constants lam, K2, phi, eta) on columns in one
+        call, bitwise the law's NumPy columns form."""
+        m = x46.shape[1]
+        inputs = (x13, x46, reference, *constants)
+        b = self._law_buffers.get((name, m))
+        if b is None:
+            b = self._law_buffers[(name, m)] = native.Buffers(self._law_shapes[name](m))
+        b.fill(*inputs)
+        arrays, a = b.arrays, b.addresses
+        outputs = len(arrays) - len(inputs) - 1  # the work rows are no output
+        getattr(self, f"_{name}")(self._p, *a, m)
+        return tuple(array.copy() for array in arrays[len(inputs):len(inputs) + outputs])
 
     def input_for(self, x46: np.ndarray, x46_dot: np.ndarray) -> np.ndarray:
         b = self._in(x46, x46_dot)

@@ -99,3 +99,57 @@ void auv_loops(const double *p, const double *x13, const double *x46, const doub
   }
   auv_input_for(p, x46, rate, u, m);            /* u = g^-1 (rate - f) */
 }
+
+/* ctc's law (flatloops/controllers/ctc.py, CTC.step) on the AUV in one call, in that columns
+ * form's order: stage 1 of the loops (outer_loop), then eta'' = a - (K1 + K2)(R x46 - v) -
+ * K1 K2 e13, nu' from the pull-back and u = g^-1 (nu' - f). ref: rows p, v, a (each (3, m));
+ * k1, k2: (3, m). Out: u, the jet of x46* (2 rows), e13 and e46 (each (3, m)). work: 5 rows. V
+ * is left to the caller (a BLAS dot per copy). */
+void auv_ctc(const double *p, const double *x13, const double *x46, const double *ref,
+             const double *k1, const double *k2, double *u, double *star, double *e13, double *e46,
+             double *work, long m) {
+  const long n = 3 * m;
+  const double *ref_p = ref, *ref_v = ref + n, *ref_a = ref + 2 * n;
+  double *eta_dot = work, *w = work + n, *w_dot = work + 2 * n, *nu_dot = work + 3 * n,
+         *unused = work + 4 * n;
+  planar_rate(x13, x46, eta_dot, m);
+  for (long i = 0; i < n; i++) {          /* outer_loop: e13, w, w' */
+    e13[i] = x13[i] - ref_p[i];
+    w[i] = ref_v[i] - k1[i] * e13[i];
+    w_dot[i] = ref_a[i] - k1[i] * (eta_dot[i] - ref_v[i]);
+  }
+  planar_pull_back(x13, x46, w, w_dot, star, star + n, m);
+  for (long i = 0; i < n; i++) {          /* e46; eta'' */
+    e46[i] = x46[i] - star[i];
+    w_dot[i] = ref_a[i] - (k1[i] + k2[i]) * (eta_dot[i] - ref_v[i]) - (k1[i] * k2[i]) * e13[i];
+  }
+  planar_pull_back(x13, x46, eta_dot, w_dot, unused, nu_dot, m);
+  auv_input_for(p, x46, nu_dot, u, m);
+}
+
+/* smc's law (flatloops/controllers/sliding_mode.py, SlidingMode.step) on the AUV in one call,
+ * in that columns form's order: s = (R x46 - v) + lam e, eta'' = a - lam e' - k2 s -
+ * eta clip(s / phi, -1, 1) (NaN passes as np.clip passes it), x46* from the pull-back of
+ * v - lam e, nu' from that of eta'', u = g^-1 (nu' - f). lam, k2: (3, m); phi, eta: (m). Out: u,
+ * x46* and s (each (3, m)). work: 5 rows. V is left to the caller. */
+void auv_smc(const double *p, const double *x13, const double *x46, const double *ref,
+             const double *lam, const double *k2, const double *phi, const double *eta, double *u,
+             double *star, double *s, double *work, long m) {
+  const long n = 3 * m;
+  const double *ref_p = ref, *ref_v = ref + n, *ref_a = ref + 2 * n;
+  double *eta_dot = work, *eta_ddot = work + n, *w = work + 2 * n, *nu_dot = work + 3 * n,
+         *unused = work + 4 * n;
+  planar_rate(x13, x46, eta_dot, m);
+  for (long i = 0; i < n; i++) {
+    const long j = i % m;                 /* the copy: phi and eta are per copy */
+    double e = x13[i] - ref_p[i], e_dot = eta_dot[i] - ref_v[i], q, clipped;
+    s[i] = e_dot + lam[i] * e;
+    q = s[i] / phi[j];
+    clipped = q < -1.0 ? -1.0 : (q > 1.0 ? 1.0 : q);
+    eta_ddot[i] = ref_a[i] - lam[i] * e_dot - k2[i] * s[i] - eta[j] * clipped;
+    w[i] = ref_v[i] - lam[i] * e;
+  }
+  planar_pull_back(x13, x46, w, ref_v, star, unused, m);
+  planar_pull_back(x13, x46, eta_dot, eta_ddot, unused, nu_dot, m);
+  auv_input_for(p, x46, nu_dot, u, m);
+}
