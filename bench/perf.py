@@ -40,10 +40,15 @@ fastest of ``--repeat`` timings:
 its runs, control and physics steps, the steps per second, the peak memory of the suite's
 process and its workers (sampled every 50 ms from ``/proc``; target under 2 GB), and the
 physics floor of the matrix: the time ``mujoco.rollout`` on 2 threads takes for the same
-physics steps with no controller, which no runner on this machine can beat. The floor is
+physics steps with no controller, which no runner on this machine can beat, each step on a
+plant of the kind its run had (the system and the options its plant was built with: the arm
+with a payload body costs about a tenth more a step than without; the floor on the systems'
+nominal plants alone, what earlier versions gave, is printed beside it). The floor is
 measured twice, right before the suite and right after it, because a shared
-machine's speed drifts by tens of percent within minutes; the ratio wall / floor (target at most
-1.5) is given against their mean, with the range either one alone gives.
+machine's speed drifts by tens of percent within minutes (before the run the kinds are not
+known yet: each kind's cost relative to its nominal plant, both measured after the run, is
+applied to the nominal plant's cost before it); the ratio wall / floor (target at most 1.5) is
+given against their mean, with the range either one alone gives.
 ``--suite-args`` replaces the matrix (e.g. ``"--controllers flatness,backstepping,ctc,pd"``).
 ``--sweep ARGS`` does the same for ``python -m bench sweep ARGS`` (the sweeps' batched path, e.g. a
 10,000-run random sweep), its floor from the physics steps of its rows.
@@ -336,6 +341,8 @@ def measure_suite(jobs: int, extra: list[str], command_name: str = "suite") -> d
         rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
     control = physics = 0
     by_system: dict[str, int] = {}
+    by_plant: dict[tuple, int] = {}  # (system, the names of its plant's options): physics steps
+    options: dict[tuple, dict] = {}  # the options of the first row of each
     from flatloops.runner.sim import DEFAULT_RATE
     from flatloops.runner.sweeps import conditions_of
     from flatloops.scenarios import compose
@@ -349,8 +356,12 @@ def measure_suite(jobs: int, extra: list[str], command_name: str = "suite") -> d
         steps = round(duration * 1000.0)  # 1 ms physics steps
         physics += steps
         by_system[row["system"]] = by_system.get(row["system"], 0) + steps
+        plant = (row["system"], _kind(conditions.plant_options))
+        by_plant[plant] = by_plant.get(plant, 0) + steps
+        options.setdefault(plant, dict(conditions.plant_options))
     return {"wall": wall, "runs": len(rows), "control_steps": control, "physics_steps": physics,
-            "physics_steps_by_system": by_system, "peak_memory": peak}
+            "physics_steps_by_system": by_system, "physics_steps_by_plant": by_plant,
+            "plant_options": options, "peak_memory": peak}
 
 
 def physics_floor(steps_by_system: dict[str, int], floors: dict[str, float], repeat: int) -> float:
@@ -365,10 +376,36 @@ def physics_floor(steps_by_system: dict[str, int], floors: dict[str, float], rep
     return total
 
 
-def _system_floor(name: str, repeat: int, steps: int = 2000, threads: int = ROLLOUT_THREADS) -> float:
-    """:func:`_rollout_floor` of system ``name`` at 1 kHz, trajectory 3's start [s per step]."""
+def _kind(options: dict) -> tuple:
+    """What tells plants' physics apart by cost: the names of the options they were built with,
+    a number's whether it is 0 (a payload of 0 kg adds no body), never the values themselves."""
+    return tuple((name, bool(value)) if isinstance(value, (int, float)) else name
+                 for name, value in sorted(options.items()))
+
+
+def own_plants_floor(steps_by_plant: dict[tuple, int], options: dict[tuple, dict], before: dict[str, float],
+                     repeat: int) -> tuple[float, float]:
+    """The floor of a run's physics steps on its own plants [s], ``(before, after)``: each kind
+    of plant (a system and :func:`_kind` of the options its runs' plants were built with: the
+    arm's payload body costs about a tenth more a step) at its :func:`_rollout_floor` cost,
+    measured now, right after the run; and the same before the run: each kind's cost relative to
+    its system's nominal plant (both measured now, one after the other) times that plant's cost
+    in ``before`` (measured before the run, where the kinds were not known yet)."""
+    nominal = {name: _system_floor(name, repeat) for name in {system for system, _ in steps_by_plant}}
+    ahead = after = 0.0
+    for (system, names), steps in steps_by_plant.items():
+        cost = _system_floor(system, repeat, options=options[(system, names)]) if names else nominal[system]
+        after += steps * cost
+        ahead += steps * before[system] * cost / nominal[system]
+    return ahead, after
+
+
+def _system_floor(name: str, repeat: int, steps: int = 2000, threads: int = ROLLOUT_THREADS,
+                  options: dict | None = None) -> float:
+    """:func:`_rollout_floor` of system ``name`` (its plant built with ``options``: a
+    scenario's or a sweep point's) at 1 kHz, trajectory 3's start [s per step]."""
     system = SYSTEMS.get(name)
-    with system.plant() as plant:
+    with system.plant(**(options or {})) as plant:
         x13, x46 = system.trajectory(TRAJECTORY, plant).initial_state()
         return _rollout_floor(plant, x13, x46, plant.set_timestep_for(1.0 / RATE), steps, repeat, threads)
 
@@ -545,11 +582,15 @@ def main(args: argparse.Namespace) -> int:
         print(f"  {'physics steps per second [millions]':<50} {s['physics_steps'] / s['wall'] / 1e6:8.3f}")
         print(f"  {'wall time per physics step [us]':<50} {s['wall'] / s['physics_steps'] * 1e6:8.2f}")
         by_system = s["physics_steps_by_system"]
-        before = physics_floor(by_system, floors, args.repeat)  # measured right before the run
-        after = physics_floor(by_system, {}, args.repeat)  # and again right after it
+        for name in by_system:
+            if name not in floors:
+                floors[name] = _system_floor(name, args.repeat)
+        nominal = physics_floor(by_system, floors, args.repeat)  # the systems' own plants, before the run
+        before, after = own_plants_floor(s["physics_steps_by_plant"], s["plant_options"], floors, args.repeat)
         floor = (before + after) / 2
         print(f"  {'physics floor: the rollout of these steps [s]':<50} {floor:8.1f}   (no controller, "
-              f"{ROLLOUT_THREADS} threads; {before:.1f} before the run, {after:.1f} after)")
+              f"{ROLLOUT_THREADS} threads, on the runs' own plants; {before:.1f} before the run, "
+              f"{after:.1f} after; {nominal:.1f} before on the systems' nominal plants)")
         print(f"  {'wall / floor':<50} {s['wall'] / floor:8.2f}   (target <= 1.5; "
               f"{s['wall'] / max(before, after):.2f}-{s['wall'] / min(before, after):.2f} "
               "with either floor)")

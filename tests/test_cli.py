@@ -222,6 +222,10 @@ def test_perf_measures_a_suite_its_steps_per_second_and_memory(tmp_path):
     assert figures["runs"] == 4
     assert figures["control_steps"] == 2 * 1501 + 2 * 151
     assert figures["physics_steps_by_system"] == {"arm": 4 * 1500}
+    payload = ("arm", (("payload_mass", True),))  # the plants with a payload body, apart
+    bare = ("arm", (("payload_mass", False),))  # 0 kg: no body
+    assert figures["physics_steps_by_plant"] == {bare: 2 * 1500, payload: 2 * 1500}
+    assert figures["plant_options"][payload] == {"payload_mass": 0.1}
     proc = run_bench("perf", "--systems", "arm", "--duration", "0.1", "--repeat", "1", "--suite",
                      "--suite-args", matrix, "--sweep", sweep, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
@@ -230,6 +234,29 @@ def test_perf_measures_a_suite_its_steps_per_second_and_memory(tmp_path):
                      "physics floor: the rollout of these steps [s]", "wall / floor"]:
         assert proc.stdout.count(fragment) == 2, fragment  # the suite's, then the sweep's
     assert proc.stdout.index("suite (") < proc.stdout.index("sweep (")
+
+
+def test_the_floor_on_the_runs_own_plants_costs_each_kind_as_its_plant_steps(monkeypatch):
+    """The floor on the runs' own plants counts each kind's steps at its own rollout cost (a
+    plant built with the kind's options), before the run through the kind's cost relative to its
+    system's nominal plant."""
+    from bench import perf
+
+    built = []
+
+    def cost(name, repeat, options=None):  # a rollout's cost per step [s], from the plant it builds
+        built.append((name, options))
+        with perf.SYSTEMS.get(name).plant(**(options or {})) as plant:
+            return 1e-6 * plant.model.nbody  # the payload is a body more
+    monkeypatch.setattr(perf, "_system_floor", cost)
+    payload = ("arm", (("payload_mass", True),))
+    steps = {("arm", ()): 1000, payload: 3000, ("auv", ()): 2000}
+    options = {("arm", ()): {}, payload: {"payload_mass": 0.3}, ("auv", ()): {}}
+    before, after = perf.own_plants_floor(steps, options, {"arm": 8e-6, "auv": 1e-6}, 1)
+    assert ("arm", {"payload_mass": 0.3}) in built
+    arm, loaded, auv = 4e-6, 5e-6, 2e-6  # nbody: world, 3 links (and the payload); world, vehicle
+    assert after == pytest.approx(1000 * arm + 3000 * loaded + 2000 * auv)
+    assert before == pytest.approx(1000 * 8e-6 + 3000 * 8e-6 * loaded / arm + 2000 * 1e-6)
 
 
 def test_physics_floor_is_each_systems_steps_at_its_rollout_cost():
