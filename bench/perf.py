@@ -388,15 +388,23 @@ def own_plants_floor(steps_by_plant: dict[tuple, int], options: dict[tuple, dict
     """The floor of a run's physics steps on its own plants [s], ``(before, after)``: each kind
     of plant (a system and :func:`_kind` of the options its runs' plants were built with: the
     arm's payload body costs about a tenth more a step) at its :func:`_rollout_floor` cost,
-    measured now, right after the run; and the same before the run: each kind's cost relative to
-    its system's nominal plant (both measured now, one after the other) times that plant's cost
-    in ``before`` (measured before the run, where the kinds were not known yet)."""
-    nominal = {name: _system_floor(name, repeat) for name in {system for system, _ in steps_by_plant}}
+    measured now, right after the run (the best of ``2 repeat + 1`` rounds, each round every
+    plant once, 1000 steps); and the same before the run: each kind's cost relative to its
+    system's nominal plant (measured in the same rounds) times that plant's cost in ``before``
+    (measured before the run, where the kinds were not known yet)."""
+    systems = sorted({system for system, _ in steps_by_plant})
+    kinds = [(system, names) for system, names in steps_by_plant if names]
+    runs: dict = {}
+    for _ in range(2 * repeat + 1):  # rounds of every plant once: the machine's drift hits all alike
+        for system in systems:
+            runs.setdefault((system, ()), []).append(_system_floor(system, 1, 1000))
+        for kind in kinds:
+            runs.setdefault(kind, []).append(_system_floor(kind[0], 1, 1000, options=options[kind]))
+    cost = {kind: min(values) for kind, values in runs.items()}
     ahead = after = 0.0
     for (system, names), steps in steps_by_plant.items():
-        cost = _system_floor(system, repeat, options=options[(system, names)]) if names else nominal[system]
-        after += steps * cost
-        ahead += steps * before[system] * cost / nominal[system]
+        after += steps * cost[(system, names)]
+        ahead += steps * before[system] * cost[(system, names)] / cost[(system, ())]
     return ahead, after
 
 
