@@ -76,15 +76,18 @@ class ComputeLog:
         # a batch's instants where one call served every copy: one value each (cheaper to write)
         self._all_wall, self._all_cpu = (np.full(size, np.nan) for _ in range(2)) if copies else (None, None)
         self._shared: dict[tuple, StepTimes] = {}  # of(): the copies timed only by the shared calls
+        self._every_amortised = False  # share(): every copy's amortised is set
 
     def share(self, k: int, copies: np.ndarray, wall: float, cpu: float) -> None:
         """At instant ``k`` of a batch, ``copies`` (copy numbers) each took ``wall`` and ``cpu``
         seconds: their shares of one vectorised call (``amortised``)."""
         if len(copies) == self.copies:
             self._all_wall[k], self._all_cpu[k] = wall, cpu
+            if not self._every_amortised:  # once: every copy's times are shares from now on
+                self.amortised[:] = self._every_amortised = True
         else:
             self.wall[copies, k], self.cpu[copies, k] = wall, cpu
-        self.amortised[copies] = True
+            self.amortised[copies] = True
 
     def solved(self, k, report, copy: int | None = None) -> None:
         """Record a :class:`SolverReport` at instant ``k`` (of copy ``copy`` in a batch)."""
