@@ -75,8 +75,9 @@ class EpisodeKernel:
     def record(self, k: int, u, star, v, x13, x46, p, hold: bool, safe_u: float, safe_v: float) -> bool:
         """Record instant ``k`` of every copy (rows: ``u``, the setpoint ``star`` or None, V
         ``v`` or None, the true ``x13``, the seen ``x46``, the reference position ``p``); True
-        where no copy can have run away (every |u| < ``safe_u``, V < ``safe_v``), and then, with
-        ``hold``, the inputs are on the actuators; False: nothing more was done."""
+        where no copy can have run away (every :math:`|u|` below ``safe_u``, V below
+        ``safe_v``), and then, with ``hold``, the inputs are on the actuators; False: nothing
+        more was done."""
         arrays = self._buffers.arrays
         np.copyto(arrays[0], u)
         np.copyto(arrays[3], x13)
