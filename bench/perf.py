@@ -42,7 +42,7 @@ process and its workers (sampled every 50 ms from ``/proc``; target under 2 GB),
 physics floor of the matrix: the time ``mujoco.rollout`` on 2 threads takes for the same
 physics steps with no controller, which no runner on this machine can beat, each step on a
 plant of the kind its run had (the system and the options its plant was built with: the arm
-with a payload body costs about a tenth more a step than without; the floor on the systems'
+with a payload body costs up to a tenth more a step than without; the floor on the systems'
 nominal plants alone, what earlier versions gave, is printed beside it). The floor is
 measured twice, right before the suite and right after it, because a shared
 machine's speed drifts by tens of percent within minutes (before the run the kinds are not
@@ -387,7 +387,7 @@ def own_plants_floor(steps_by_plant: dict[tuple, int], options: dict[tuple, dict
                      repeat: int) -> tuple[float, float]:
     """The floor of a run's physics steps on its own plants [s], ``(before, after)``: each kind
     of plant (a system and :func:`_kind` of the options its runs' plants were built with: the
-    arm's payload body costs about a tenth more a step) at its :func:`_rollout_floor` cost,
+    arm's payload body costs up to a tenth more a step) at its :func:`_rollout_floor` cost,
     measured now, right after the run (the best of ``2 repeat + 1`` rounds, each round every
     plant once, 1000 steps); and the same before the run: each kind's cost relative to its
     system's nominal plant (measured in the same rounds) times that plant's cost in ``before``
