@@ -244,7 +244,7 @@ def test_the_floor_on_the_runs_own_plants_costs_each_kind_as_its_plant_steps(mon
 
     built = []
 
-    def cost(name, repeat, options=None):  # a rollout's cost per step [s], from the plant it builds
+    def cost(name, repeat, steps=2000, threads=2, options=None):  # a cost per step [s], from the plant
         built.append((name, options))
         with perf.SYSTEMS.get(name).plant(**(options or {})) as plant:
             return 1e-6 * plant.model.nbody  # the payload is a body more
@@ -253,7 +253,7 @@ def test_the_floor_on_the_runs_own_plants_costs_each_kind_as_its_plant_steps(mon
     steps = {("arm", ()): 1000, payload: 3000, ("auv", ()): 2000}
     options = {("arm", ()): {}, payload: {"payload_mass": 0.3}, ("auv", ()): {}}
     before, after = perf.own_plants_floor(steps, options, {"arm": 8e-6, "auv": 1e-6}, 1)
-    assert ("arm", {"payload_mass": 0.3}) in built
+    assert built.count(("arm", {"payload_mass": 0.3})) == 3 == built.count(("auv", None))  # 2 x 1 + 1 rounds
     arm, loaded, auv = 4e-6, 5e-6, 2e-6  # nbody: world, 3 links (and the payload); world, vehicle
     assert after == pytest.approx(1000 * arm + 3000 * loaded + 2000 * auv)
     assert before == pytest.approx(1000 * 8e-6 + 3000 * 8e-6 * loaded / arm + 2000 * 1e-6)
