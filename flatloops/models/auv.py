@@ -57,8 +57,8 @@ class AUVModel(KernelModel, TriangularModel):
         None without the kernel or for constants not stacked per copy."""
         kernel = self._kernel() if np.ndim(x46) == 2 else None
         m = np.shape(x46)[-1]
-        shapes = {"ctc": ((3, m), (3, m)), "smc": ((3, m), (3, m), (m,), (m,))}.get(law)
-        if (kernel is None or shapes is None or len(reference) != 3
+        shapes = None if kernel is None else kernel.constant_shapes(law, m)
+        if (shapes is None or len(reference) != 3
                 or any(np.shape(f) != (3, m) for f in reference)
                 or tuple(np.shape(c) for c in constants) != shapes):
             return None

@@ -57,6 +57,10 @@ class ColumnsKernel:
         return b.arrays[4].copy(), b.arrays[5].copy()
 
 
+#: how many constants each of the AUV's laws in one call takes (AUVColumns.law)
+_CONSTANTS = {"ctc": 2, "smc": 4}
+
+
 class AUVColumns(ColumnsKernel):
     """The AUV model's (:class:`~flatloops.models.auv.AUVModel`, parameters ``params``):
     the planar map, the drift and the closed-form input."""
@@ -72,36 +76,38 @@ class AUVColumns(ColumnsKernel):
         # x13, x46, ref (p, v, a), K1 (2 rows), K2, sigma; then u, x46* (2 rows), z1, z2, work
         self._loop_shapes = lambda m: [(3, m), (3, m), (3, 3, m), (2, 3, m), (3, m), (3, m),
                                        (3, m), (2, 3, m), (3, m), (3, m), (5, 3, m)]
-
-        self._ctc, self._smc = self._function("auv_ctc", 11), self._function("auv_smc", 12)
-        self._law_buffers: dict[tuple, native.Buffers] = {}
-        # x13, x46, ref (p, v, a), then the law's constants, then its outputs and the work rows
-        self._law_shapes = {
-            "ctc": lambda m: [(3, m), (3, m), (3, 3, m), (3, m), (3, m), (3, m), (2, 3, m), (3, m), (3, m),
-                              (5, 3, m)],
-            "smc": lambda m: [(3, m), (3, m), (3, 3, m), (3, m), (3, m), (m,), (m,), (3, m), (3, m), (3, m),
-                              (5, 3, m)],
+        # the laws in one call: their function, and per copies the buffers: x13, x46, ref (p, v, a),
+        # the law's constants (_CONSTANTS of them), then its outputs and the work rows
+        self._laws = {
+            "ctc": (self._function("auv_ctc", 11),
+                    lambda m: [(3, m), (3, m), (3, 3, m), (3, m), (3, m),
+                               (3, m), (2, 3, m), (3, m), (3, m), (5, 3, m)]),
+            "smc": (self._function("auv_smc", 12),
+                    lambda m: [(3, m), (3, m), (3, 3, m), (3, m), (3, m), (m,), (m,),
+                               (3, m), (3, m), (3, m), (5, 3, m)]),
         }
+        self._law_buffers: dict[str, dict[int, native.Buffers]] = {name: {} for name in self._laws}
 
     def drift(self, x46: np.ndarray) -> np.ndarray:
         b = self._in(x46)
         self._drift(self._p, b.addresses[0], b.addresses[4], x46.shape[1])
         return b.arrays[4].copy()
 
+    def constant_shapes(self, name: str, copies: int) -> tuple | None:
+        """The shapes of law ``name``'s constants for ``copies`` copies, or None for a law this
+        kernel does not have."""
+        law = self._laws.get(name)
+        return None if law is None else tuple(law[1](copies)[3:3 + _CONSTANTS[name]])
+
     def law(self, name: str, x13, x46, reference, constants):
         """``ctc``'s step (``auv_ctc``: ``(u, jet of x46*, e13, e46)``; constants K1, K2) or
         ``smc``'s (``auv_smc``: ``(u, x46*, s)``; constants lam, K2, phi, eta) on columns in one
         call, bitwise the law's NumPy columns form."""
-        m = x46.shape[1]
+        function, shapes = self._laws[name]
         inputs = (x13, x46, reference, *constants)
-        b = self._law_buffers.get((name, m))
-        if b is None:
-            b = self._law_buffers[(name, m)] = native.Buffers(self._law_shapes[name](m))
-        b.fill(*inputs)
-        arrays, a = b.arrays, b.addresses
-        outputs = len(arrays) - len(inputs) - 1  # the work rows are no output
-        getattr(self, f"_{name}")(self._p, *a, m)
-        return tuple(array.copy() for array in arrays[len(inputs):len(inputs) + outputs])
+        b = native.Buffers.cached(self._law_buffers[name], x46.shape[1], shapes).fill(*inputs)
+        function(self._p, *b.addresses, x46.shape[1])
+        return tuple(array.copy() for array in b.arrays[len(inputs):-1])  # the last: work rows
 
     def input_for(self, x46: np.ndarray, x46_dot: np.ndarray) -> np.ndarray:
         b = self._in(x46, x46_dot)
