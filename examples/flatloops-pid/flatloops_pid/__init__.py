@@ -24,6 +24,9 @@ class PID(Controller):
 
     name = "pid"
     description = "PID with gravity compensation (example package flatloops-pid)"
+    #: the two-stage systems whose input is the axes' force: the elastic arms' gravity needs their
+    #: input gain, the ROV's eight thrusters an allocation, neither of which this law has
+    systems = ("arm", "auv", "ur5", "panda")
 
     def __init__(self, setup):
         super().__init__(setup)
