@@ -590,10 +590,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"  {'physics steps per second [millions]':<50} {s['physics_steps'] / s['wall'] / 1e6:8.3f}")
         print(f"  {'wall time per physics step [us]':<50} {s['wall'] / s['physics_steps'] * 1e6:8.2f}")
         by_system = s["physics_steps_by_system"]
-        for name in by_system:
-            if name not in floors:
-                floors[name] = _system_floor(name, args.repeat)
-        nominal = physics_floor(by_system, floors, args.repeat)  # the systems' own plants, before the run
+        # the nominal plants before the run (it measures into floors any system they lack)
+        nominal = physics_floor(by_system, floors, args.repeat)
         before, after = own_plants_floor(s["physics_steps_by_plant"], s["plant_options"], floors, args.repeat)
         floor = (before + after) / 2
         print(f"  {'physics floor: the rollout of these steps [s]':<50} {floor:8.1f}   (no controller, "

@@ -53,7 +53,8 @@ class EpisodeKernel:
             ctrl[part.rows], time[part.rows] = _rows(part.ctrl, local), _rows(part.time, local)
             qpos[part.rows], qvel[part.rows] = _rows(part.qpos, local), _rows(part.qvel, local)
         act = np.asarray(e.plants[0].actuator_index, np.int64)
-        self._keep = (ctrl, time, qpos, qvel, act)  # the descriptor holds their addresses
+        self._keep = (ctrl, time, qpos, qvel, act)  # the descriptor holds their addresses (the
+        # histories and bias it points to are the episode's, which holds this kernel)
         values = dict(copies=copies, size=e.u.shape[1], m=m, n=n, ns=ns, nq=nq, nv=nv,
                       u=b[0], star=b[1], v=b[2], x13=b[3], x46=b[4], p=b[5],
                       hist_u=e.u.ctypes.data, hist_e13=e.e13.ctypes.data, hist_e46=e.e46.ctypes.data,
@@ -62,7 +63,6 @@ class EpisodeKernel:
                       time=time.ctypes.data, act=act.ctypes.data, before=b[6],
                       qpos=qpos.ctypes.data, qvel=qvel.ctypes.data, qpos_out=b[7], qvel_out=b[8])
         self._descriptor = np.array([values[name] for name in _SLOTS], np.int64)
-        self._histories = (e.u, e.e13, e.e46, e.lyapunov, e.samples, e.bias)  # alive while it is
         self._d = self._descriptor.ctypes.data
         record, resets, gather = library.episode_record, library.episode_resets, library.episode_gather
         record.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double] + [ctypes.c_int64] * 4
