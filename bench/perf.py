@@ -277,13 +277,13 @@ def _batched(system, duration: float, threads: int, repeat: int) -> float:
 
 def _batched_physics(system, duration: float, repeat: int) -> float:
     """Per copy and control step [s]: the physics share of :func:`_batched` on 1 thread: the same
-    plants in one persistent batch (on shared models, as the batched path), started where the
+    plants in one batch (on shared models, as the batched path), started where the
     batched run started and stepped open loop with the inputs it applied, so that MuJoCo follows
     the very same motion (a plant left to itself can fall into its joint limits, whose
     constraints cost more than the motion the suite measures)."""
     import mujoco.batch
 
-    from flatloops.runner.batch import STATE_FIELDS, shared_models
+    from flatloops.runner.batch import PERSISTENT, STATE_FIELDS, shared_models
 
     runs = _run_batch(_batch_cases(system, duration), 1)
     inputs = np.stack([r.u for r in runs], axis=1)  # (steps + 1, copies, n)
@@ -293,7 +293,7 @@ def _batched_physics(system, duration: float, repeat: int) -> float:
         substeps = {p.set_timestep_for(1.0 / RATE) for p in plants}.pop()
         for s in started:
             s.case.plant.reset(*s.case.trajectory.initial_state())
-        batch = mujoco.batch.Batch(plants[0].model, BATCH_COPIES, nthread=1, persistent=True)
+        batch = mujoco.batch.Batch(plants[0].model, BATCH_COPIES, nthread=1, persistent=PERSISTENT)
         batch.set_models(shared_models([p.model for p in plants]))
         views = {f: batch.bind(f) for f in STATE_FIELDS}
         initial = {f: np.array([getattr(p.data, f) for p in plants]) for f in STATE_FIELDS}

@@ -253,7 +253,8 @@ class _Batch(_Group):
         self.episode = BatchEpisode([c.plant for c in cases], [c.reference for c in cases], first.t,
                                     first.rate, vec.system.n, [c.trajectory.initial_state() for c in cases],
                                     [noises[i] for i in members], first.delay, ["agent"] * len(members),
-                                    [c.input_bias for c in cases], nthread=vec.nthread, keep_states=True)
+                                    [c.input_bias for c in cases], nthread=vec.nthread, keep_states=True,
+                                    whole_data=vec.render_mode is not None)
         self._flat = slice(0, vec.system.n)
         self._effort_weight = vec.envs[members[0]].effort_weight  # one for every copy (the constructor's)
         self._every = bool(np.array_equal(self.members, np.arange(vec.num_envs)))  # the group of all copies

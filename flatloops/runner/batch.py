@@ -8,8 +8,10 @@ in one physics batch per layout), reference, initial state, noise, input bias an
 Copy i's :class:`~flatloops.runner.sim.Run` is **bitwise equal** to the one
 ``simulate`` returns for the same run (tested on every system, controller and scenario):
 
-- the physics: each copy keeps its own ``MjData`` (a persistent batch) on its plant's own
-  ``MjModel`` (``Batch.set_models``; copies whose models are bitwise equal share one,
+- the physics: each copy is its row of integration state in the batch (loaded into one
+  ``MjData`` per thread for its step and saved back, :data:`PERSISTENT`; MuJoCo's batch is
+  bit-identical to a loop over one ``MjData`` per copy) on its plant's own ``MjModel``
+  (``Batch.set_models``; copies whose models are bitwise equal share one,
   :func:`shared_models`), started from the state the plant's ``reset`` gives, so that
   MuJoCo's ``mj_step`` sees the same inputs as in a single run;
 - the loop: measurement (:meth:`~flatloops.plants.base.MujocoPlant.measure_rows`), noise, delay,
@@ -51,6 +53,16 @@ from flatloops.util.compute_time import ComputeLog
 
 #: MjData fields a copy's state is carried in from its plant's reset
 STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart", "ctrl", "qfrc_applied", "xfrc_applied")
+#: whether the batch keeps an ``MjData`` per copy (``BatchEpisode(whole_data=True)`` asks for
+#: it: the vector environment draws its frames from each plant's whole data, as a single run
+#: leaves it). False: one ``MjData`` per thread serves every copy (its state row loaded, stepped,
+#: saved back; MuJoCo's batch is bit-identical to a loop over one ``MjData`` per copy), so an
+#: instant's physics touches a few hundred bytes of each copy besides its model rather than a
+#: whole ``MjData``, and the law's and the records' arrays stay in the cache: a 64-copy arm
+#: sweep task (2 s) measured 0.90x the time of the persistent batch (pairwise median of 10
+#: alternated runs in one process, rows equal). Only the state is carried between steps, and
+#: the state (``STATE_FIELDS``) and MuJoCo's warnings are all the episode reads.
+PERSISTENT = False
 #: |u|_inf and V below these cannot reach RUNAWAY (n <= 9 axes): the exact check is skipped
 _SAFE_U, _SAFE_V = 1e7, 1e15
 
@@ -104,11 +116,11 @@ class _Physics:
     """One :class:`mujoco.batch.Batch` over the copies of one data layout (a batch needs one),
     with the views of its state that the episode reads and writes every instant."""
 
-    def __init__(self, plants: list[MujocoPlant], rows: np.ndarray, nthread: int):
+    def __init__(self, plants: list[MujocoPlant], rows: np.ndarray, nthread: int, persistent: bool):
         self.rows = rows  #: the copies it steps, sorted
         self.index = _index(rows)  #: the same, as an index into the copies axis
         model = plants[0].model
-        self.batch = mujoco.batch.Batch(model, len(rows), nthread=nthread, persistent=True)
+        self.batch = mujoco.batch.Batch(model, len(rows), nthread=nthread, persistent=persistent)
         self.batch.set_models(shared_models([p.model for p in plants]))
         views = {f: self.batch.bind(f) for f in STATE_FIELDS}
         for i, plant in enumerate(plants):
@@ -126,11 +138,13 @@ class BatchEpisode:
     Copies whose models have different data layouts (the arm's payload body under ``mismatch``)
     step in one physics batch per layout; measurement, law and records still take every copy
     at once. Histories are kept copies first, ``(copies, samples, ...)``: a copy's
-    :class:`~flatloops.runner.sim.Run` holds views of its rows (no copy of 64 runs at the end)."""
+    :class:`~flatloops.runner.sim.Run` holds views of its rows (no copy of 64 runs at the end).
+    ``whole_data``: keep a whole ``MjData`` per copy (:data:`PERSISTENT`), for a caller that
+    draws the plants after :meth:`sync_plants`."""
 
     def __init__(self, plants: list[MujocoPlant], references: list[Reference], t: np.ndarray, rate: float,
                  n: int, initial_states, noises, delay: int, labels, input_biases, nthread: int = 1,
-                 keep_states: bool = False):
+                 keep_states: bool = False, whole_data: bool = False):
         copies = len(plants)
         if not (isinstance(delay, int) and delay >= 0):
             raise InvalidParameter(f"delay must be a whole number of samples >= 0, got {delay!r}")
@@ -191,11 +205,11 @@ class BatchEpisode:
         self.failures: list[RunFailure | None] = [None] * copies
         self.active = np.arange(copies)  #: the copies still running
         self.k = 0
-        # the physics: one persistent batch per data layout, over the plants' own models
+        # the physics: one batch per data layout, over the plants' own models
         by_layout: dict[tuple, list[int]] = {}
         for i, plant in enumerate(plants):
             by_layout.setdefault(layout(plant.model), []).append(i)
-        self._parts = [_Physics([plants[i] for i in rows], np.array(rows), nthread)
+        self._parts = [_Physics([plants[i] for i in rows], np.array(rows), nthread, whole_data or PERSISTENT)
                        for rows in by_layout.values()]
         if len(self._parts) == 1:
             self._qpos, self._qvel = self._parts[0].qpos, self._parts[0].qvel
@@ -507,7 +521,8 @@ class BatchEpisode:
         )
 
     def sync_plants(self) -> None:
-        """Copy every copy's final state back into its plant's ``MjData``."""
+        """Copy every copy's final state back into its plant's ``MjData`` (with ``whole_data``
+        the whole data, derived fields as a single run leaves them; else the state)."""
         for i, plant in enumerate(self.plants):
             self._parts[self._part_of[i]].batch.get_data(int(self._local[i]), plant.data)
 
