@@ -94,3 +94,41 @@ def test_registry_refuses_duplicates_and_lists_known_names():
     with pytest.raises(UnknownName) as info:
         reg.get("b")
     assert str(info.value) == "unknown widget 'b'; known: a"
+
+
+@pytest.mark.parametrize("system", ["arm", "auv", "ur5", "panda", "rov"])
+def test_a_sampled_reference_is_the_fresh_sample_shared_between_equal_trajectories(plant, system):
+    from flatloops.trajectories import sampled
+
+    t = np.linspace(0.0, 2.0, 2001)
+    for number in range(1, 9):
+        first = sampled.sampled(build(number, plant, system), t)
+        fresh = build(number, plant, system).sample(t)
+        assert all(np.array_equal(a, b) and a.dtype == b.dtype for a, b in zip(first, fresh, strict=True))
+        again = sampled.sampled(build(number, plant, system), t.copy())
+        if sampled._key(vars(build(number, plant, system))) is None:  # not cached: sampled anew
+            assert again is not first
+            continue
+        assert again is first and not any(f.flags.writeable for f in first)
+        with pytest.raises(ValueError):
+            first.p[0, 0] = 1.0
+
+
+def test_sampled_tells_trajectories_and_instants_apart_and_keeps_the_latest():
+    from flatloops.trajectories import sampled
+    from flatloops.trajectories.arm import Sinusoids
+
+    t = np.linspace(0.0, 1.0, 101)
+    base = sampled.sampled(Sinusoids([0.1, 0.2, 0.3], 0.4, 1.0), t)
+    other = sampled.sampled(Sinusoids([0.1, 0.2, 0.3], 0.4, 1.5), t)  # another frequency
+    assert not np.array_equal(base.p, other.p)
+    assert np.array_equal(other.p, Sinusoids([0.1, 0.2, 0.3], 0.4, 1.5).sample(t).p)
+    later = sampled.sampled(Sinusoids([0.1, 0.2, 0.3], 0.4, 1.0), t + 0.5)  # other instants
+    assert np.array_equal(later.p, Sinusoids([0.1, 0.2, 0.3], 0.4, 1.0).sample(t + 0.5).p)
+    # a number is its bits: -0.0 and 0.0 are not one key (they can give samples of other signs)
+    plus = sampled.sampled(Sinusoids(0.0, 1.0, 0.0, phase=0.0), np.zeros(1))
+    assert sampled.sampled(Sinusoids(0.0, 1.0, 0.0, phase=-0.0), np.zeros(1)) is not plus
+    assert sampled._key({"x": -0.0}) != sampled._key({"x": 0.0})
+    for i in range(sampled.KEPT):  # as many others: the first is no longer kept
+        sampled.sampled(Sinusoids(0.0, 0.1 + i, 1.0), t)
+    assert sampled.sampled(Sinusoids([0.1, 0.2, 0.3], 0.4, 1.0), t) is not base

@@ -23,6 +23,7 @@ from flatloops.scenarios import Conditions, compose
 from flatloops.systems import SYSTEMS, System
 from flatloops.trajectories.base import Reference, Trajectory
 from flatloops.trajectories.preview import Preview
+from flatloops.trajectories.sampled import sampled
 
 
 @dataclass
@@ -198,7 +199,7 @@ def prepare_case(system: System, trajectory: int, duration: float | None = None,
     plant = system.plant(check_physics_dt(physics_dt), **conditions.plant_options)
     try:
         traj = system.make_trajectory(traj_cls, plant)
-        reference = traj.sample(t)  # once: the limit check and the run share it
+        reference = sampled(traj, t)  # once: the limit check and the run share it
         if system.joint_limits is not None:
             check_joint_limits(traj.number, t, reference.p, *system.joint_limits)
         if system.reference_check is not None:
