@@ -43,12 +43,14 @@ physics floor of the matrix: the time ``mujoco.rollout`` on 2 threads takes for 
 physics steps with no controller, which no runner on this machine can beat, each step on a
 plant of the kind its run had (the system and the options its plant was built with: the arm
 with a payload body costs up to a tenth more a step than without; the floor on the systems'
-nominal plants alone, what earlier versions gave, is printed beside it). The floor is
-measured twice, right before the suite and right after it, because a shared
-machine's speed drifts by tens of percent within minutes (before the run the kinds are not
-known yet: each kind's cost relative to its nominal plant, both measured after the run, is
-applied to the nominal plant's cost before it); the ratio wall / floor (target at most 1.5) is
-given against their mean, with the range either one alone gives.
+nominal plants alone, what earlier versions gave, is printed beside it). A shared machine's
+speed drifts by tens of percent within minutes, so the floor is measured at the run's own
+moments: right before it, every :data:`SAMPLE_EVERY` seconds during it (the run's processes
+stopped with ``SIGSTOP`` meanwhile, a second or so, and that time left out of its wall time) and
+right after it; the floor is the mean over the run of these moments (trapezoids over the run's
+time; each kind's cost relative to its nominal plant, both measured after the run, is applied
+to the nominal plants' costs measured before and during it), and the ratio wall / floor (target
+at most 1.5) is printed with the range the slowest and the quickest moment give.
 ``--suite-args`` replaces the matrix (e.g. ``"--controllers flatness,backstepping,ctc,pd"``).
 ``--sweep ARGS`` does the same for ``python -m bench sweep ARGS`` (the sweeps' batched path, e.g. a
 10,000-run random sweep), its floor from the physics steps of its rows.
@@ -57,6 +59,7 @@ given against their mean, with the range either one alone gives.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -313,14 +316,26 @@ def _batched_physics(system, duration: float, repeat: int) -> float:
             p.close()
 
 
-def measure_suite(jobs: int, extra: list[str], command_name: str = "suite") -> dict:
+#: seconds of a run between two samples of its floor (``measure_suite``'s ``sample``)
+SAMPLE_EVERY = 20.0
+
+
+def measure_suite(jobs: int, extra: list[str], command_name: str = "suite",
+                  sample: Callable[[], dict] | None = None, every: float = SAMPLE_EVERY) -> dict:
     """Run the default suite (or ``extra``'s matrix; with ``command_name`` "sweep", the sweep of
     ``extra``) batched on ``jobs`` processes, as a user would (``python -m bench suite`` in a
     process of its own), in a temporary folder: wall time [s], runs, control and physics steps,
-    peak memory of that process and its workers [B]."""
+    peak memory of that process and its workers [B]. With ``sample``, every ``every`` seconds of
+    the run its processes are stopped (``SIGSTOP``, where the platform has it), ``sample()`` is
+    called and they go on: ``floor_samples`` lists ``(seconds of the run so far, what it
+    returned)``, and the wall time leaves out the stops (``paused`` [s])."""
     import json
+    import signal
     import subprocess
 
+    can_stop = sample is not None and hasattr(signal, "SIGSTOP")
+    samples: list[tuple[float, dict]] = []
+    paused = 0.0
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / command_name
         command = [sys.executable, "-m", "bench", command_name, "--out", str(out), "--jobs", str(jobs),
@@ -328,12 +343,32 @@ def measure_suite(jobs: int, extra: list[str], command_name: str = "suite") -> d
         peak = 0
         with open(Path(folder) / "stderr", "w+") as errors:
             begun = time.perf_counter()
-            proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=errors)
+            # a session of its own: one signal stops (and continues) the run and all its workers
+            proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=errors,
+                                    start_new_session=can_stop)
             memory = _TreeMemory(proc.pid)
-            while proc.poll() is None:
-                peak = max(peak, memory.sample())
-                time.sleep(0.05)
-            wall = time.perf_counter() - begun
+            due = every
+            try:
+                while proc.poll() is None:
+                    peak = max(peak, memory.sample())
+                    time.sleep(0.05)
+                    ran = time.perf_counter() - begun - paused
+                    if can_stop and ran >= due and proc.poll() is None:
+                        stopped = time.perf_counter()
+                        os.killpg(proc.pid, signal.SIGSTOP)
+                        try:
+                            samples.append((ran, sample()))
+                        finally:
+                            os.killpg(proc.pid, signal.SIGCONT)
+                        paused += time.perf_counter() - stopped
+                        due = ran + every
+            except BaseException:  # Ctrl-C reaches only this session: end the run's too
+                if can_stop and proc.poll() is None:
+                    os.killpg(proc.pid, signal.SIGCONT)
+                    os.killpg(proc.pid, signal.SIGINT)
+                proc.wait()
+                raise
+            wall = time.perf_counter() - begun - paused
             errors.seek(0)
             lines = errors.read().strip().splitlines()
         if proc.returncode != 0:
@@ -361,7 +396,7 @@ def measure_suite(jobs: int, extra: list[str], command_name: str = "suite") -> d
         options.setdefault(plant, dict(conditions.plant_options))
     return {"wall": wall, "runs": len(rows), "control_steps": control, "physics_steps": physics,
             "physics_steps_by_system": by_system, "physics_steps_by_plant": by_plant,
-            "plant_options": options, "peak_memory": peak}
+            "plant_options": options, "peak_memory": peak, "floor_samples": samples, "paused": paused}
 
 
 def physics_floor(steps_by_system: dict[str, int], floors: dict[str, float], repeat: int) -> float:
@@ -383,15 +418,16 @@ def _kind(options: dict) -> tuple:
                  for name, value in sorted(options.items()))
 
 
-def own_plants_floor(steps_by_plant: dict[tuple, int], options: dict[tuple, dict], before: dict[str, float],
-                     repeat: int) -> tuple[float, float]:
-    """The floor of a run's physics steps on its own plants [s], ``(before, after)``: each kind
-    of plant (a system and :func:`_kind` of the options its runs' plants were built with: the
-    arm's payload body costs up to a tenth more a step) at its :func:`_rollout_floor` cost,
-    measured now, right after the run (the best of ``2 repeat + 1`` rounds, each round every
-    plant once, 1000 steps); and the same before the run: each kind's cost relative to its
-    system's nominal plant (measured in the same rounds) times that plant's cost in ``before``
-    (measured before the run, where the kinds were not known yet)."""
+def own_plants_floor(steps_by_plant: dict[tuple, int], options: dict[tuple, dict],
+                     moments: list[dict[str, float]], repeat: int) -> tuple[list[float], float]:
+    """The floor of a run's physics steps on its own plants [s], ``(at each of moments,
+    after)``: each kind of plant (a system and :func:`_kind` of the options its runs' plants
+    were built with: the arm's payload body costs up to a tenth more a step) at its
+    :func:`_rollout_floor` cost, measured now, right after the run (the best of ``2 repeat + 1``
+    rounds, each round every plant once, 1000 steps); and the same at each earlier moment (before
+    the run, during it): each kind's cost relative to its system's nominal plant (measured in the
+    same rounds) times that plant's cost in the moment's dict (measured then, when the kinds
+    were not known yet)."""
     systems = sorted({system for system, _ in steps_by_plant})
     kinds = [(system, names) for system, names in steps_by_plant if names]
     runs: dict = {}
@@ -401,11 +437,22 @@ def own_plants_floor(steps_by_plant: dict[tuple, int], options: dict[tuple, dict
         for kind in kinds:
             runs.setdefault(kind, []).append(_system_floor(kind[0], 1, 1000, options=options[kind]))
     cost = {kind: min(values) for kind, values in runs.items()}
-    ahead = after = 0.0
+    earlier = [0.0] * len(moments)
+    after = 0.0
     for (system, names), steps in steps_by_plant.items():
         after += steps * cost[(system, names)]
-        ahead += steps * before[system] * cost[(system, names)] / cost[(system, ())]
-    return ahead, after
+        for i, nominal in enumerate(moments):
+            earlier[i] += steps * nominal[system] * cost[(system, names)] / cost[(system, ())]
+    return earlier, after
+
+
+def run_mean(times: list[float], values: list[float]) -> float:
+    """The mean over a run of a quantity sampled at ``times`` [s] (its start first, its end
+    last), linear between samples (trapezoids)."""
+    if len(times) != len(values) or len(times) < 2 or times[-1] <= times[0]:
+        raise ValueError(f"need two or more samples over a run of positive length, got times {times}")
+    area = sum((times[i + 1] - times[i]) * (values[i] + values[i + 1]) / 2 for i in range(len(times) - 1))
+    return area / (times[-1] - times[0])
 
 
 def _system_floor(name: str, repeat: int, steps: int = 2000, threads: int = ROLLOUT_THREADS,
@@ -581,8 +628,12 @@ def main(args: argparse.Namespace) -> int:
                         f"sweep ({args.sweep}, batched, {args.jobs} processes):"))
     for command_name, extra, title in studies:
         print(title, flush=True)
-        floors = {name: _system_floor(name, args.repeat) for name in _systems_of(command_name, extra)}
-        s = measure_suite(args.jobs, extra, command_name)
+        systems = _systems_of(command_name, extra)
+        floors = {name: _system_floor(name, args.repeat) for name in systems}
+
+        def moment(systems=systems) -> dict[str, float]:  # the nominal plants' cost now, the run stopped
+            return {name: min(_system_floor(name, 1, 1000) for _ in range(2)) for name in systems}
+        s = measure_suite(args.jobs, extra, command_name, sample=moment if systems else None)
         print(f"  {'wall time [s]':<50} {s['wall']:8.1f}")
         print(f"  {'runs':<50} {s['runs']:8d}")
         print(f"  {'control steps, physics steps [millions]':<50} {s['control_steps'] / 1e6:8.2f} "
@@ -592,14 +643,20 @@ def main(args: argparse.Namespace) -> int:
         by_system = s["physics_steps_by_system"]
         # the nominal plants before the run (it measures into floors any system they lack)
         nominal = physics_floor(by_system, floors, args.repeat)
-        before, after = own_plants_floor(s["physics_steps_by_plant"], s["plant_options"], floors, args.repeat)
-        floor = (before + after) / 2
+        during = s["floor_samples"]
+        earlier, after = own_plants_floor(s["physics_steps_by_plant"], s["plant_options"],
+                                          [floors, *(costs for _, costs in during)], args.repeat)
+        before, moments = earlier[0], [*earlier, after]
+        floor = run_mean([0.0, *(ran for ran, _ in during), s["wall"]], moments)
+        sampled = (f"{len(during)} moments during it, {min(earlier[1:]):.1f}-{max(earlier[1:]):.1f}; "
+                   if during else "")
         print(f"  {'physics floor: the rollout of these steps [s]':<50} {floor:8.1f}   (no controller, "
-              f"{ROLLOUT_THREADS} threads, on the runs' own plants; {before:.1f} before the run, "
-              f"{after:.1f} after; {nominal:.1f} before on the systems' nominal plants)")
+              f"{ROLLOUT_THREADS} threads, on the runs' own plants, the mean over the run; "
+              f"{before:.1f} before it, {sampled}{after:.1f} after; {nominal:.1f} before on the "
+              "systems' nominal plants)")
         print(f"  {'wall / floor':<50} {s['wall'] / floor:8.2f}   (target <= 1.5; "
-              f"{s['wall'] / max(before, after):.2f}-{s['wall'] / min(before, after):.2f} "
-              "with either floor)")
+              f"{s['wall'] / max(moments):.2f}-{s['wall'] / min(moments):.2f} "
+              f"at the slowest and the quickest moment; the run stopped {s['paused']:.1f} s for them)")
         print(f"  {'peak memory of the run and its workers [MB]':<50} {s['peak_memory'] / 2**20:8.0f}"
               "   (target < 2048)", flush=True)
     if not (args.envs or args.suite or args.sweep):

@@ -252,11 +252,62 @@ def test_the_floor_on_the_runs_own_plants_costs_each_kind_as_its_plant_steps(mon
     payload = ("arm", (("payload_mass", True),))
     steps = {("arm", ()): 1000, payload: 3000, ("auv", ()): 2000}
     options = {("arm", ()): {}, payload: {"payload_mass": 0.3}, ("auv", ()): {}}
-    before, after = perf.own_plants_floor(steps, options, {"arm": 8e-6, "auv": 1e-6}, 1)
+    [before, later], after = perf.own_plants_floor(steps, options, [{"arm": 8e-6, "auv": 1e-6},
+                                                                    {"arm": 4e-6, "auv": 3e-6}], 1)
     assert built.count(("arm", {"payload_mass": 0.3})) == 3 == built.count(("auv", None))  # 2 x 1 + 1 rounds
     arm, loaded, auv = 4e-6, 5e-6, 2e-6  # nbody: world, 3 links (and the payload); world, vehicle
     assert after == pytest.approx(1000 * arm + 3000 * loaded + 2000 * auv)
     assert before == pytest.approx(1000 * 8e-6 + 3000 * 8e-6 * loaded / arm + 2000 * 1e-6)
+    assert later == pytest.approx(1000 * 4e-6 + 3000 * 4e-6 * loaded / arm + 2000 * 3e-6)  # during the run
+
+
+def test_the_floor_over_a_run_is_the_mean_of_its_moments():
+    from bench.perf import run_mean
+
+    assert run_mean([0.0, 10.0], [1.0, 3.0]) == pytest.approx(2.0)  # a steady drift: its midpoint
+    # 1 for the first 10 s, 2 from 12 s to the end (30 s): (10 + 3 + 36) / 30
+    assert run_mean([0.0, 10.0, 12.0, 30.0], [1.0, 1.0, 2.0, 2.0]) == pytest.approx(49.0 / 30.0)
+    with pytest.raises(ValueError, match="two or more samples"):
+        run_mean([0.0], [1.0])
+
+
+def test_perf_stops_the_run_to_sample_its_floor_and_leaves_the_stops_out(monkeypatch):
+    """Every ``every`` seconds the run's processes are stopped (all of them: the command and its
+    workers) while the sample is taken, and its wall time leaves the stops out."""
+    from bench.perf import measure_suite
+
+    if not hasattr(signal, "SIGSTOP"):
+        pytest.skip("no SIGSTOP on this platform")
+    started, states = [], []
+    real_popen = subprocess.Popen
+
+    def popen(*args, **kwargs):  # the run's process: its group is the run's processes
+        started.append(real_popen(*args, **kwargs))
+        return started[-1]
+
+    def sample():
+        time.sleep(0.4)  # the run must not move meanwhile
+        group = []
+        for entry in os.listdir("/proc"):
+            try:
+                if entry.isdigit() and os.getpgid(int(entry)) == started[0].pid:
+                    group.append(open(f"/proc/{entry}/stat").read().rsplit(")", 1)[1].split()[0])
+            except OSError:
+                continue
+        states.append(group)
+        return {"arm": 1.0}
+
+    monkeypatch.setattr(subprocess, "Popen", popen)
+    matrix = "--systems arm --controllers flatness,ctc --scenarios nominal,slow --trajs 1-2 --duration 3"
+    begun = time.perf_counter()
+    figures = measure_suite(2, matrix.split(), sample=sample, every=0.5)
+    elapsed = time.perf_counter() - begun
+    assert len(figures["floor_samples"]) >= 2 and len(states) == len(figures["floor_samples"])
+    assert all(group and set(group) == {"T"} for group in states), states  # every process stopped
+    assert figures["paused"] >= 0.4 * len(states)
+    assert figures["wall"] < elapsed - figures["paused"] + 0.5
+    times = [t for t, _ in figures["floor_samples"]]
+    assert all(b - a >= 0.5 for a, b in zip(times, times[1:], strict=False))
 
 
 def test_physics_floor_is_each_systems_steps_at_its_rollout_cost():
