@@ -101,12 +101,20 @@ def test_a_sampled_reference_is_the_fresh_sample_shared_between_equal_trajectori
     from flatloops.trajectories import sampled
 
     t = np.linspace(0.0, 2.0, 2001)
+    assert sampled.sampled(build(3, plant, system), t) is not sampled.sampled(build(3, plant, system), t)
+    cached = [sampled._key(sampled._attributes(build(n, plant, system))) is not None for n in range(1, 9)]
+    assert sum(cached) >= 2  # the cache does serve this system's trajectories
+    with sampled.sharing():  # shared only within this block
+        _shared_within(sampled, plant, system, t)
+
+
+def _shared_within(sampled, plant, system, t):
     for number in range(1, 9):
         first = sampled.sampled(build(number, plant, system), t)
         fresh = build(number, plant, system).sample(t)
         assert all(np.array_equal(a, b) and a.dtype == b.dtype for a, b in zip(first, fresh, strict=True))
         again = sampled.sampled(build(number, plant, system), t.copy())
-        if sampled._key(vars(build(number, plant, system))) is None:  # not cached: sampled anew
+        if sampled._key(sampled._attributes(build(number, plant, system))) is None:  # not cached
             assert again is not first
             continue
         assert again is first and not any(f.flags.writeable for f in first)
@@ -119,6 +127,11 @@ def test_sampled_tells_trajectories_and_instants_apart_and_keeps_the_latest():
     from flatloops.trajectories.arm import Sinusoids
 
     t = np.linspace(0.0, 1.0, 101)
+    with sampled.sharing():
+        _told_apart(sampled, Sinusoids, t)
+
+
+def _told_apart(sampled, Sinusoids, t):
     base = sampled.sampled(Sinusoids([0.1, 0.2, 0.3], 0.4, 1.0), t)
     other = sampled.sampled(Sinusoids([0.1, 0.2, 0.3], 0.4, 1.5), t)  # another frequency
     assert not np.array_equal(base.p, other.p)
@@ -132,3 +145,18 @@ def test_sampled_tells_trajectories_and_instants_apart_and_keeps_the_latest():
     for i in range(sampled.KEPT):  # as many others: the first is no longer kept
         sampled.sampled(Sinusoids(0.0, 0.1 + i, 1.0), t)
     assert sampled.sampled(Sinusoids([0.1, 0.2, 0.3], 0.4, 1.0), t) is not base
+
+
+def test_sampled_follows_a_class_constant_and_forgets_after_its_block(monkeypatch):
+    """A class attribute is part of the key (the ROV's pitch test patches one), and nothing is
+    kept after the sharing block."""
+    from flatloops.trajectories import sampled
+    from flatloops.trajectories.arm import FastSinusoids
+
+    t = np.linspace(0.0, 1.0, 11)
+    with sampled.sharing():
+        first = sampled.sampled(FastSinusoids(), t)
+        monkeypatch.setattr(FastSinusoids, "LABEL", "patched", raising=False)  # a class constant
+        assert sampled.sampled(FastSinusoids(), t) is not first
+    with sampled.sharing():
+        assert sampled.sampled(FastSinusoids(), t) is not first  # a new block: sampled anew

@@ -27,6 +27,7 @@ from flatloops.controllers.vectorised import ColumnsMismatch
 from flatloops.errors import FlatloopsError
 from flatloops.runner.batch import batchable, simulate_batch, state_shape
 from flatloops.runner.sim import DEFAULT_RATE
+from flatloops.trajectories import sampled as sampling
 
 #: below this many copies a batch is slower than running them one by one (``bench perf``)
 MIN_COPIES = 4
@@ -55,23 +56,25 @@ def run_rows(cases: list[dict], duration: float | None, arguments: Arguments,
     rows: list[dict | None] = [None] * len(cases)
     groups: dict[tuple, list] = defaultdict(list)
     references: dict[tuple, list] = defaultdict(list)  # one object per distinct reference
-    for i, case in enumerate(cases):
-        begun = time.perf_counter()
-        try:
-            started = start_case(**arguments(case, duration))
-        except FlatloopsError as exc:
-            rows[i] = error_row(case, exc, time.perf_counter() - begun)
-            continue
-        c = started.case
-        alike = references[(started.system.name, c.trajectory.number, len(c.t), float(c.t[-1]))]
-        same = [r for r in alike if all(np.array_equal(a, b) for a, b in zip(r, c.reference, strict=True))]
-        if same:
-            c.reference = same[0]  # the samples are equal: share them (memory)
-        else:
-            alike.append(c.reference)
-        key = (started.system.name, type(started.law), len(c.t), float(c.t[-1]), c.rate, c.delay,
-               c.plant.max_physics_dt, state_shape(c.plant.model), started.label)
-        groups[key].append((i, started, time.perf_counter() - begun))
+    with sampling.sharing():  # equal references sampled once (flatloops.trajectories.sampled)
+        for i, case in enumerate(cases):
+            begun = time.perf_counter()
+            try:
+                started = start_case(**arguments(case, duration))
+            except FlatloopsError as exc:
+                rows[i] = error_row(case, exc, time.perf_counter() - begun)
+                continue
+            c = started.case
+            alike = references[(started.system.name, c.trajectory.number, len(c.t), float(c.t[-1]))]
+            same = [r for r in alike
+                    if all(np.array_equal(a, b) for a, b in zip(r, c.reference, strict=True))]
+            if same:
+                c.reference = same[0]  # the samples are equal: share them (memory)
+            else:
+                alike.append(c.reference)
+            key = (started.system.name, type(started.law), len(c.t), float(c.t[-1]), c.rate, c.delay,
+                   c.plant.max_physics_dt, state_shape(c.plant.model), started.label)
+            groups[key].append((i, started, time.perf_counter() - begun))
     for members in groups.values():
         plants = [s.case.plant for _, s, _ in members]
         runs = None
