@@ -632,7 +632,7 @@ def main(args: argparse.Namespace) -> int:
         floors = {name: _system_floor(name, args.repeat) for name in systems}
 
         def moment(systems=systems) -> dict[str, float]:  # the nominal plants' cost now, the run stopped
-            return {name: min(_system_floor(name, 1, 1000) for _ in range(2)) for name in systems}
+            return {name: _system_floor(name, 2, 1000) for name in systems}  # best of two
         s = measure_suite(args.jobs, extra, command_name, sample=moment if systems else None)
         print(f"  {'wall time [s]':<50} {s['wall']:8.1f}")
         print(f"  {'runs':<50} {s['runs']:8d}")
