@@ -272,6 +272,29 @@ def test_copies_of_two_data_layouts_share_a_batch_and_end_alone():
         _assert_same_run(run, _single(_start("arm", "flatness", scenario, tr)), f"{scenario} {tr} columns")
 
 
+@pytest.mark.parametrize("system", ["arm", "auv"])
+def test_a_batch_makes_no_data_per_plant_and_each_plant_then_holds_its_final_state(system):
+    """The batch resets its plants in one scratch ``MjData`` per layout and steps them as rows
+    of state: no plant makes an ``MjData`` (0.4 ms each); a plant's data, made when first read,
+    holds the state a single run leaves in it, bitwise, also for a copy that ended early."""
+    cases = [("nominal", 1), ("mismatch", 2), ("disturbance", 3)]
+    laws = (Flaky(), Flaky(raise_at=0.2), Flaky())
+    started = [_start(system, "flatness", scenario, tr) for scenario, tr in cases]
+    for s, law in zip(started, laws, strict=True):
+        s.law = law
+    plants = [s.case.plant for s in started]
+    runs = _batched(started)
+    assert [r.status for r in runs] == ["ok", "failed", "ok"]
+    assert all(p._data is None for p in plants)
+    for (scenario, tr), plant, law in zip(cases, plants, laws, strict=True):
+        alone = _start(system, "flatness", scenario, tr)
+        alone.law = law
+        _single(alone)
+        want = alone.case.plant.data
+        for field in ("time", "qpos", "qvel", "act", "ctrl", "qfrc_applied"):
+            assert np.array_equal(getattr(plant.data, field), getattr(want, field)), (scenario, field)
+
+
 @pytest.mark.parametrize("system", ["arm", "auv", "rov"])
 def test_the_episode_kernel_keeps_the_records_and_inputs_of_the_numpy_form(system, monkeypatch):
     """An instant's bookkeeping in C (flatloops/native/episode.c: records, the runaway bound,

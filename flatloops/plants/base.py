@@ -1,13 +1,15 @@
 """MuJoCo plants: the physics in the loop.
 
-A plant owns an ``MjModel``/``MjData`` pair, takes a control input, steps the physics and
-returns the measured state. Joints and actuators are addressed by name. The controller never
-sees this object's MuJoCo internals, only :meth:`MujocoPlant.measure`.
+A plant owns an ``MjModel``/``MjData`` pair (the data made on first use), takes a control
+input, steps the physics and returns the measured state. Joints and actuators are addressed by
+name. The controller never sees this object's MuJoCo internals, only :meth:`MujocoPlant.measure`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import mujoco
@@ -85,7 +87,8 @@ class MujocoPlant:
         self.model = model
         if constraint_free(model):  # qacc = qacc_smooth whatever the stage does: skip its cost
             model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
-        self.data = mujoco.MjData(model)
+        self._data: mujoco.MjData | None = None  # made on first use (data)
+        self._data_source: Callable[[mujoco.MjData], None] | None = None
         self.joint_names = list(joints)
         self.actuator_names = list(actuators)
         ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in joints]
@@ -105,6 +108,40 @@ class MujocoPlant:
             and len(act) == model.nu
         )
 
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """The plant's ``MjData``, made on first use (and filled by the batch that stepped the
+        plant last, if one did: :meth:`hold_state_elsewhere`). A batch of runs
+        (:mod:`flatloops.runner.batch`) steps its copies as rows of state and needs no whole
+        data per plant; making one costs about 0.4 ms in MuJoCo's Python, a fifth of what
+        starting a sweep's run costs."""
+        if self._data is None:
+            self._data = mujoco.MjData(self.model)
+            source, self._data_source = self._data_source, None
+            if source is not None:
+                source(self._data)
+        return self._data
+
+    @contextlib.contextmanager
+    def lent_data(self, data: mujoco.MjData):
+        """Inside the block, :attr:`data` is ``data`` (an ``MjData`` of a model with this
+        model's layout, as :class:`mujoco.batch.Batch` shares one per thread), e.g. for a
+        :meth:`reset` whose state a batch copies; the plant's own data, if any, is untouched."""
+        own = self._data
+        self._data = data
+        try:
+            yield data
+        finally:
+            self._data = own
+
+    def hold_state_elsewhere(self, fill: Callable[[mujoco.MjData], None]) -> None:
+        """The plant's state is held elsewhere (a batch's row): its own data, if it has one, is
+        filled now with ``fill(data)``; else :attr:`data` calls ``fill`` when it is first made."""
+        if self._data is not None:
+            fill(self._data)
+        else:
+            self._data_source = fill
 
     def input_limits(self) -> np.ndarray:
         """The actuators' limits :math:`|u_i| \\le` limit_i as MuJoCo enforces them (ctrlrange),

@@ -34,7 +34,9 @@ callers run the others one by one.
 
 from __future__ import annotations
 
+import contextlib
 import time
+from functools import partial
 
 import mujoco
 import mujoco.batch
@@ -116,16 +118,21 @@ class _Physics:
     """One :class:`mujoco.batch.Batch` over the copies of one data layout (a batch needs one),
     with the views of its state that the episode reads and writes every instant."""
 
-    def __init__(self, plants: list[MujocoPlant], rows: np.ndarray, nthread: int, persistent: bool):
+    def __init__(self, plants: list[MujocoPlant], rows: np.ndarray, states, nthread: int, persistent: bool):
         self.rows = rows  #: the copies it steps, sorted
         self.index = _index(rows)  #: the same, as an index into the copies axis
         model = plants[0].model
         self.batch = mujoco.batch.Batch(model, len(rows), nthread=nthread, persistent=persistent)
         self.batch.set_models(shared_models([p.model for p in plants]))
         views = {f: self.batch.bind(f) for f in STATE_FIELDS}
-        for i, plant in enumerate(plants):
-            for f in STATE_FIELDS:
-                views[f][i] = getattr(plant.data, f)
+        # each plant reset as a single run resets it, in its own data where the batch keeps
+        # whole datas, else in one scratch data of this layout (no MjData made per plant)
+        scratch = None if persistent else mujoco.MjData(model)
+        for i, (plant, state) in enumerate(zip(plants, states, strict=True)):
+            with contextlib.nullcontext(plant.data) if persistent else plant.lent_data(scratch) as data:
+                plant.reset(*state)
+                for f in STATE_FIELDS:
+                    views[f][i] = getattr(data, f)
         self.batch.forward()
         self.time, self.qpos, self.qvel = views["time"], views["qpos"], views["qvel"]
         self.ctrl, self.qfrc = views["ctrl"], views["qfrc_applied"]
@@ -154,8 +161,8 @@ class BatchEpisode:
         self.copies = copies
         substeps = {p.set_timestep_for(1.0 / rate) for p in plants}
         self.substeps = substeps.pop()
-        for plant, state in zip(plants, initial_states, strict=True):
-            plant.reset(*state)
+        if len(initial_states) != copies:
+            raise InvalidParameter(f"{len(initial_states)} initial states for {copies} copies")
         n_state = self._n_state = len(initial_states[0][0])
         self._flat = slice(0, n)
         size = self.steps + 1
@@ -209,8 +216,8 @@ class BatchEpisode:
         by_layout: dict[tuple, list[int]] = {}
         for i, plant in enumerate(plants):
             by_layout.setdefault(layout(plant.model), []).append(i)
-        self._parts = [_Physics([plants[i] for i in rows], np.array(rows), nthread, whole_data or PERSISTENT)
-                       for rows in by_layout.values()]
+        self._parts = [_Physics([plants[i] for i in rows], np.array(rows), [initial_states[i] for i in rows],
+                                nthread, whole_data or PERSISTENT) for rows in by_layout.values()]
         if len(self._parts) == 1:
             self._qpos, self._qvel = self._parts[0].qpos, self._parts[0].qvel
         else:  # every copy's state gathered here at each instant
@@ -521,10 +528,13 @@ class BatchEpisode:
         )
 
     def sync_plants(self) -> None:
-        """Copy every copy's final state back into its plant's ``MjData`` (with ``whole_data``
-        the whole data, derived fields as a single run leaves them; else the state)."""
+        """Give every copy's final state to its plant's ``MjData`` (with ``whole_data`` the
+        whole data, derived fields as a single run leaves them; else the state): now where the
+        plant has its data, else when the plant first makes it
+        (:meth:`~flatloops.plants.base.MujocoPlant.hold_state_elsewhere`)."""
         for i, plant in enumerate(self.plants):
-            self._parts[self._part_of[i]].batch.get_data(int(self._local[i]), plant.data)
+            batch = self._parts[self._part_of[i]].batch
+            plant.hold_state_elsewhere(partial(batch.get_data, int(self._local[i])))
 
 
 def simulate_batch(plants: list[MujocoPlant], controllers: list, references: list[Reference], t: np.ndarray,
