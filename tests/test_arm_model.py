@@ -202,3 +202,27 @@ def test_plants_built_from_a_parsed_spec_are_the_models_of_a_fresh_parse(system,
     fresh = [saved(serial.build_model(spec, **o)) for o in options]
     assert cached == fresh
     assert cached[0] == cached[3] != cached[1] != cached[2]
+
+
+@pytest.mark.parametrize("system", ["arm", "flexarm", "ur5", "panda"])
+def test_a_model_with_a_payload_is_the_compiled_model_byte_for_byte(system):
+    """build_model's payload models (a copy of a template, its payload set, MuJoCo's constants
+    and mass statistics recomputed) are the compiler's bytes at random masses over five decades,
+    with and without scaled inertias; the planar arms take the copy, the UR5 and the Panda
+    (whose URDF compiler fuses the payload into the last link) compile every time."""
+    from flatloops.plants import serial
+    from flatloops.systems import SYSTEMS
+
+    with SYSTEMS.get(system).plant() as plant:
+        spec = plant.spec
+    copies = serial._payload_template(spec, None) is not None
+    assert copies == (system in ("arm", "flexarm"))
+    rng = np.random.default_rng(11)
+    for trial in range(12):
+        mass = float(10 ** rng.uniform(-4, 1))
+        scale = None if trial % 2 else rng.uniform(0.5, 1.5, len(spec.joints))
+        got, want = serial.build_model(spec, mass, scale), serial.compile_model(spec, mass, scale)
+        assert serial.saved_bytes(got) == serial.saved_bytes(want), (system, mass, scale)
+    bare, first, second = (serial.build_model(spec, mass) for mass in (0.0, 0.2, 0.4))
+    total = [mujoco.mj_getTotalmass(m) - mujoco.mj_getTotalmass(bare) for m in (first, second)]
+    assert total == pytest.approx([0.2, 0.4], rel=1e-12)  # copies, not one model edited twice
