@@ -286,7 +286,8 @@ def _batched_physics(system, duration: float, repeat: int) -> float:
     constraints cost more than the motion the suite measures)."""
     import mujoco.batch
 
-    from flatloops.runner.batch import PERSISTENT, STATE_FIELDS, shared_models
+    from flatloops.runner.batch import PERSISTENT, STATE_FIELDS
+    from flatloops.runner.batch_models import batch_models
 
     runs = _run_batch(_batch_cases(system, duration), 1)
     inputs = np.stack([r.u for r in runs], axis=1)  # (steps + 1, copies, n)
@@ -296,8 +297,9 @@ def _batched_physics(system, duration: float, repeat: int) -> float:
         substeps = {p.set_timestep_for(1.0 / RATE) for p in plants}.pop()
         for s in started:
             s.case.plant.reset(*s.case.trajectory.initial_state())
-        batch = mujoco.batch.Batch(plants[0].model, BATCH_COPIES, nthread=1, persistent=PERSISTENT)
-        batch.set_models(shared_models([p.model for p in plants]))
+        models = batch_models([p.model for p in plants])
+        batch = mujoco.batch.Batch(models.base, BATCH_COPIES, nthread=1, persistent=PERSISTENT)
+        models.load(batch)
         views = {f: batch.bind(f) for f in STATE_FIELDS}
         initial = {f: np.array([getattr(p.data, f) for p in plants]) for f in STATE_FIELDS}
         ctrl, act = batch.bind("ctrl"), plants[0].actuator_index

@@ -486,7 +486,7 @@ def test_a_model_that_can_collide_or_is_limited_keeps_its_constraint_stage():
 
 
 def test_copies_on_equal_models_share_one_and_only_those():
-    from flatloops.runner.batch import shared_models
+    from flatloops.runner.batch_models import shared_models
 
     plants = [_start("auv", "flatness", scenario, 3).case.plant for scenario in
               ("nominal", "noise", "mismatch", "nominal", "saturation")]
@@ -499,3 +499,90 @@ def test_copies_on_equal_models_share_one_and_only_those():
     finally:
         for p in plants:
             p.close()
+
+
+def _step_on(models_plan, models, states, controls):
+    """qpos, qvel of copies on ``models`` stepped with ``controls`` (steps, copies, nu) in a
+    batch loaded from ``models_plan`` (a BatchModels) or, for None, with a model per copy."""
+    import mujoco.batch
+
+    from flatloops.runner.batch_models import BatchModels
+
+    plan = models_plan or BatchModels(models[0], list(models))
+    batch = mujoco.batch.Batch(plan.base, len(models), nthread=1, persistent=False)
+    plan.load(batch)
+    qpos, qvel, ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
+    for i, (q, v) in enumerate(states):
+        qpos[i], qvel[i] = q, v
+    batch.forward()
+    for u in controls:
+        ctrl[:] = u
+        batch.step()
+    return qpos.copy(), qvel.copy()
+
+
+@pytest.mark.parametrize(("system", "options", "kind"), [
+    ("arm", [{"payload_mass": m} for m in (0.05, 0.2, 0.2, 0.45)], "expanded"),
+    ("flexarm", [{"stiffness_scale": s} for s in (0.5, 1.0, 2.0)], "expanded"),
+    ("arm", [{"ctrl_limits": c} for c in (None, 5.0, 9.0)], "expanded"),
+    ("auv", [{}, *[{"params": p} for p in ("mismatch",)]], "expanded"),
+    ("ur5", [{"payload_mass": m} for m in (0.1, 0.3)], "per copy"),
+    ("arm", [{}, {}, {}], "one"),
+])
+def test_a_batch_steps_copies_on_one_model_where_theirs_differ_only_in_expandable_fields(system, options,
+                                                                                         kind):
+    """batch_models: copies on equal models share one; models that differ only in fields MuJoCo
+    can expand (a payload's mass and what MuJoCo derives from it, spring stiffness, actuator
+    limits, the AUV's hydrodynamic parameters that its C callback reads from the model) run on
+    one model with those fields per copy; the UR5's payload (its statistics differ while its
+    joint limits keep the constraint stage) keeps a model per copy. Each way steps bitwise as a
+    model per copy does (random inputs, 300 steps, the AUV's C hydrodynamics in the loop)."""
+    from flatloops.runner.batch_models import batch_models
+    from flatloops.scenarios import _auv_mismatch
+
+    made = SYSTEMS.get(system)
+    plants = []
+    for o in options:
+        o = dict(o)
+        if o.get("params") == "mismatch":
+            o["params"] = _auv_mismatch()
+        plants.append(made.plant(None, **o))
+    try:
+        models = [p.model for p in plants]
+        plan = batch_models(models)
+        got = "expanded" if plan.expanded else ("per copy" if plan.models is not None else "one")
+        assert got == kind, (got, list(plan.expanded))
+        states = [(np.asarray(p.model.qpos0).copy(), np.zeros(p.model.nv)) for p in plants]
+        rng = np.random.default_rng(2)
+        controls = rng.normal(size=(300, len(plants), models[0].nu)) * 3
+        want = _step_on(None, models, states, controls)
+        have = _step_on(plan, models, states, controls)
+        assert all(np.array_equal(a, b) for a, b in zip(have, want, strict=True))
+        assert np.all(np.isfinite(want[0])) and not np.array_equal(want[0][0], states[0][0])  # it moved
+    finally:
+        for p in plants:
+            p.close()
+
+
+def test_models_that_differ_beyond_expandable_fields_keep_a_model_each():
+    """A difference no expandable field carries (a body's name) leaves each copy its model; so
+    does a mass, whose statistics (stat.meanmass, not expandable) the constraint solver may read,
+    unless the constraint stage is off."""
+    import mujoco
+
+    from flatloops.runner.batch_models import batch_models
+
+    xml = """<mujoco><worldbody><body name="{name}"><joint name="j" type="hinge"/>
+             <geom size=".1" mass="{mass}"/></body></worldbody>
+             <actuator><motor joint="j"/></actuator></mujoco>"""
+    named = [mujoco.MjModel.from_xml_string(xml.format(name=n, mass=1)) for n in ("a", "b")]
+    plan = batch_models(named)
+    assert plan.models is not None and not plan.expanded
+    massed = [mujoco.MjModel.from_xml_string(xml.format(name="a", mass=m)) for m in (1, 2)]
+    plan = batch_models(massed)
+    assert plan.models is not None and not plan.expanded  # the constraint stage runs
+    for m in massed:
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    plan = batch_models(massed)
+    assert plan.models is None and "body_mass" in plan.expanded
+    assert plan.expanded["body_mass"][:, 1].tolist() == [1.0, 2.0]

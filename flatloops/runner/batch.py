@@ -11,8 +11,9 @@ Copy i's :class:`~flatloops.runner.sim.Run` is **bitwise equal** to the one
 - the physics: each copy is its row of integration state in the batch (loaded into one
   ``MjData`` per thread for its step and saved back, :data:`PERSISTENT`; MuJoCo's batch is
   bit-identical to a loop over one ``MjData`` per copy) on its plant's own ``MjModel``
-  (``Batch.set_models``; copies whose models are bitwise equal share one,
-  :func:`shared_models`), started from the state the plant's ``reset`` gives, so that
+  (copies whose models are bitwise equal share one; models that differ only in fields MuJoCo
+  can give per copy are one model with those fields expanded: :mod:`flatloops.runner.batch_models`),
+  started from the state the plant's ``reset`` gives, so that
   MuJoCo's ``mj_step`` sees the same inputs as in a single run;
 - the loop: measurement (:meth:`~flatloops.plants.base.MujocoPlant.measure_rows`), noise, delay,
   input bias, the held disturbance, the divergence checks and the records are the
@@ -47,6 +48,7 @@ from flatloops.controllers.vectorised import ColumnsMismatch, LoopedBatch
 from flatloops.errors import ControllerFailure, Divergence, InvalidParameter, RunFailure
 from flatloops.plants import callbacks
 from flatloops.plants.base import MujocoPlant
+from flatloops.runner.batch_models import batch_models
 from flatloops.runner.episode_kernel import episode_kernel
 from flatloops.runner.sim import RUNAWAY, Noise, Run, _why
 from flatloops.trajectories.base import Reference
@@ -91,21 +93,6 @@ def layout(model: mujoco.MjModel) -> tuple:
     return tuple(getattr(model, name, 0) for name in names)
 
 
-def shared_models(models: list[mujoco.MjModel]) -> list[mujoco.MjModel]:
-    """``models`` for ``Batch.set_models`` with each model that is bitwise equal to an earlier
-    one (the same ``mj_saveModel`` bytes: every option, array and custom field) replaced by that
-    one: equal models step alike, and fewer distinct models leave more of the cache to the
-    data and the law (the suite's 56 flatness copies of five scenarios, 40 of them on equal
-    models: 5-18 % less per copy-step on the arm and the AUV)."""
-    first: dict[bytes, mujoco.MjModel] = {}
-    out = []
-    for model in models:
-        blob = np.empty(mujoco.mj_sizeModel(model), np.uint8)
-        mujoco.mj_saveModel(model, None, blob)
-        out.append(first.setdefault(blob.tobytes(), model))
-    return out
-
-
 def _index(rows: np.ndarray):
     """``rows`` (sorted copy numbers) as an index: a slice where they are contiguous (basic
     indexing: views, no gather), else the array."""
@@ -121,9 +108,10 @@ class _Physics:
     def __init__(self, plants: list[MujocoPlant], rows: np.ndarray, states, nthread: int, persistent: bool):
         self.rows = rows  #: the copies it steps, sorted
         self.index = _index(rows)  #: the same, as an index into the copies axis
-        model = plants[0].model
+        models = batch_models([p.model for p in plants])  # shared, expanded or per copy
+        model = models.base
         self.batch = mujoco.batch.Batch(model, len(rows), nthread=nthread, persistent=persistent)
-        self.batch.set_models(shared_models([p.model for p in plants]))
+        models.load(self.batch)
         views = {f: self.batch.bind(f) for f in STATE_FIELDS}
         # each plant reset as a single run resets it, in its own data where the batch keeps
         # whole datas, else in one scratch data of this layout (no MjData made per plant)
