@@ -26,7 +26,8 @@ import numpy as np
 from flatloops.plants import callbacks
 from flatloops.plants.base import MAX_PHYSICS_DT, MujocoPlant
 
-PAYLOAD_RADIUS = 0.03  # [m]
+#: the radius of the payload's solid sphere [m]
+PAYLOAD_RADIUS = 0.03
 
 
 @dataclass(frozen=True)
@@ -61,7 +62,7 @@ def build_model(spec: SerialArmSpec, payload_mass: float = 0.0, inertia_scale=No
     """``spec`` with motors (named after the joints), a payload at the tool point and scaled
     link inertias; physics RK4 at 1 ms as for every plant.
 
-    With a payload, where the spec allows it (:func:`_payload_template`), the model is a copy
+    With a payload, where the spec allows it (``_payload_template``), the model is a copy
     of one compiled with a payload, its payload's mass and inertia set and MuJoCo's derived
     constants recomputed (:func:`with_payload`): the bytes of compiling it (tested over masses
     and scales) in half the time, for a sweep whose every run has a payload of its own (the
@@ -75,7 +76,7 @@ def build_model(spec: SerialArmSpec, payload_mass: float = 0.0, inertia_scale=No
 
 
 @dataclass(frozen=True)
-class PayloadTemplate:
+class _PayloadTemplate:
     """A compiled model with a payload, the scratch data its copies' constants are computed in
     (one per template, used under ``lock``) and the payload's body id."""
 
@@ -90,7 +91,7 @@ TEMPLATE_MASSES = (1.0, 0.37)
 
 
 @functools.lru_cache(maxsize=16)
-def _payload_template(spec: SerialArmSpec, inertia_scale: tuple | None) -> PayloadTemplate | None:
+def _payload_template(spec: SerialArmSpec, inertia_scale: tuple | None) -> _PayloadTemplate | None:
     """The template of ``spec``'s models with a payload, or None where a copy does not give the
     compiler's bytes (the UR5 and the Panda: MuJoCo fuses their URDF's static payload body into
     the last link, whose inertia then depends on it; they compile every time). Checked once per
@@ -98,13 +99,13 @@ def _payload_template(spec: SerialArmSpec, inertia_scale: tuple | None) -> Paylo
     scale = None if inertia_scale is None else np.array(inertia_scale)
     model = compile_model(spec, TEMPLATE_MASSES[0], scale)
     body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "payload")
-    template = PayloadTemplate(model, mujoco.MjData(model), body, threading.Lock())
+    template = _PayloadTemplate(model, mujoco.MjData(model), body, threading.Lock())
     probe = TEMPLATE_MASSES[1]
     return template if saved_bytes(with_payload(template, probe)) == saved_bytes(
         compile_model(spec, probe, scale)) else None
 
 
-def with_payload(template: PayloadTemplate, payload_mass: float) -> mujoco.MjModel:
+def with_payload(template: _PayloadTemplate, payload_mass: float) -> mujoco.MjModel:
     """A copy of ``template``'s model with a payload of ``payload_mass`` [kg] (the mass and
     the inertia of a solid sphere of :data:`PAYLOAD_RADIUS`) and the derived constants as the
     compiler computes them: ``mj_setConst`` (subtree masses, inverse weights, ``dof_M0``,
