@@ -586,3 +586,77 @@ def test_models_that_differ_beyond_expandable_fields_keep_a_model_each():
     plan = batch_models(massed)
     assert plan.models is None and "body_mass" in plan.expanded
     assert plan.expanded["body_mass"][:, 1].tolist() == [1.0, 2.0]
+
+
+@pytest.mark.parametrize("system", ["arm", "ur5", "panda"])
+def test_the_flatness_rows_step_is_bitwise_its_columns_step(system):
+    """``ColumnBatch.rows_step`` (flatness on a manipulator: the two-stage loops on the
+    episode's rows, then Pinocchio's RNEA) gives the columns step's input, x46* and V bit for bit
+    on random states, references and per-copy gains over nine decades (NaN and inf too); a
+    subclass of the law, and a law with state, get none."""
+    from flatloops.controllers.integral import IntegralSuccessiveLoops
+
+    rng = np.random.default_rng(3)
+    for copies in (1, 7, 64):
+        started = [start_case(system, 1 + i % 8, 0.1, k1=float(rng.uniform(1, 9))) for i in range(copies)]
+        for s in started:
+            s.case.plant.close()
+        batch = ColumnBatch([s.law for s in started])
+        rows_step = batch.rows_step()
+        assert rows_step is not None
+        n = started[0].law.model.n
+        for trial in range(4):
+            scale = 10.0 ** rng.uniform(-3, 6)
+            x13, x46, p, v, a = (rng.normal(size=(copies, n)) * scale for _ in range(5))
+            if trial == 0:
+                x13[0, 1], x46[-1, 0], v[0, 2] = np.nan, np.inf, -np.inf
+            with np.errstate(invalid="ignore", over="ignore"):
+                want = batch.step(0.0, x13, x46, Reference(p, v, a))
+                u, star, lyapunov = rows_step(x13, x46, p, v, a)
+            for name, got, expected in (("u", u, want.u), ("x46*", star, want.x46_star),
+                                        ("V", lyapunov, want.lyapunov)):
+                assert got.shape == expected.shape and np.array_equal(got, expected, equal_nan=True), \
+                    (system, copies, trial, name)
+    integral = [start_case(system, 3, 0.1, controller="flatness-i") for _ in range(2)]
+    for s in integral:
+        s.case.plant.close()
+    assert isinstance(integral[0].law, IntegralSuccessiveLoops)
+    assert ColumnBatch([s.law for s in integral]).rows_step() is None
+
+
+def test_a_batch_takes_the_rows_step_and_leaves_it_where_it_raises(monkeypatch):
+    """A plain batch of flatness arm copies steps through the rows step (and is the single
+    runs); a rows step that raises from an instant on hands that instant and the rest to the
+    columns loop, with the same runs."""
+    from flatloops.models import PinocchioArm
+
+    def started():
+        return [_start("arm", "flatness", "nominal", tr) for tr in (1, 2, 3, 4)]
+
+    calls = {"rows": 0}
+    real = PinocchioArm.rows_loops
+
+    def counted(self, *args):
+        calls["rows"] += 1
+        return real(self, *args)
+
+    monkeypatch.setattr(PinocchioArm, "rows_loops", counted)
+    counts: dict = {}
+    runs = _batched(started(), counts)
+    steps = len(runs[0].t)
+    assert calls["rows"] == steps + 1 and counts["vectorised"] == steps  # one probe, then each instant
+    for tr, run, alone in zip((1, 2, 3, 4), runs, started(), strict=True):
+        _assert_same_run(run, _single(alone), f"trajectory {tr}")
+
+    def raises_late(self, x13, x46, *args):
+        if calls["rows"] > 300:
+            raise RuntimeError("rows step fails")
+        return counted(self, x13, x46, *args)
+
+    calls["rows"] = 0
+    monkeypatch.setattr(PinocchioArm, "rows_loops", raises_late)
+    counts = {}
+    runs = _batched(started(), counts)
+    assert [r.status for r in runs] == ["ok"] * 4 and counts["vectorised"] == steps
+    for tr, run, alone in zip((1, 2, 3, 4), runs, started(), strict=True):
+        _assert_same_run(run, _single(alone), f"trajectory {tr} after the fallback")

@@ -59,3 +59,18 @@ class SuccessiveLoops(Controller):
         u, virtual, _, v = successive_loops(self.model, self.stage_gains, x13, x46, ref)
         star = virtual[0]  # the jet of x46*
         return _output(ControlOutput, (u, star[0], star[1], v, None, None))
+
+    def rows_step(self):
+        """For the columns prototype of a batch (:class:`~flatloops.controllers.vectorised.ColumnBatch`,
+        its stage gains stacked per copy): ``step(x13, x46, p, v, a) -> (u, x46*, V)`` on rows
+        (copies, n), bitwise this step's, where the model has such a form
+        (:meth:`flatloops.models.PinocchioArm.rows_loops`); None otherwise, and for any subclass
+        (their steps are their own)."""
+        hook = getattr(self.model, "rows_loops", None)
+        gains = self.stage_gains
+        if type(self) is not SuccessiveLoops or hook is None or np.ndim(gains[0]) != 3:
+            return None
+        rows = tuple(np.ascontiguousarray(g.T) for g in (gains[0][0], gains[0][1], gains[1][0]))
+        if hook(*(np.zeros_like(rows[0]),) * 5, rows) is None:
+            return None
+        return lambda x13, x46, p, v, a: hook(x13, x46, p, v, a, rows)

@@ -168,6 +168,15 @@ class ColumnBatch:
         return ControlOutput(u.T, None if star is None else star.T, None if star_dot is None else star_dot.T,
                              v, estimates)
 
+    def rows_step(self):
+        """The prototype's step on the episode's rows, ``(x13, x46, p, v, a) -> (u, x46*, V)``
+        (a stateless law whose model gives one: ``flatness`` on the manipulators), or None:
+        a batch then calls it while every copy runs plainly, skipping the columns round trip."""
+        if self.controllers[0].column_state:
+            return None
+        make = getattr(self.proto, "rows_step", None)
+        return None if make is None else make()
+
     def sync(self) -> None:
         """Write the stacked state back into each copy's own controller."""
         for path in self.controllers[0].column_state:

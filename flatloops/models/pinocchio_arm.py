@@ -54,6 +54,35 @@ class PinocchioArm(TriangularModel):
         self.n = self.pin_model.nv
         self.stage1 = Identity(self.n)
 
+    def rows_loops(self, x13, x46, p, v, a, gains):
+        """The two-stage successive loops of many copies given as rows (copies, n): ``(u,
+        x46*, V)`` (rows, rows, one V per copy), each value bitwise what
+        :func:`~flatloops.method.loops.successive_loops` gives for the same copies as columns
+        (the same IEEE operations on the same numbers; stage 1 is the identity), in a dozen
+        array operations. ``gains``: :math:`K_1` of the value and of the rate, :math:`K_2`, as
+        rows. None where a subclass redefines a stage (its loops are its own)."""
+        if not self._stages_as_defined():
+            return None
+        k1, k1_rate, k2 = gains
+        z1 = x13 - p  # stage 1: z = states[0] - alpha[:2]; rate = alpha[1:3] - K1 z
+        star = v - k1 * z1
+        star_dot = a - k1_rate * (x46 - v)
+        z2 = x46 - star  # stage 2: z = x46 - x46*; rate = x46*' - K2 z; u = RNEA(rate)
+        rate = star_dot - k2 * z2
+        copies, n = x13.shape
+        u = pin.rneaInParallel(1, self._pool(), x13.T, x46.T, rate.T).reshape(n, copies).T
+        return u, star, 0.5 * (np.vecdot(z1, z1) + np.vecdot(z2, z2))
+
+    def _stages_as_defined(self) -> bool:
+        """Whether the stages are this class's own (a subclass that redefines one, or its
+        stage 1, is not given the rows form; one that redefines ``input_for`` is not either,
+        since the rows form calls Pinocchio's RNEA itself)."""
+        cls = type(self)
+        return (isinstance(self.stage1, Identity) and cls.stage_states is TriangularModel.stage_states
+                and cls.stage_inverse is TriangularModel.stage_inverse
+                and cls.coupling_transpose is TriangularModel.coupling_transpose
+                and cls.input_for is PinocchioArm.input_for)
+
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """:math:`M(q)` [kg m^2], symmetric."""
         m = pin.crba(self.pin_model, self.pin_data, q)

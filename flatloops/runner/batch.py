@@ -263,6 +263,14 @@ class BatchEpisode:
         self._seen = x46
         return self.t[k], x13, x46, ref
 
+    def plain(self) -> bool:
+        """Whether every instant can take :func:`_run_plain`'s path: the C bookkeeping, one
+        physics batch, no noise, delay, input bias, disturbance or kept states, three
+        reference fields (a two-stage chain)."""
+        return (self._kernel is not None and len(self._parts) == 1 and self._n13 is None and not self._delay
+                and not self._biased_any and not self._disturbed and not self.keep_states
+                and len(self._ref_fields) == 3)
+
     def _rows(self):
         """The active copies as an index: a slice while every copy runs (cheaper), else an array."""
         return slice(None) if len(self.active) == self.copies else self.active
@@ -544,7 +552,15 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
     law = _vectorised(controllers, episode.active, keep_states)
     log = episode.compute
     try:
-        while True:
+        rows_step = getattr(law, "rows_step", None) if episode.plain() else None
+        rows_step = None if rows_step is None else rows_step()
+        going = True
+        if rows_step is not None:
+            going = _run_plain(episode, rows_step, counts)
+            if going and len(episode.active) != copies:  # copies ended: the rest, as below
+                _sync(law)
+                law = _vectorised(controllers, episode.active, keep_states)
+        while going:
             active = episode.active
             t_k, x13, x46, ref = episode.observe()
             ended: dict[int, RunFailure] = {}
@@ -586,6 +602,38 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
         _sync(law)
     episode.sync_plants()
     return [episode.run(i) for i in range(copies)]
+
+
+def _run_plain(episode: BatchEpisode, rows_step, counts: dict | None) -> bool:
+    """The instants of ``episode`` while every copy runs, through a law's step on rows
+    (``rows_step(x13, x46, p, v, a) -> (u, x46*, V)``, bitwise its columns step): the
+    measurement, the law and :meth:`BatchEpisode.apply`, without the columns round trip and the
+    loop's general cases (the Python of an instant of 64 arm copies, about a seventh less).
+    Returns at the first instant it cannot take (the law raised, or copies ended), for
+    :func:`simulate_batch`'s loop to go on from there; False when the episode is over."""
+    log, fields, copies = episode.compute, episode._ref_fields, episode.copies
+    measure, qpos, qvel = episode._measure, episode._qpos, episode._qvel
+    rows = None if episode._ref_in_order else episode._ref_of
+    wall, cpu = time.perf_counter, time.thread_time
+    while True:
+        k, active = episode.k, episode.active
+        x13, x46 = measure(qpos, qvel)
+        p, v, a = (f[k] if rows is None else f[k].take(rows, axis=0) for f in fields)
+        w0 = wall()
+        c0 = cpu()
+        try:
+            u, star, lyapunov = rows_step(x13, x46, p, v, a)
+        except Exception:
+            return True  # the loop takes this instant again and finds the copy that raised
+        c1 = cpu()
+        log.share(k, active, (wall() - w0) / copies, (c1 - c0) / copies)
+        if counts is not None:
+            counts["vectorised"] = counts.get("vectorised", 0) + 1
+        episode._true, episode._seen, episode._p = (x13, x46), x46, p  # what apply reads (observe)
+        if not episode.apply(ControlOutput(u, star, None, lyapunov, None)):
+            return False
+        if len(episode.active) != copies:
+            return True
 
 
 def _columns_bug(controller, exc: Exception, t: float) -> ColumnsMismatch:
