@@ -264,7 +264,7 @@ class BatchEpisode:
         return self.t[k], x13, x46, ref
 
     def plain(self) -> bool:
-        """Whether every instant can take :func:`_run_plain`'s path: the C bookkeeping, one
+        """Whether every instant can take the plain path of :func:`simulate_batch`: the C bookkeeping, one
         physics batch, no noise, delay, input bias, disturbance or kept states, three
         reference fields (a two-stage chain)."""
         return (self._kernel is not None and len(self._parts) == 1 and self._n13 is None and not self._delay
