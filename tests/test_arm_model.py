@@ -215,6 +215,8 @@ def test_a_model_with_a_payload_is_the_compiled_model_byte_for_byte(system):
 
     with SYSTEMS.get(system).plant() as plant:
         spec = plant.spec
+    from flatloops.plants.base import saved_bytes
+
     copies = serial._payload_template(spec, None) is not None
     assert copies == (system in ("arm", "flexarm"))
     rng = np.random.default_rng(11)
@@ -222,7 +224,7 @@ def test_a_model_with_a_payload_is_the_compiled_model_byte_for_byte(system):
         mass = float(10 ** rng.uniform(-4, 1))
         scale = None if trial % 2 else rng.uniform(0.5, 1.5, len(spec.joints))
         got, want = serial.build_model(spec, mass, scale), serial.compile_model(spec, mass, scale)
-        assert serial.saved_bytes(got) == serial.saved_bytes(want), (system, mass, scale)
+        assert saved_bytes(got) == saved_bytes(want), (system, mass, scale)
     bare, first, second = (serial.build_model(spec, mass) for mass in (0.0, 0.2, 0.4))
     total = [mujoco.mj_getTotalmass(m) - mujoco.mj_getTotalmass(bare) for m in (first, second)]
     assert total == pytest.approx([0.2, 0.4], rel=1e-12)  # copies, not one model edited twice

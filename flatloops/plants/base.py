@@ -63,6 +63,14 @@ def constraint_free(model: mujoco.MjModel) -> bool:
     return not (contacts or limited or friction or model.neq or model.nflex)
 
 
+def saved_bytes(model: mujoco.MjModel) -> bytes:
+    """``model`` as ``mj_saveModel`` writes it: equal bytes, equal models (every option, array
+    and custom field)."""
+    blob = np.empty(mujoco.mj_sizeModel(model), np.uint8)
+    mujoco.mj_saveModel(model, None, blob)
+    return blob.tobytes()
+
+
 class MujocoPlant:
     """A MuJoCo model whose actuators take the control input directly.
 

@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from flatloops.plants import callbacks
-from flatloops.plants.base import MAX_PHYSICS_DT, MujocoPlant
+from flatloops.plants.base import MAX_PHYSICS_DT, MujocoPlant, saved_bytes
 
 #: the radius of the payload's solid sphere [m]
 PAYLOAD_RADIUS = 0.03
@@ -128,13 +128,6 @@ def with_payload(template: _PayloadTemplate, payload_mass: float) -> mujoco.MjMo
         mean_inertia += value
     model.stat.meaninertia = mean_inertia / model.nv
     return model
-
-
-def saved_bytes(model: mujoco.MjModel) -> bytes:
-    """``model`` as ``mj_saveModel`` writes it: equal bytes, equal models."""
-    blob = np.empty(mujoco.mj_sizeModel(model), np.uint8)
-    mujoco.mj_saveModel(model, None, blob)
-    return blob.tobytes()
 
 
 def _payload_inertia(payload_mass: float) -> list[float]:

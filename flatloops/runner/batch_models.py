@@ -29,21 +29,15 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-
-def saved_bytes(model: mujoco.MjModel) -> bytes:
-    """``model`` as ``mj_saveModel`` writes it: equal bytes, equal models (every option, array
-    and custom field)."""
-    blob = np.empty(mujoco.mj_sizeModel(model), np.uint8)
-    mujoco.mj_saveModel(model, None, blob)
-    return blob.tobytes()
+from flatloops.plants.base import saved_bytes
 
 
 def shared_models(models: list[mujoco.MjModel]) -> list[mujoco.MjModel]:
     """``models`` for ``Batch.set_models`` with each model that is bitwise equal to an earlier
-    one (:func:`saved_bytes`) replaced by that one: equal models step alike, and fewer distinct
-    models leave more of the cache to the data and the law (the suite's 56 flatness copies of
-    five scenarios, 40 of them on equal models: 5-18 % less per copy-step on the arm and the
-    AUV)."""
+    one (:func:`~flatloops.plants.base.saved_bytes`) replaced by that one: equal models step
+    alike, and fewer distinct models leave more of the cache to the data and the law (the
+    suite's 56 flatness copies of five scenarios, 40 of them on equal models: 5-18 % less per
+    copy-step on the arm and the AUV)."""
     first: dict[bytes, mujoco.MjModel] = {}
     return [first.setdefault(saved_bytes(m), m) for m in models]
 
