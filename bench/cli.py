@@ -15,6 +15,7 @@ import uuid
 from pathlib import Path
 
 from bench import options
+from bench.exit_codes import EXIT_BAD_INPUT, EXIT_CHECK_FAILED, EXIT_INTERRUPTED, EXIT_RUN_FAILED
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.controllers.loading import entry_point_controllers
 from flatloops.errors import FlatloopsError, InvalidParameter
@@ -31,7 +32,6 @@ from flatloops.util.compute_time import summary as compute_summary
 from flatloops.util.interrupts import deferred_interrupt
 from flatloops.util.io import file_stem
 
-EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 1, 2, 3, 130
 SUITE_SYSTEMS = ("arm", "auv")  #: the suite's default systems (the leaderboard of docs/leaderboards.md)
 
 
@@ -50,6 +50,16 @@ class _Parser(argparse.ArgumentParser):
 
 
 
+
+
+def _add_timeout(p: argparse.ArgumentParser) -> None:
+    """A suite's, sweep's or tune's ``--timeout``."""
+    from bench.executors import DEFAULT_TIMEOUT
+
+    p.add_argument("--timeout", type=options.positive("--timeout", "[s]"), default=DEFAULT_TIMEOUT,
+                   metavar="S",
+                   help=f"wall seconds per run (default: {DEFAULT_TIMEOUT:g}): a run past it gets the "
+                        "status timeout; one that kills its process the status crashed; the others go on")
 
 
 def _add_run_options(p: argparse.ArgumentParser, system: System) -> None:
@@ -108,6 +118,10 @@ def _add_run_options(p: argparse.ArgumentParser, system: System) -> None:
                    help="give backstepping K1, K2 as they are instead of matching its poles")
     p.add_argument("--debug", action="store_true",
                    help="print the full traceback of a controller's error (as FLATLOOPS_DEBUG=1 does)")
+    p.add_argument("--timeout", type=options.positive("--timeout", "[s]"), default=None, metavar="S",
+                   help="wall seconds the run may take (default: no limit): past it the run ends with "
+                        "the status timeout, keeping what ran until then, even if the controller never "
+                        "returns from its step")
     p.add_argument("--param", type=options.parameter_list, default={}, metavar="NAME=V,...",
                    help="the controller's own parameters, e.g. boundary_layer=0.1 for smc, k0 for "
                         "flatness-i, bandwidth for flatness-dob, adaptation_gain for adaptive "
@@ -272,7 +286,7 @@ def _run(args: argparse.Namespace, system: System) -> int:
     started = time.perf_counter()
     result = run_case(system, number, duration, rate, k1, k2, spec, args.scenario,
                       args.seed, match=not args.no_match, k_more=k_more, params=args.param,
-                      physics_dt=args.physics_dt)
+                      physics_dt=args.physics_dt, timeout=args.timeout, watched=True)
     wall = time.perf_counter() - started
     rows = metrics_rows(result)
     s = result.settings()
@@ -452,6 +466,7 @@ def _build_parser() -> tuple[_Parser, Registry]:
                        help="folder for results.jsonl, leaderboard.md, recordings (default: runs/suite)")
     suite.add_argument("--resume", action="store_true", help="skip the runs already in results.jsonl")
     suite.add_argument("--record", action="store_true", help="also write a Rerun recording per run")
+    _add_timeout(suite)
     suite.add_argument("--executor", default="local", choices=("local", "ray"),
                        help="where the runs execute: local processes (default) or Ray (a local "
                             "cluster of --jobs CPUs, or --ray-address)")
@@ -500,6 +515,7 @@ def _build_parser() -> tuple[_Parser, Registry]:
     sweep.add_argument("--out", type=options.path("--out"), default=Path("runs") / "sweep", metavar="DIR",
                        help="output folder (default: runs/sweep)")
     sweep.add_argument("--resume", action="store_true", help="skip the runs already in results.jsonl")
+    _add_timeout(sweep)
     sweep.add_argument("--executor", default="local", choices=("local", "ray"),
                        help="local processes (default) or Ray")
     sweep.add_argument("--ray-address", default=None, metavar="ADDRESS",
@@ -562,6 +578,7 @@ def _build_parser() -> tuple[_Parser, Registry]:
     tune.add_argument("--resume", action="store_true", help="replay the search from the rows and go on")
     tune.add_argument("--jobs", type=options.whole("--jobs", 1), default=os.cpu_count() or 1, metavar="N",
                       help=f"parallel processes (default: {os.cpu_count() or 1})")
+    _add_timeout(tune)
     tune.add_argument("--executor", default="local", choices=("local", "ray"), help="as the suite's")
     tune.add_argument("--ray-address", default=None, metavar="ADDRESS", help="as the suite's")
     tune.add_argument("--batch-size", type=options.whole("--batch-size", 1), default=None, metavar="N",

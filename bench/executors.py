@@ -8,77 +8,48 @@ its manifest and ``--resume`` are the executors'
 common ground, so a suite started on one resumes on the other. A row is a pure function of its
 case (:func:`flatloops.runner.evaluation.run_row`), so both give the same rows.
 
+Both give each run ``timeout`` seconds of wall time (:data:`DEFAULT_TIMEOUT` unless
+``--timeout`` says otherwise), and a worker that dies or is stuck costs only the rows of the runs
+that caused it: ``local`` through :func:`flatloops.runner.pool.run_tasks`, ``ray`` the same way on
+Ray's tasks (``max_retries=0``: a deterministic crash is neither retried for ever nor taken for a
+success; the rows of a lost task are found by running its cases again one by one, each in a
+fresh worker, ``max_calls=1``). On Ray a run that is stopped from outside has no progress
+report: its row's simulated time is unknown.
+
 ``ray`` (``pip install "flatloops[ray]"``): ``ray.init(address=...)`` with ``--ray-address``
 (else ``$RAY_ADDRESS``, else a local cluster of ``--jobs`` CPUs started for the suite). Cases go
 out in batches, one task each (a few per worker: the task overhead, ~5 ms, is negligible against
-a batch's seconds); a task whose worker is lost is retried by Ray (``max_retries``), so a lost
-worker costs only its batch, and a row is written only once its batch is back. The nodes of a
-cluster need flatloops installed, as the driver has it.
+a batch's seconds), and a row is written only once its batch is back. The nodes of a cluster
+need flatloops installed, as the driver has it.
 """
 
 from __future__ import annotations
 
-import ctypes
 import logging
 import multiprocessing
 import os
-import signal
-import sys
-import threading
 import time
+from collections import deque
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 from flatloops.errors import InvalidParameter
 from flatloops.registry import Registry
 from flatloops.runner.evaluation import run_row
+from flatloops.runner.pool import GRACE, POLL, return_freed_memory, run_tasks
+from flatloops.runner.rows import lost_row
+from flatloops.runner.watch import per_run
 
-PR_SET_PDEATHSIG = 1  # linux/prctl.h
 RECORDINGS_PER_WORKER = 20
-RAY_RETRIES = 3  #: attempts Ray makes again for a batch whose worker was lost
 #: for the tests: a file path; the first batch that finds no file there makes it and kills its worker
 FAULT_ONCE = "FLATLOOPS_FAULT_KILL_ONCE"
+#: [s] a suite's, sweep's and tune's wall-time limit per run unless --timeout says otherwise: about
+#: forty times the slowest row of the committed suites (the AUV's MPC, 20 s simulated: 7.3 s on a
+#: 2-core machine), so that only a run that is truly stuck meets it
+DEFAULT_TIMEOUT = 300.0
+#: [s] more for a Ray task: a fresh Ray worker imports flatloops before its first run
+RAY_START = 30.0
 
 OnRow = Callable[[dict, dict], None]
-
-
-M_MMAP_THRESHOLD = -3  # glibc's malloc.h
-MMAP_FROM = 128 * 1024  #: [bytes] allocations from this size get their own mapping
-
-
-def _return_freed_memory() -> None:
-    """glibc: give every allocation of MMAP_FROM bytes or more its own mapping, so that a
-    batch's samples go back to the system when freed. (By default the threshold grows after the
-    first such free, later arrays come from the heap, and what they free stays in the process:
-    a worker's memory grew batch after batch, and the robots' suite peaked at 2.2 GB.)"""
-    if sys.platform.startswith("linux"):
-        try:
-            ctypes.CDLL(None).mallopt(M_MMAP_THRESHOLD, MMAP_FROM)
-        except (OSError, AttributeError):
-            pass
-
-
-def _worker_start(parent: int) -> None:
-    """In each worker: ignore Ctrl-C (the parent handles it), return freed memory, and end when
-    the parent dies, even by ``kill -9`` (Linux: the kernel's parent-death signal; elsewhere a
-    watchdog thread)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _return_freed_memory()
-    if sys.platform.startswith("linux"):
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent:  # the parent died before the signal was armed
-        os._exit(1)
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(1.0)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="flatloops-parent-watch").start()
 
 
 def each(cases: list[dict], duration, record_dir, work=run_row) -> list[dict]:
@@ -87,62 +58,39 @@ def each(cases: list[dict], duration, record_dir, work=run_row) -> list[dict]:
 
 
 def run_local(tasks: list[list[dict]], duration, record_dir, jobs: int, on_row: OnRow, address=None,
-              work=each) -> None:
-    """The tasks on a pool of ``jobs`` local processes (``work(cases, duration, record_dir)``
-    gives their rows). Ctrl-C cancels what has not started and re-raises."""
-    pool_options = {}
+              work=each, timeout: float | None = DEFAULT_TIMEOUT) -> None:
+    """The tasks on ``jobs`` local worker processes (:func:`flatloops.runner.pool.run_tasks`:
+    a run past ``timeout`` [s] of wall time, or one that kills its worker, costs only its own
+    row). Ctrl-C keeps the rows delivered so far, ends the workers at once and re-raises."""
+    options = {}
     if record_dir is not None:  # each Rerun stream leaks two threads and some memory: recycle workers
-        pool_options = {"mp_context": multiprocessing.get_context("spawn"),
-                        "max_tasks_per_child": RECORDINGS_PER_WORKER}
-    pool = ProcessPoolExecutor(jobs, initializer=_worker_start, initargs=(os.getpid(),), **pool_options)
-    pending = {}
-    try:
-        pending = {pool.submit(work, task, duration, record_dir): task for task in tasks}
-        while pending:
-            ready, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in ready:
-                task = pending.pop(future)
-                for case, row in zip(task, future.result(), strict=True):
-                    on_row(case, row)
-    except KeyboardInterrupt:
-        _stop_now(pool, pending, on_row)
-        raise
-    pool.shutdown(wait=True)
+        options = {"context": multiprocessing.get_context("spawn"), "max_tasks": RECORDINGS_PER_WORKER}
+
+    def on_rows(cases: list[dict], rows: list[dict]) -> None:
+        for case, row in zip(cases, rows, strict=True):
+            on_row(case, row)
+
+    run_tasks(tasks, run_task, (duration, record_dir, work), jobs, on_rows, timeout, **options)
 
 
-def _stop_now(pool: ProcessPoolExecutor, pending: dict, on_row: OnRow) -> None:
-    """Ctrl-C: keep the rows of every task already finished, then end the workers at once
-    (a batch that is still running has no finished run to keep; waiting for it took up to a
-    minute under load)."""
-    for future, task in list(pending.items()):
-        if future.done() and not future.cancelled() and future.exception() is None:
-            for case, row in zip(task, future.result(), strict=True):
-                on_row(case, row)
-    workers = list((getattr(pool, "_processes", None) or {}).values())
-    manager = getattr(pool, "_executor_manager_thread", None)
-    pool.shutdown(wait=False, cancel_futures=True)
-    for process in workers:
-        if process.is_alive():
-            process.kill()
-    for process in workers:
-        process.join(timeout=5)
-    if manager is not None:  # let the pool's thread close its wake-up pipe now: at exit, CPython 3.11's
-        manager.join(timeout=5)  # hook could write to it while it closes (EBADF, a traceback at Ctrl-C)
-
-
-def run_task(cases: list[dict], duration, record_dir, work=each) -> list[dict]:
-    """The rows of ``cases``, in order (one Ray task)."""
+def run_task(cases: list[dict], duration, record_dir, work=each, timeout: float | None = None) -> list[dict]:
+    """The rows of ``cases``, in order, each run with ``timeout`` [s] of wall time (a task of
+    either executor)."""
     marker = os.environ.get(FAULT_ONCE)
     if marker and not os.path.exists(marker):  # fault injection for the tests: lose this worker once
         open(marker, "w").close()
         os._exit(1)
-    _return_freed_memory()
-    return work(cases, duration, record_dir)
+    return_freed_memory()
+    with per_run(timeout):
+        return work(cases, duration, record_dir)
 
 
 def run_ray(tasks: list[list[dict]], duration, record_dir, jobs: int, on_row: OnRow, address=None,
-            work=each) -> None:
-    """The tasks on Ray, one Ray task each (module docstring)."""
+            work=each, timeout: float | None = DEFAULT_TIMEOUT) -> None:
+    """The tasks on Ray, one Ray task each, as many at once as the cluster has CPUs (module
+    docstring): Ray retries nothing; a task whose worker dies, or that passes the limits of its
+    runs, is cancelled and its cases run again one by one, each in a fresh worker of its own; a
+    case that kills that worker too, or times out alone, gets a ``crashed`` or ``timeout`` row."""
     try:
         import ray
     except ImportError:
@@ -158,21 +106,54 @@ def run_ray(tasks: list[list[dict]], duration, record_dir, jobs: int, on_row: On
             raise InvalidParameter(f"--ray-address {address!r}: cannot connect to a Ray cluster "
                                    f"({exc})") from None
     try:
-        remote = ray.remote(max_retries=RAY_RETRIES)(run_task)
-        pending = {remote.remote(task, duration, record_dir, work): task for task in tasks}
-        try:
-            while pending:
-                ready, _ = ray.wait(list(pending), num_returns=1)
-                batch = pending.pop(ready[0])
-                for case, row in zip(batch, ray.get(ready[0]), strict=True):
-                    on_row(case, row)
-        except KeyboardInterrupt:
-            for ref in pending:
-                ray.cancel(ref, force=True)
-            raise
+        _ray_tasks(ray, tasks, (duration, record_dir, work, timeout), on_row, timeout,
+                   max(1, int(ray.cluster_resources().get("CPU", jobs))))
     finally:
         if started:
             ray.shutdown()
+
+
+def _ray_tasks(ray, tasks, args: tuple, on_row: OnRow, timeout: float | None, slots: int) -> None:
+    together = ray.remote(max_retries=0)(run_task)
+    alone = ray.remote(max_retries=0, max_calls=1)(run_task)  # a fresh worker, for this case only
+    queue = deque((task, False) for task in tasks)
+    pending: dict = {}  # ref -> (cases, alone, submitted)
+
+    def lost(cases: list[dict], isolated: bool, how: str, begun: float) -> None:
+        if len(cases) == 1 and (how == "timeout" or isolated):
+            on_row(cases[0], lost_row(cases[0], how, None, time.perf_counter() - begun, timeout))
+        else:
+            queue.extendleft(([case], True) for case in reversed(cases))
+
+    try:
+        while queue or pending:
+            while queue and len(pending) < slots:
+                cases, isolated = queue.popleft()
+                ref = (alone if isolated else together).remote(cases, *args)
+                pending[ref] = (cases, isolated, time.perf_counter())
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=POLL)
+            for ref in ready:
+                cases, isolated, begun = pending.pop(ref)
+                try:
+                    rows = ray.get(ref)
+                except ray.exceptions.RayTaskError as exc:  # our own code raised: not a controller's row
+                    cause = getattr(exc, "cause", None)
+                    raise (cause if isinstance(cause, Exception) else exc) from None
+                except ray.exceptions.RayError:  # the worker died (exit, signal, out of memory)
+                    lost(cases, isolated, "crashed", begun)
+                    continue
+                for case, row in zip(cases, rows, strict=True):
+                    on_row(case, row)
+            now = time.perf_counter()
+            for ref, (cases, isolated, begun) in list(pending.items()):
+                if timeout is not None and now - begun > len(cases) * (timeout + GRACE) + GRACE + RAY_START:
+                    ray.cancel(ref, force=True)  # ends its worker
+                    del pending[ref]
+                    lost(cases, isolated, "timeout", begun)
+    except KeyboardInterrupt:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
 
 
 EXECUTORS: Registry[str, Callable] = Registry("executor")

@@ -21,7 +21,8 @@ import sys
 from functools import partial
 from pathlib import Path
 
-from bench.executors import EXECUTORS, each
+from bench.executors import DEFAULT_TIMEOUT, EXECUTORS, each
+from bench.exit_codes import EXIT_RUN_FAILED
 from bench.leaderboard import compute_table, leaderboard, ratio_table
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.controllers.loading import check_parameters
@@ -132,7 +133,7 @@ def run_suite(args: argparse.Namespace) -> int:
     board = out / LEADERBOARD
     write_text(board, board_text(rows, specs, args.param))
     print(f"results: {out / RESULTS}\nleaderboard: {board}")
-    return 0
+    return exit_code(rows)
 
 
 def board_text(rows: list[dict], specs=(), params: dict | None = None) -> str:
@@ -198,7 +199,8 @@ def execute(out: Path, cases: list[dict], settings: dict, args: argparse.Namespa
     with RowWriter(results) as sink:
         try:
             EXECUTORS.get(args.executor)(tasks, args.duration, record_dir, args.jobs, on_row,
-                                         getattr(args, "ray_address", None), task_work)
+                                         getattr(args, "ray_address", None), task_work,
+                                         timeout=getattr(args, "timeout", DEFAULT_TIMEOUT))
         except KeyboardInterrupt:
             interrupted = True
         finally:
@@ -207,4 +209,22 @@ def execute(out: Path, cases: list[dict], settings: dict, args: argparse.Namespa
         print(f"{what}: interrupted; {progress.finished}/{total} rows are in {results}; "
               "run again with --resume to finish", file=sys.stderr)
         return None
-    return read_rows(results)
+    rows = read_rows(results)
+    for row in lost_rows(rows):
+        print(f"{what}: {case_key(row)} {row['status']}: {row['failure']}", file=sys.stderr)
+    return rows
+
+
+#: the statuses of runs whose worker was lost (flatloops.runner.pool): a suite, sweep or tune with
+#: such a row ends with the exit code of a failed run
+LOST = ("timeout", "crashed")
+
+
+def lost_rows(rows: list[dict]) -> list[dict]:
+    """The rows of runs that timed out or crashed their process."""
+    return [row for row in rows if row["status"] in LOST]
+
+
+def exit_code(rows: list[dict]) -> int:
+    """0, or 3 (a failed run's) when a run timed out or crashed its process: its line is printed."""
+    return EXIT_RUN_FAILED if lost_rows(rows) else 0

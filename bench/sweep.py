@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.leaderboard import made_with
-from bench.suite import execute
+from bench.suite import execute, exit_code
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.controllers.loading import check_parameters, declared_parameters
 from flatloops.errors import InvalidParameter
@@ -173,7 +173,7 @@ def run_sweep(args: argparse.Namespace) -> int:
     except ImportError:
         print('sweep: no figure (matplotlib is not installed: pip install "flatloops[plot]")',
               file=sys.stderr)
-    return 0
+    return exit_code(rows)
 
 
 def _check_swept(values: dict, fixed: dict, specs, systems) -> None:

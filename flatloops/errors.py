@@ -58,6 +58,12 @@ class Divergence(RunFailure, ArithmeticError):
     what = "run diverged"
 
 
+class RunTimeout(RunFailure):
+    """The run passed its wall-time limit (``--timeout``) before its simulated time was over."""
+
+    what = "run timed out"
+
+
 class ControllerFailure(RunFailure):
     """The controller raised, or returned an input of the wrong shape, during a run."""
 

@@ -92,8 +92,12 @@ class ControllerSpec:
             controller = self.factory(setup)
         except InvalidParameter:
             raise
-        except Exception as exc:
+        except BaseException as exc:  # SystemExit, GeneratorExit, its own KeyboardInterrupt too
             from flatloops.util import debug
+            from flatloops.util.interrupts import users_interrupt
+
+            if users_interrupt(exc):
+                raise
 
             debug.show(exc, f"controller {self.label!r} failed to start")
             raise InvalidParameter(

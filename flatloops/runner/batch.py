@@ -51,9 +51,11 @@ from flatloops.plants.base import MujocoPlant
 from flatloops.runner.batch_models import batch_models
 from flatloops.runner.episode_kernel import episode_kernel
 from flatloops.runner.sim import RUNAWAY, Noise, Run, _why
+from flatloops.runner.watch import WATCH, OverTime
 from flatloops.trajectories.base import Reference
 from flatloops.util import debug
 from flatloops.util.compute_time import ComputeLog
+from flatloops.util.interrupts import users_interrupt
 
 #: MjData fields a copy's state is carried in from its plant's reset
 STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart", "ctrl", "qfrc_applied", "xfrc_applied")
@@ -551,6 +553,7 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
                            input_biases, nthread, keep_states)
     law = _vectorised(controllers, episode.active, keep_states)
     log = episode.compute
+    watch = WATCH  # the batch's limits (flatloops.runner.watch)
     try:
         rows_step = getattr(law, "rows_step", None) if episode.plain() else None
         rows_step = None if rows_step is None else rows_step()
@@ -562,6 +565,7 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
                 law = _vectorised(controllers, episode.active, keep_states)
         while going:
             active = episode.active
+            _check_time(watch, episode)
             t_k, x13, x46, ref = episode.observe()
             ended: dict[int, RunFailure] = {}
             no_v: frozenset = frozenset()
@@ -572,7 +576,9 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
                 c0 = time.thread_time()
                 try:
                     out = law.step(t_k, x13, x46, ref)
-                except Exception as exc:
+                except BaseException as exc:
+                    if users_interrupt(exc):
+                        raise
                     out, vector_error = None, exc  # find the copy that raised, one by one
                     _sync(law)
                 else:  # one call for every active copy: each is given its share
@@ -615,15 +621,19 @@ def _run_plain(episode: BatchEpisode, rows_step, counts: dict | None) -> bool:
     measure, qpos, qvel = episode._measure, episode._qpos, episode._qvel
     rows = None if episode._ref_in_order else episode._ref_of
     wall, cpu = time.perf_counter, time.thread_time
+    watch = WATCH
     while True:
         k, active = episode.k, episode.active
+        _check_time(watch, episode)
         x13, x46 = measure(qpos, qvel)
         p, v, a = (f[k] if rows is None else f[k].take(rows, axis=0) for f in fields)
         w0 = wall()
         c0 = cpu()
         try:
             u, star, lyapunov = rows_step(x13, x46, p, v, a)
-        except Exception:
+        except BaseException as exc:
+            if users_interrupt(exc):
+                raise
             return True  # the loop takes this instant again and finds the copy that raised
         c1 = cpu()
         log.share(k, active, (wall() - w0) / copies, (c1 - c0) / copies)
@@ -634,6 +644,18 @@ def _run_plain(episode: BatchEpisode, rows_step, counts: dict | None) -> bool:
             return False
         if len(episode.active) != copies:
             return True
+
+
+def _check_time(watch, episode: BatchEpisode) -> None:
+    """Note the batch's progress; raise :class:`~flatloops.runner.watch.OverTime` past its
+    deadline, KeyboardInterrupt when asked to stop (:mod:`flatloops.runner.watch`)."""
+    now = time.perf_counter()
+    t = episode.t[episode.k]
+    watch.progress[0], watch.progress[1] = t, now
+    if now > watch.deadline:
+        raise OverTime(f"a batch of {episode.copies} runs passed its wall-time limit at t = {t:.4f} s")
+    if watch.stop is not None:
+        raise KeyboardInterrupt
 
 
 def _columns_bug(controller, exc: Exception, t: float) -> ColumnsMismatch:
@@ -688,7 +710,9 @@ def _one_by_one(episode: BatchEpisode, controllers, active, t_k, x13, x46, ref):
             log.wall[i, k] = wall() - w0
             log.cpu[i, k] = c1 - c0
             o = as_output(o)
-        except Exception as exc:
+        except BaseException as exc:
+            if users_interrupt(exc):
+                raise
             debug.show(exc, f"controller {label!r} raised at t = {t_k:.4f} s")
             ended[j] = ControllerFailure(t_k, np.concatenate([episode._true[0][j], episode._true[1][j]]),
                                          f"{label!r} raised {type(exc).__name__}: {exc}")

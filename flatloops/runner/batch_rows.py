@@ -27,6 +27,7 @@ from flatloops.controllers.vectorised import ColumnsMismatch
 from flatloops.errors import FlatloopsError
 from flatloops.runner.batch import batchable, simulate_batch, state_shape
 from flatloops.runner.sim import DEFAULT_RATE
+from flatloops.runner.watch import WATCH
 from flatloops.trajectories import sampled as sampling
 
 #: below this many copies a batch is slower than running them one by one (``bench perf``)
@@ -81,11 +82,12 @@ def run_rows(cases: list[dict], duration: float | None, arguments: Arguments,
         begun = time.perf_counter()
         if len(members) >= min_copies and batchable(plants):
             try:
-                runs = _simulate(members, threads, record_dir is not None)
+                with WATCH.running(copies=len(members)):  # each copy's limit, added up
+                    runs = _simulate(members, threads, record_dir is not None)
             except ColumnsMismatch:
                 raise  # a columns form that differs from the copies' own steps: never hidden
-            except FlatloopsError:
-                runs = None  # a controller refused at t = 0: the one-run path words the rows
+            except FlatloopsError:  # a controller refused at t = 0, or the batch passed its limit:
+                runs = None  # the one-run path words the rows, each with its own limit
         share = (time.perf_counter() - begun) / len(members)
         for k, (i, started, setup_time) in enumerate(members):
             if runs is None:

@@ -14,11 +14,12 @@ from types import MappingProxyType
 import numpy as np
 
 from flatloops.controllers import Setup, resolve, system_info
-from flatloops.errors import InvalidParameter
+from flatloops.errors import InvalidParameter, RunTimeout
 from flatloops.method.gains import Gains
 from flatloops.plants.base import MujocoPlant
 from flatloops.runner.metrics import Metrics, compute_metrics
 from flatloops.runner.sim import DEFAULT_RATE, Noise, Run, control_times, simulate
+from flatloops.runner.watch import WATCH, LeftBehind, watched
 from flatloops.scenarios import Conditions, compose
 from flatloops.systems import SYSTEMS, System
 from flatloops.trajectories.base import Reference, Trajectory
@@ -75,6 +76,8 @@ def run_case(
     params=None,
     conditions: Conditions | None = None,
     physics_dt: float | None = None,
+    timeout: float | None = None,
+    watched: bool = False,
 ) -> CaseResult:
     """Simulate trajectory ``trajectory`` of ``system`` and compute its metrics.
 
@@ -96,17 +99,50 @@ def run_case(
             :mod:`flatloops.runner.sweeps`), composed with them.
         physics_dt: the largest physics step [s] (shortened to divide the control period);
             default: the system's (:attr:`~flatloops.systems.System.physics_dt`).
+        timeout: wall seconds the run may take, its start included (None: no limit); past it
+            the run ends with status ``timeout`` and the samples taken until then.
+        watched: run in a thread of its own while this one waits
+            (:func:`flatloops.runner.watch.watched`), so that the timeout, and Ctrl-C, end the
+            run even while its controller is blocked in ``step`` (what the command line does).
 
     The plant is closed (its callbacks removed) when the run is over; it can still draw.
     """
-    started = start_case(system, trajectory, duration, rate, k1, k2, controller, scenarios, seed, match,
-                         k_more, params, conditions, physics_dt)
+    arguments = (system, trajectory, duration, rate, k1, k2, controller, scenarios, seed, match, k_more,
+                 params, conditions, physics_dt)
+    if watched:
+        return _run_watched(arguments, timeout)
+    with WATCH.running(limit=timeout):
+        return _run(start_case(*arguments))
+
+
+def _run(started: StartedCase) -> CaseResult:
     case = started.case
     with case.plant as plant:
         run = simulate(plant, started.law, case.trajectory, case.duration, case.rate, noise=case.noise,
                        delay=case.delay, reference=case.reference, label=started.label,
                        input_bias=case.input_bias)
     return started.finish(run)
+
+
+def _run_watched(arguments: tuple, timeout: float | None) -> CaseResult:
+    """:func:`run_case` in a thread of its own; a run left behind, blocked in a call (its
+    controller's step) past its limit or Ctrl-C, is finished here from the samples it took."""
+    begun: list[StartedCase] = []
+
+    def work() -> CaseResult:
+        begun.append(start_case(*arguments))
+        return _run(begun[0])
+
+    try:
+        return watched(work, timeout)
+    except LeftBehind as left:
+        if not begun or left.episode is None:  # still starting: building its plant or controller
+            if left.reason == "interrupted":
+                raise KeyboardInterrupt from None
+            raise RunTimeout(0.0, [], f"it did not start within its wall-time limit of {timeout:g} s "
+                                      "(the controller's build did not return)") from None
+        left.episode.stopped(left.reason, timeout)
+        return begun[0].finish(left.episode.run())
 
 
 @dataclass

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from flatloops.errors import FlatloopsError
 from flatloops.runner.case import record_case
+from flatloops.runner.watch import WATCH
 from flatloops.util.compute_time import summary as compute_summary
 from flatloops.util.io import file_stem, finite_or_none
 from flatloops.util.provenance import provenance
@@ -44,7 +45,8 @@ def row_from(case: dict, run, record_dir: str | Path | None = None) -> dict:
     (:class:`~flatloops.errors.FlatloopsError`) is a row with status ``error`` and the reason."""
     started = time.perf_counter()
     try:
-        result = run()
+        with WATCH.running():  # this process's limit per run, if any (flatloops.runner.watch)
+            result = run()
     except FlatloopsError as exc:
         return error_row(case, exc, time.perf_counter() - started)
     return result_row(case, result, time.perf_counter() - started, record_dir)
@@ -54,6 +56,37 @@ def error_row(case: dict, exc: Exception, wall_time: float) -> dict:
     """The row of a case that could not start."""
     return dict(case, status="error", metrics=None, failure=str(exc), wall_time=wall_time,
                 compute=None, provenance=provenance())
+
+
+def lost_row(case: dict, how: str, t: float | None, wall_time: float, limit: float | None,
+             exitcode: int | None = None) -> dict:
+    """The row of a case whose process was lost (:mod:`flatloops.runner.pool`): ``how`` is
+    "timeout" (killed past its wall-time limit of ``limit`` [s]: its controller did not return
+    from a call) or "crashed" (its process died with ``exitcode``: negative, a signal); ``t``
+    the simulated time it had reached [s] (None: unknown)."""
+    at = "at an unknown time (no progress report)" if t is None else f"at t = {t:.4f} s"
+    if how == "timeout":
+        failure = (f"run timed out {at}: it did not return within its wall-time limit of "
+                   f"{limit:g} s (--timeout) and its worker was stopped")
+    else:
+        failure = f"the run's process died {at}: {exit_words(exitcode)}"
+    return dict(case, status=how, metrics=None, failure=failure, wall_time=wall_time, compute=None,
+                provenance=provenance())
+
+
+def exit_words(exitcode: int | None) -> str:
+    """``exit code 7``, ``killed by signal 11 (SIGSEGV)``: how a process ended."""
+    if exitcode is None:
+        return "its exit code is not reported"
+    if exitcode < 0:
+        import signal
+
+        try:
+            name = f" ({signal.Signals(-exitcode).name})"
+        except ValueError:
+            name = ""
+        return f"killed by signal {-exitcode}{name}"
+    return f"exit code {exitcode}"
 
 
 def result_row(case: dict, result, wall_time: float, record_dir: str | Path | None = None) -> dict:

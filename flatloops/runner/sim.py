@@ -21,11 +21,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flatloops.controllers.output import ControlOutput, as_output
-from flatloops.errors import ControllerFailure, Divergence, InvalidParameter, RunFailure
+from flatloops.errors import ControllerFailure, Divergence, InvalidParameter, RunFailure, RunTimeout
 from flatloops.plants.base import MujocoPlant
+from flatloops.runner.watch import WATCH
 from flatloops.trajectories.base import Reference, Trajectory
 from flatloops.util import debug
 from flatloops.util.compute_time import ComputeLog, StepTimes
+from flatloops.util.interrupts import users_interrupt
 
 _new = tuple.__new__
 
@@ -58,7 +60,9 @@ class Run:
     substeps: int  #: physics steps per control step
     physics_dt: float  #: [s]
     integrator: str
-    status: str = "ok"  #: "ok", "diverged", "failed" (the controller) or "interrupted"
+    #: "ok", "diverged", "failed" (the controller), "timeout" (over its wall-time limit) or
+    #: "interrupted"
+    status: str = "ok"
     failure: RunFailure | None = None
     info: dict = field(default_factory=dict)
     #: the controller's estimates by name, (N, ...) each (NaN before a name first appears)
@@ -282,6 +286,21 @@ class Episode:
         """End the episode: Ctrl-C."""
         self.status, self.over = "interrupted", True
 
+    def time_out(self, limit: float | None) -> None:
+        """End the episode: it passed its wall-time limit of ``limit`` [s] at the current instant."""
+        x = np.concatenate(self._true) if self._true is not None else np.full(2 * self.n, np.nan)
+        self._fail(RunTimeout(self.t[min(self.k, self.steps)], x, timeout_reason(limit)))
+
+    def stopped(self, reason: str, limit: float | None = None) -> None:
+        """End the episode from outside its loop (:mod:`flatloops.runner.watch`): ``reason`` is
+        "interrupted" or "timeout"."""
+        if self.over:
+            return
+        if reason == "timeout":
+            self.time_out(limit)
+        else:
+            self.interrupt()
+
     def _bad_shape(self, u: np.ndarray) -> bool:
         what = (f"{self.label!r} returned an input of shape {u.shape}; the system has {self.inputs} inputs, "
                 f"shape ({self.inputs},)")
@@ -291,7 +310,8 @@ class Episode:
 
     def _fail(self, failure: RunFailure) -> bool:
         self.failure, self.over = failure, True
-        self.status = "diverged" if isinstance(failure, Divergence) else "failed"
+        self.status = ("diverged" if isinstance(failure, Divergence) else
+                       "timeout" if isinstance(failure, RunTimeout) else "failed")
         return False
 
     def run(self) -> Run:
@@ -350,25 +370,41 @@ def simulate(
     wall, cpu = time.perf_counter, time.thread_time  # read nested: CPU <= wall
     wall_of, cpu_of = episode.compute.wall, episode.compute.cpu
     episode.timed = True
+    watch = WATCH  # the run's limits (flatloops.runner.watch)
+    watch.episode, progress, deadline = episode, watch.progress, watch.deadline
     try:
         while True:
             obs = observe()
             k = episode.k
             w0 = wall()
+            progress[0], progress[1] = obs[0], w0
+            if w0 > deadline or watch.stop is not None:
+                episode.stopped(watch.stop or "timeout", watch.limit)
+                break
             c0 = cpu()
             try:
                 out = step(*obs)
-            except Exception as exc:
+            except BaseException as exc:
+                if users_interrupt(exc):
+                    raise
                 episode.controller_raised(exc)
                 break
             c1 = cpu()
             wall_of[k] = wall() - w0
             cpu_of[k] = c1 - c0
+            if watch.stop is not None:  # the run was left behind while in step: record nothing more
+                break
             if not apply(out):
                 break
     except KeyboardInterrupt:
         episode.interrupt()
     return episode.run()
+
+
+def timeout_reason(limit: float | None) -> str:
+    """The words of a run past its wall-time limit of ``limit`` [s]."""
+    given = "its wall-time limit" if limit is None else f"its wall-time limit of {limit:g} s"
+    return f"the run passed {given} (--timeout)"
 
 
 def _why(lyapunov: float | None, u: np.ndarray) -> str:

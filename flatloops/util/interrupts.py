@@ -1,4 +1,5 @@
-"""Keep Ctrl-C from cutting a file in half: the interrupt waits until the write is done."""
+"""Ctrl-C: keep it from cutting a file in half (the interrupt waits until the write is done), and
+tell the user's Ctrl-C from a KeyboardInterrupt a controller raises itself."""
 
 from __future__ import annotations
 
@@ -38,3 +39,14 @@ def deferred_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
     if received:
         raise KeyboardInterrupt
+
+
+def users_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc``, raised out of a controller's ``build`` or ``step``, is the user's Ctrl-C
+    (to be passed on) rather than the controller's own doing (its error): a KeyboardInterrupt in
+    the main thread of a process that takes Ctrl-C. A run of
+    :func:`flatloops.runner.watch.watched` steps in a thread of its own and a worker of
+    :mod:`flatloops.runner.pool` ignores SIGINT: there a KeyboardInterrupt is always the
+    controller's, as SystemExit and GeneratorExit always are."""
+    return (isinstance(exc, KeyboardInterrupt) and threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN)
