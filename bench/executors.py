@@ -10,11 +10,14 @@ case (:func:`flatloops.runner.evaluation.run_row`), so both give the same rows.
 
 Both give each run ``timeout`` seconds of wall time (:data:`DEFAULT_TIMEOUT` unless
 ``--timeout`` says otherwise), and a worker that dies or is stuck costs only the rows of the runs
-that caused it: ``local`` through :func:`flatloops.runner.pool.run_tasks`, ``ray`` the same way on
-Ray's tasks (``max_retries=0``: a deterministic crash is neither retried for ever nor taken for a
-success; the rows of a lost task are found by running its cases again one by one, each in a
-fresh worker, ``max_calls=1``). On Ray a run that is stopped from outside has no progress
-report: its row's simulated time is unknown.
+that caused it, through :func:`flatloops.runner.pool.run_tasks`: ``local`` runs its tasks on such
+a pool, and each Ray task runs its cases on one of its own on its node (so a run that hangs or
+kills its process gets the same row, simulated time and exit code included, on either). Ray
+itself retries nothing (``max_retries=0``: a deterministic crash is neither retried for ever nor
+taken for a success); should a Ray worker still be lost (its node, the out-of-memory killer), its
+task's cases run again one by one, each in a fresh Ray worker (``max_calls=1``), and a case that
+loses that one too gets a ``crashed`` row (without a simulated time or exit code: Ray reports
+neither).
 
 ``ray`` (``pip install "flatloops[ray]"``): ``ray.init(address=...)`` with ``--ray-address``
 (else ``$RAY_ADDRESS``, else a local cluster of ``--jobs`` CPUs started for the suite). Cases go
@@ -70,19 +73,38 @@ def run_local(tasks: list[list[dict]], duration, record_dir, jobs: int, on_row: 
         for case, row in zip(cases, rows, strict=True):
             on_row(case, row)
 
-    run_tasks(tasks, run_task, (duration, record_dir, work), jobs, on_rows, timeout, **options)
+    run_tasks(tasks, run_task, (duration, record_dir, work, timeout), jobs, on_rows, timeout, **options)
 
 
 def run_task(cases: list[dict], duration, record_dir, work=each, timeout: float | None = None) -> list[dict]:
     """The rows of ``cases``, in order, each run with ``timeout`` [s] of wall time (a task of
-    either executor)."""
-    marker = os.environ.get(FAULT_ONCE)
-    if marker and not os.path.exists(marker):  # fault injection for the tests: lose this worker once
-        open(marker, "w").close()
-        os._exit(1)
+    either executor, in the worker process of :func:`flatloops.runner.pool.run_tasks`)."""
     return_freed_memory()
     with per_run(timeout):
         return work(cases, duration, record_dir)
+
+
+def run_ray_task(cases: list[dict], duration, record_dir, work=each,
+                 timeout: float | None = None) -> list[dict]:
+    """One Ray task: the rows of ``cases``, in order, from a worker process of
+    :func:`flatloops.runner.pool.run_tasks` on this node (so that a run that hangs or kills its
+    process is found, and worded with its simulated time and exit code, here as locally; the
+    Ray worker itself lives on)."""
+    from flatloops.runner.rows import case_key
+
+    marker = os.environ.get(FAULT_ONCE)
+    if marker and not os.path.exists(marker):  # fault injection for the tests: lose this Ray worker once
+        open(marker, "w").close()
+        os._exit(1)
+    context = multiprocessing.get_context("forkserver")  # a Ray worker has threads: no fork of it
+    context.set_forkserver_preload(["flatloops.runner.batch_rows", "flatloops.runner.evaluation"])
+    rows: dict[str, dict] = {}
+
+    def on_rows(done: list[dict], done_rows: list[dict]) -> None:
+        rows.update((case_key(c), row) for c, row in zip(done, done_rows, strict=True))
+
+    run_tasks([cases], run_task, (duration, record_dir, work, timeout), 1, on_rows, timeout, context)
+    return [rows[case_key(c)] for c in cases]
 
 
 def run_ray(tasks: list[list[dict]], duration, record_dir, jobs: int, on_row: OnRow, address=None,
@@ -114,8 +136,8 @@ def run_ray(tasks: list[list[dict]], duration, record_dir, jobs: int, on_row: On
 
 
 def _ray_tasks(ray, tasks, args: tuple, on_row: OnRow, timeout: float | None, slots: int) -> None:
-    together = ray.remote(max_retries=0)(run_task)
-    alone = ray.remote(max_retries=0, max_calls=1)(run_task)  # a fresh worker, for this case only
+    together = ray.remote(max_retries=0)(run_ray_task)
+    alone = ray.remote(max_retries=0, max_calls=1)(run_ray_task)  # a fresh worker, for this case only
     queue = deque((task, False) for task in tasks)
     pending: dict = {}  # ref -> (cases, alone, submitted)
 
@@ -146,7 +168,8 @@ def _ray_tasks(ray, tasks, args: tuple, on_row: OnRow, timeout: float | None, sl
                     on_row(case, row)
             now = time.perf_counter()
             for ref, (cases, isolated, begun) in list(pending.items()):
-                if timeout is not None and now - begun > len(cases) * (timeout + GRACE) + GRACE + RAY_START:
+                # (a backstop: the task's own pool stops its runs; its retries go one by one)
+                if timeout is not None and now - begun > (2 * len(cases) + 1) * (timeout + GRACE) + RAY_START:
                     ray.cancel(ref, force=True)  # ends its worker
                     del pending[ref]
                     lost(cases, isolated, "timeout", begun)

@@ -27,6 +27,7 @@ from functools import cache
 
 from flatloops.errors import InvalidParameter
 from flatloops.registry import Registry
+from flatloops.util.interrupts import noting_interrupts, users_interrupt
 
 #: The built-in controllers: name -> class (called with a :class:`~flatloops.controllers.Setup`).
 CONTROLLERS: Registry[str, Callable] = Registry("controller")
@@ -89,13 +90,12 @@ class ControllerSpec:
     def build(self, setup):
         """A fresh controller for one run; its construction failing is a one-line error."""
         try:
-            controller = self.factory(setup)
+            with noting_interrupts():  # the user's Ctrl-C, told from the controller's own raise
+                controller = self.factory(setup)
         except InvalidParameter:
             raise
         except BaseException as exc:  # SystemExit, GeneratorExit, its own KeyboardInterrupt too
             from flatloops.util import debug
-            from flatloops.util.interrupts import users_interrupt
-
             if users_interrupt(exc):
                 raise
 

@@ -55,7 +55,7 @@ from flatloops.runner.watch import WATCH, OverTime
 from flatloops.trajectories.base import Reference
 from flatloops.util import debug
 from flatloops.util.compute_time import ComputeLog
-from flatloops.util.interrupts import users_interrupt
+from flatloops.util.interrupts import noting_interrupts, users_interrupt
 
 #: MjData fields a copy's state is carried in from its plant's reset
 STATE_FIELDS = ("time", "qpos", "qvel", "act", "qacc_warmstart", "ctrl", "qfrc_applied", "xfrc_applied")
@@ -544,6 +544,13 @@ def simulate_batch(plants: list[MujocoPlant], controllers: list, references: lis
     :func:`~flatloops.runner.sim.simulate`'s (module docstring). All controllers are of one class.
     ``counts``, if given, gets how many instants the law ran ``vectorised`` and ``alone``
     (copy by copy)."""
+    with noting_interrupts():  # the user's Ctrl-C, told from a controller's own raise
+        return _simulate_batch(plants, controllers, references, t, rate, initial_states, noises, delay,
+                               labels, input_biases, nthread, keep_states, counts)
+
+
+def _simulate_batch(plants, controllers, references, t, rate, initial_states, noises, delay, labels,
+                    input_biases, nthread, keep_states, counts) -> list[Run]:
     copies = len(plants)
     noises = noises or [None] * copies
     labels = labels or [getattr(c, "name", "") or type(c).__name__ for c in controllers]

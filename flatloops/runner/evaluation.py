@@ -93,7 +93,8 @@ def run_rows(cases: list[dict], duration: float | None = None,
 
 def evaluate(controller, system: str = "arm", trajectories=None, scenarios=("nominal",), seeds: int = 1,
              duration: float | None = None, params: dict | None = None, k1=None, k2=None, k_more=None,
-             rate: float | None = None, match: bool = True, jobs: int = 1) -> list[dict]:
+             rate: float | None = None, match: bool = True, jobs: int = 1,
+             timeout: float | None = None) -> list[dict]:
     """Run ``controller`` the way ``python -m bench suite`` does and return the rows.
 
     Takes what a single run takes (``python -m bench SYSTEM --traj N ...``), and refuses what
@@ -118,6 +119,12 @@ def evaluate(controller, system: str = "arm", trajectories=None, scenarios=("nom
         rate: control rate [Hz] (``--rate``; default 1000, a scenario such as ``slow`` sets its own).
         match: False hands the gains to backstepping as they are (``--no-match``).
         jobs: processes to run the cases in (the suite's ``--jobs``); the rows are the same.
+            With more than one, or with a ``timeout``, the runs go to worker processes
+            (:func:`flatloops.runner.pool.run_tasks`): a run that hangs or kills its process
+            costs only its own row (status ``timeout`` or ``crashed``); with ``jobs=1`` and no
+            timeout they run in this process.
+        timeout: wall seconds per run (None: no limit); a run past it gets the status
+            ``timeout`` and the samples until then.
 
     Returns:
         One row per case (see the module docstring), in the suite's order; rows run with other
@@ -135,6 +142,8 @@ def evaluate(controller, system: str = "arm", trajectories=None, scenarios=("nom
         raise InvalidParameter(f"seeds must be a whole number >= 1, got {seeds!r}")
     if not (isinstance(jobs, int) and jobs >= 1):
         raise InvalidParameter(f"jobs must be a whole number >= 1, got {jobs!r}")
+    if timeout is not None and not (isinstance(timeout, (int, float)) and 0 < timeout < np.inf):
+        raise InvalidParameter(f"timeout must be a finite number of seconds > 0 or None, got {timeout!r}")
     params = dict(params or {})
     settings = {key: value for key, value in (("k1", k1), ("k2", k2), ("k_more", k_more), ("rate", rate))
                 if value is not None}
@@ -161,7 +170,7 @@ def evaluate(controller, system: str = "arm", trajectories=None, scenarios=("nom
         plan += [dict(case, params=params) if params else case for case in cases]
     if settings:
         plan = [dict(case, settings=settings) for case in plan]
-    return _run_evaluation(plan, duration, spec, jobs)
+    return _run_evaluation(plan, duration, spec, jobs, timeout)
 
 
 def _plain(settings: dict) -> dict:
@@ -198,18 +207,18 @@ def _evaluation_task(cases: list[dict], duration, spec) -> list[dict]:
     return batch_rows.run_rows(cases, duration, partial(case_arguments, controller=spec))
 
 
-def _run_evaluation(cases: list[dict], duration, spec, jobs: int) -> list[dict]:
+def _run_evaluation(cases: list[dict], duration, spec, jobs: int, timeout: float | None) -> list[dict]:
     """The rows of ``cases`` in the suite's batches, on ``jobs`` processes, in order."""
     from flatloops.runner.batch_rows import plan
 
     tasks = plan(cases, duration, case_conditions)
-    if jobs == 1 or len(tasks) == 1:
+    if jobs == 1 and timeout is None:
         rows = [row for task in tasks for row in _evaluation_task(task, duration, spec)]
     else:
-        from concurrent.futures import ProcessPoolExecutor
+        from flatloops.runner.pool import run_tasks
 
-        with ProcessPoolExecutor(min(jobs, len(tasks))) as pool:
-            rows = [row for task_rows in pool.map(_evaluation_task, tasks, [duration] * len(tasks),
-                                                  [spec] * len(tasks)) for row in task_rows]
+        rows = []
+        run_tasks(tasks, _evaluation_task, (duration, spec), min(jobs, len(tasks)),
+                  lambda _, task_rows: rows.extend(task_rows), timeout)
     order = {case_key(case): i for i, case in enumerate(cases)}
     return sorted(rows, key=lambda row: order[case_key(row)])

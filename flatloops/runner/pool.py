@@ -64,10 +64,11 @@ def return_freed_memory() -> None:
             pass
 
 
-def worker_start(parent: int) -> None:
+def worker_start(parent: int | None) -> None:
     """In each worker: ignore Ctrl-C (the parent handles it), return freed memory, and end when
     the parent dies, even by ``kill -9`` (Linux: the kernel's parent-death signal; elsewhere a
-    watchdog thread)."""
+    watchdog thread). ``parent``: the pool's process id, None where the worker's parent is
+    another (a forkserver's child: that server ends with the pool's process)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     return_freed_memory()
     if sys.platform.startswith("linux"):
@@ -76,11 +77,12 @@ def worker_start(parent: int) -> None:
             libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
         except (OSError, AttributeError):
             pass
-    if os.getppid() != parent:  # the parent died before the signal was armed
+    mine = os.getppid()
+    if mine != (mine if parent is None else parent):  # the parent died before the signal was armed
         os._exit(1)
 
     def watch() -> None:
-        while os.getppid() == parent:
+        while os.getppid() == mine:
             time.sleep(1.0)
         os._exit(1)
 
@@ -92,7 +94,7 @@ class WorkerError(RuntimeError):
     the message."""
 
 
-def _serve(conn, progress, parent: int, limit: float | None, max_tasks: int | None) -> None:
+def _serve(conn, progress, parent: int | None, limit: float | None, max_tasks: int | None) -> None:
     """A worker's life: tasks in, their rows out, until told to stop (None) or ``max_tasks``."""
     worker_start(parent)
     WATCH.progress, WATCH.per_run = progress, limit
@@ -150,7 +152,8 @@ class _Pool:
         progress = self.context.RawArray("d", 2)
         process = self.context.Process(
             target=_serve, name="flatloops-worker", daemon=True,
-            args=(theirs, progress, os.getpid(), self.limit, 1 if isolated else self.max_tasks))
+            args=(theirs, progress, None if self.context.get_start_method() == "forkserver" else os.getpid(),
+                  self.limit, 1 if isolated else self.max_tasks))
         process.start()
         theirs.close()
         worker = _Worker(process, ours, progress, isolated)

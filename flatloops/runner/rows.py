@@ -67,7 +67,7 @@ def lost_row(case: dict, how: str, t: float | None, wall_time: float, limit: flo
     at = "at an unknown time (no progress report)" if t is None else f"at t = {t:.4f} s"
     if how == "timeout":
         failure = (f"run timed out {at}: it did not return within its wall-time limit of "
-                   f"{limit:g} s (--timeout) and its worker was stopped")
+                   f"{limit:g} s and its worker was stopped")
     else:
         failure = f"the run's process died {at}: {exit_words(exitcode)}"
     return dict(case, status=how, metrics=None, failure=failure, wall_time=wall_time, compute=None,

@@ -27,7 +27,7 @@ from flatloops.runner.watch import WATCH
 from flatloops.trajectories.base import Reference, Trajectory
 from flatloops.util import debug
 from flatloops.util.compute_time import ComputeLog, StepTimes
-from flatloops.util.interrupts import users_interrupt
+from flatloops.util.interrupts import noting_interrupts, users_interrupt
 
 _new = tuple.__new__
 
@@ -366,7 +366,14 @@ def simulate(
     n = len(ref.p[0])
     episode = Episode(plant, ref, t, rate, n, x0, noise, delay,
                       label or getattr(controller, "name", "") or type(controller).__name__, input_bias)
-    step, observe, apply = controller.step, episode.observe, episode.apply
+    with noting_interrupts():  # the user's Ctrl-C, told from the controller's own raise
+        _loop(episode, controller.step)
+    return episode.run()
+
+
+def _loop(episode: Episode, step) -> None:
+    """Step ``episode`` with the controller's ``step`` until it is over."""
+    observe, apply = episode.observe, episode.apply
     wall, cpu = time.perf_counter, time.thread_time  # read nested: CPU <= wall
     wall_of, cpu_of = episode.compute.wall, episode.compute.cpu
     episode.timed = True
@@ -398,13 +405,12 @@ def simulate(
                 break
     except KeyboardInterrupt:
         episode.interrupt()
-    return episode.run()
 
 
 def timeout_reason(limit: float | None) -> str:
     """The words of a run past its wall-time limit of ``limit`` [s]."""
     given = "its wall-time limit" if limit is None else f"its wall-time limit of {limit:g} s"
-    return f"the run passed {given} (--timeout)"
+    return f"the run passed {given}"
 
 
 def _why(lyapunov: float | None, u: np.ndarray) -> str:
