@@ -394,6 +394,12 @@ def _sweep_command(args: argparse.Namespace) -> int:
 
 
 
+def _check_thresholds_command(args: argparse.Namespace) -> int:
+    from bench.thresholds import main as check_main
+
+    return check_main(args)
+
+
 def _tune_command(args: argparse.Namespace) -> int:
     from bench.tune import run_tune
 
@@ -672,6 +678,18 @@ def _build_parser() -> tuple[_Parser, Registry]:
     check.add_argument("--systems", type=options.system_list, default=None, metavar="A,B",
                        help="systems to check (default: those it declares, or all)")
     commands.register("check-controller", _check_controller_command)
+    thresholds = sub.add_parser(
+        "check-thresholds", help="every case with CI thresholds, checked: what a user's CI runs",
+        description="Run every case that bench/thresholds.json holds thresholds for (each trajectory's "
+                    "nominal flatness run, and the CI matrix: every controller x scenario on one "
+                    "trajectory per system) and check its metrics. Exit 1 when a case breaks them, "
+                    "one line each.")
+    thresholds.add_argument("--systems", type=options.system_list, default=list(SYSTEMS.keys()),
+                            metavar="A,B", help="systems to check (default: all)")
+    thresholds.add_argument("--jobs", type=options.whole("--jobs", 1), default=os.cpu_count() or 1,
+                            metavar="N", help=f"parallel processes (default: {os.cpu_count() or 1})")
+    _add_timeout(thresholds)
+    commands.register("check-thresholds", _check_thresholds_command)
     return parser, commands
 
 
@@ -743,6 +761,7 @@ def _main(argv: list[str]) -> int:
             print(f"{'table':<6} Markdown table of the nominal metrics of every trajectory")
             print("convergence  each system's nominal error at its physics step, half and a quarter of it")
             print("check-controller  conformance check of a controller of your own")
+            print("check-thresholds  every case with CI thresholds, checked (what a user's CI runs)")
             print()
             print("controllers:")
             for name, entry in CONTROLLERS.items():

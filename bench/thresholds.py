@@ -109,3 +109,104 @@ def violations(metrics: Metrics, system: str, trajectory: int, controller: str =
     if metrics.status != expected:
         out.append(f"{system} trajectory {trajectory}: run {metrics.status}, measured {expected}")
     return out
+
+
+# -- python -m bench check-thresholds ------------------------------------------------------------
+
+def nominal_cases(systems) -> list[dict]:
+    """The nominal flatness case of every trajectory of ``systems`` at each one's default
+    duration, as suite cases with their ``duration``."""
+    from flatloops.systems import SYSTEMS
+
+    return [{"system": name, "controller": "flatness", "scenario": "nominal", "trajectory": int(traj),
+             "seed": 0, "duration": _default(name)}
+            for name in systems for traj in SYSTEMS.get(name).trajectories]
+
+
+def threshold_cases(systems=None) -> list[dict]:
+    """Every case with CI thresholds on ``systems`` (default: all): each trajectory's nominal
+    flatness case, then the CI matrix (:func:`ci_cases`)."""
+    from flatloops.systems import SYSTEMS
+
+    systems = list(SYSTEMS.keys()) if systems is None else list(systems)
+    return nominal_cases(systems) + [c for c in ci_cases() if c["system"] in systems]
+
+
+def _task_rows(cases: list[dict]) -> list[dict]:
+    """The rows of one task of alike cases, which share a duration (a pool's work)."""
+    from flatloops.runner.evaluation import run_rows
+
+    return run_rows([{k: v for k, v in c.items() if k != "duration"} for c in cases], cases[0]["duration"])
+
+
+def threshold_rows(cases: list[dict], jobs: int = 1, timeout: float | None = None, on_row=None) -> list[dict]:
+    """The rows of ``cases`` (each with its ``duration``) on the suite's batched path, on ``jobs``
+    worker processes (:func:`flatloops.runner.pool.run_tasks`), in the order of ``cases``;
+    ``on_row(case, row)`` as each comes."""
+    from flatloops.runner.batch_rows import plan
+    from flatloops.runner.evaluation import case_conditions
+    from flatloops.runner.pool import run_tasks
+    from flatloops.runner.rows import case_key
+
+    tasks = []
+    for duration in sorted({c["duration"] for c in cases}):
+        mine = [c for c in cases if c["duration"] == duration]
+        tasks += [(task, duration) for task in plan(mine, duration, case_conditions)]
+    # the costliest first over all durations (an MPC copy solves a problem per step: ~50x another),
+    # so that no long task starts last on one core while the other has finished
+    tasks.sort(key=lambda t: -t[1] * sum(50 if c["controller"] == "mpc" else 1 for c in t[0]))
+    rows: dict[str, dict] = {}
+
+    def done(task: list[dict], task_rows: list[dict]) -> None:
+        for case, row in zip(task, task_rows, strict=True):
+            rows[case_key(case)] = row
+            if on_row is not None:
+                on_row(case, row)
+
+    run_tasks([task for task, _ in tasks], _task_rows, (), jobs, done, timeout)
+    return [rows[case_key(c)] for c in cases]
+
+
+def row_violations(case: dict, row: dict) -> list[str]:
+    """One line per way the row of ``case`` breaks its CI thresholds (empty when it passes): a
+    run that could not start, timed out or crashed, a metric outside its limits, a status other
+    than the one measured."""
+    scenarios = tuple(case["scenario"].split("+"))
+    what = f"{case['system']} trajectory {case['trajectory']}, {case['controller']}, {case['scenario']}"
+    if row["metrics"] is None:
+        return [f"{what}: run {row['status']}: {row['failure']}"]
+    metrics = dict(row["metrics"])
+    if metrics.get("peak_u") is not None:
+        metrics["peak_u"] = tuple(metrics["peak_u"])
+    lines = violations(Metrics(**metrics), case["system"], case["trajectory"], case["controller"], scenarios,
+                       case["duration"])
+    return [f"{line} ({case['controller']}, {case['scenario']})" for line in lines]
+
+
+def main(args) -> int:
+    """``python -m bench check-thresholds``: every case with CI thresholds on the systems given,
+    a line per violation; exit 1 when any (what a user's CI runs)."""
+    import sys
+    import time
+
+    from bench.exit_codes import EXIT_CHECK_FAILED
+
+    cases = threshold_cases(args.systems)
+    print(f"check-thresholds: {len(cases)} cases on {', '.join(args.systems)} "
+          f"({args.jobs} processes)", file=sys.stderr, flush=True)
+    begun = time.perf_counter()
+    failed: list[str] = []
+
+    def on_row(case: dict, row: dict) -> None:
+        lines = row_violations(case, row)
+        failed.extend(lines)
+        for line in lines:
+            print(f"check FAILED: {line}", file=sys.stderr, flush=True)
+
+    threshold_rows(cases, args.jobs, args.timeout, on_row)
+    took = time.perf_counter() - begun
+    if failed:
+        print(f"check-thresholds: {len(failed)} violations in {len(cases)} cases ({took:.0f} s)")
+        return EXIT_CHECK_FAILED
+    print(f"check-thresholds: all {len(cases)} cases within their CI thresholds ({took:.0f} s)")
+    return 0

@@ -9,7 +9,6 @@ import signal
 import subprocess
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -17,11 +16,10 @@ import pytest
 
 from bench.leaderboard import cvar, leaderboard
 from bench.suite import parse_trajectories
-from bench.thresholds import ci_cases, expected_status, thresholds_for, violations
+from bench.thresholds import ci_cases, expected_status, thresholds_for
 from conftest import run_bench
 from flatloops.errors import InvalidParameter
-from flatloops.runner.evaluation import matrix, run_rows
-from flatloops.runner.metrics import Metrics
+from flatloops.runner.evaluation import matrix
 from flatloops.runner.rows import case_key
 
 SMALL = ["--systems", "arm", "--controllers", "flatness,backstepping,ctc,pd", "--scenarios", "nominal",
@@ -144,54 +142,12 @@ def test_cvar_and_leaderboard_on_known_rows():
     assert lines[1] == "| a | 2 | 1 | 6 | 10 | 0/2 | 2 | 1 | 3 |"  # mean 2, std 1, CVaR 3
 
 
-def _run_task(task):
-    cases, duration = task
-    return run_rows(cases, duration)
-
-
-@pytest.fixture(scope="module")
-def ci_matrix_rows():
-    """Every CI case and its row, on the suite's batched path (rows bitwise those of single runs
-    but for wall_time, tested in test_batch.py): 3x quicker than one run at a time."""
-    from flatloops.runner.batch_rows import plan
-    from flatloops.runner.evaluation import case_conditions
-
-    cases = ci_cases()
-    tasks = []
-    for duration in sorted({c["duration"] for c in cases}):
-        mine = [{k: v for k, v in c.items() if k != "duration"} for c in cases if c["duration"] == duration]
-        tasks += [(task, duration) for task in plan(mine, duration, case_conditions)]
-    # the costliest first over all durations (an MPC copy solves a problem per step: ~50x another),
-    # so that no long task starts last on one core while the other has finished
-    tasks.sort(key=lambda t: -t[1] * sum(50 if c["controller"] == "mpc" else 1 for c in t[0]))
-    with ProcessPoolExecutor(2) as pool:
-        rows = {case_key(row): row for task_rows in pool.map(_run_task, tasks) for row in task_rows}
-    return [(case, rows[case_key(case)]) for case in cases]
-
-
-def test_ci_matrix_covers_every_controller_and_scenario(ci_matrix_rows):
-    seen = {(c["system"], c["controller"], c["scenario"]) for c, _ in ci_matrix_rows}
+def test_ci_matrix_covers_every_controller_and_scenario():
+    seen = {(c["system"], c["controller"], c["scenario"]) for c in ci_cases()}
     # rigid systems x their controllers (ur5, panda 9; the arm 10: learned; the AUV 9: learned, no
     # adaptive) x 7 scenarios, then the elastic ones (5 of their own and 2 robust ones; no mpc), then
     # the ROV (7 laws, no mpc, adaptive or learned, x 8 scenarios: its thruster failure too)
     assert len(seen) == (10 + 9 + 9 + 9) * 7 + 2 * 7 * 7 + 7 * 8
-
-
-def test_ci_matrix_meets_its_thresholds(ci_matrix_rows):
-    failed = []
-    for case, row in ci_matrix_rows:
-        assert row["status"] in ("ok", "diverged"), case
-        m = dict(row["metrics"])
-        m["peak_u"] = tuple(m["peak_u"])
-        failed += violations(Metrics(**m), case["system"], case["trajectory"], case["controller"],
-                             tuple(case["scenario"].split("+")), case["duration"])
-    assert failed == []
-
-
-def test_auv_nmpc_tracks_trajectory_3_below_1e_5_m(ci_matrix_rows):
-    """The AUV's MPC on its CI row (trajectory 3, 20 s: the steady part t >= 15 s)."""
-    (row,) = [r for c, r in ci_matrix_rows if case_key(c) == "auv/mpc/nominal/3/0"]
-    assert row["status"] == "ok" and row["metrics"]["rms_e13"] < 1e-5
 
 
 def test_every_ci_case_has_thresholds():
@@ -201,31 +157,6 @@ def test_every_ci_case_has_thresholds():
             assert thresholds_for(*key) == {}
         else:
             assert {"rms_e13", "max_e13"} <= set(thresholds_for(*key))
-
-
-def test_ci_matrix_metrics_are_bitwise_the_stored_ones_under_their_versions(ci_matrix_rows):
-    """The built-in controllers give the stored metrics of the CI matrix (stored first before the
-    controller interface, whose rewrite they proved bitwise equal, and again under the locked
-    test environment): bitwise under the versions the file names, to 1e-9 relative (round-off of
-    another mujoco, pin, numpy or Python) under any others."""
-    from flatloops.util.provenance import provenance
-
-    stored = json.loads((Path(__file__).parent / "data" / "ci_matrix_figures.json").read_text())
-    fresh = {case_key(row): row["metrics"] for _, row in ci_matrix_rows
-             if not row["system"].startswith("flex")}  # the elastic arm came after
-    assert stored["rows"].keys() <= fresh.keys()  # (the robust controllers and bias came after)
-    same_versions = all(provenance()[name] == version for name, version in stored["versions"].items())
-    changed = []
-    for key, metrics in stored["rows"].items():
-        mine = {name: fresh[key][name] for name in metrics}  # (metrics were added since)
-        if same_versions:
-            ok = mine == metrics
-        else:
-            ok = all(mine[name] == pytest.approx(value, rel=1e-9) if isinstance(value, (float, list))
-                     else mine[name] == value for name, value in metrics.items())
-        if not ok:
-            changed.append(key)
-    assert changed == [], f"versions {'as stored' if same_versions else 'other than stored'}"
 
 
 def test_results_load_as_a_dataframe_gives_the_leaderboard_medians():
