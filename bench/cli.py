@@ -361,7 +361,16 @@ def _system_command(system: System):
 def _perf_command(args: argparse.Namespace) -> int:
     from bench.perf import main as perf_main
 
-    return perf_main(args)
+    return perf_main(args, _systems_of)
+
+
+def _systems_of(command_name: str, extra: list[str]) -> list[str]:
+    """The systems ``python -m bench COMMAND EXTRA`` runs (none if its options are bad: the run
+    itself then says why)."""
+    try:
+        return list(_build_parser()[0].parse_args([command_name, *extra]).systems)
+    except (FlatloopsError, SystemExit):
+        return []
 
 
 def _convergence_command(args: argparse.Namespace) -> int:

@@ -69,6 +69,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from bench.floors import RATE, ROLLOUT_COPIES, ROLLOUT_THREADS, TRAJECTORY
+from bench.floors import best_of as _best
+from bench.floors import rollout_floor as _rollout_floor
+from bench.floors import system_floor as _system_floor
 from flatloops.controllers import ControlOutput, Setup, SuccessiveLoops, as_output
 from flatloops.method.loops import lyapunov, successive_loops
 from flatloops.models.base import TriangularModel
@@ -78,9 +82,6 @@ from flatloops.runner.case import record_case, run_case
 from flatloops.runner.sim import check_timing, simulate
 from flatloops.systems import SYSTEMS
 
-TRAJECTORY = 3
-RATE = 1000.0
-
 
 class _Direct(NamedTuple):  # the result type of the two-stage law before the interface (LoopStep)
     u: np.ndarray
@@ -89,15 +90,6 @@ class _Direct(NamedTuple):  # the result type of the two-stage law before the in
     e13: np.ndarray
     e46: np.ndarray
     lyapunov: float
-
-
-def _best(repeat: int, fn: Callable[[], None]) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 def _best_alternating(repeat: int, *fns: Callable[[], None]) -> list[float]:
@@ -219,28 +211,6 @@ def measure(system_name: str, duration: float, repeat: int) -> dict:
     f["real_time_factor"] = 1.0 / (RATE * f["loop"])
     f["model_method"] = model.input_method
     return f
-
-
-ROLLOUT_COPIES, ROLLOUT_THREADS = 64, 2
-
-
-def _rollout_floor(plant, x13, x46, substeps: int, steps: int, repeat: int,
-                   threads: int = ROLLOUT_THREADS) -> float:
-    """Per copy and control step [s]: ``mujoco.rollout`` stepping ROLLOUT_COPIES copies of the
-    plant open loop (zero input) on ``threads`` threads, with its callbacks (the C
-    hydrodynamics needs no GIL): the floor a batched runner could reach with no controller."""
-    import mujoco
-    from mujoco import rollout
-
-    plant.reset(x13, x46)
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    state = np.zeros(mujoco.mj_stateSize(plant.model, spec))
-    mujoco.mj_getState(plant.model, plant.data, state, spec)
-    initial = np.tile(state, (ROLLOUT_COPIES, 1))
-    control = np.zeros((ROLLOUT_COPIES, steps * substeps, plant.model.nu))
-    datas = [mujoco.MjData(plant.model) for _ in range(threads)]
-    seconds = _best(repeat, lambda: rollout.rollout(plant.model, datas, initial, control))
-    return seconds / (ROLLOUT_COPIES * steps)
 
 
 BATCH_COPIES = 64
@@ -457,28 +427,6 @@ def run_mean(times: list[float], values: list[float]) -> float:
     return area / (times[-1] - times[0])
 
 
-def _system_floor(name: str, repeat: int, steps: int = 2000, threads: int = ROLLOUT_THREADS,
-                  options: dict | None = None) -> float:
-    """:func:`_rollout_floor` of system ``name`` (its plant built with ``options``: a
-    scenario's or a sweep point's) at 1 kHz, trajectory 3's start [s per step]."""
-    system = SYSTEMS.get(name)
-    with system.plant(**(options or {})) as plant:
-        x13, x46 = system.trajectory(TRAJECTORY, plant).initial_state()
-        return _rollout_floor(plant, x13, x46, plant.set_timestep_for(1.0 / RATE), steps, repeat, threads)
-
-
-def _systems_of(command_name: str, extra: list[str]) -> list[str]:
-    """The systems ``python -m bench COMMAND EXTRA`` runs (none if its options are bad: the run
-    itself then says why)."""
-    from bench.cli import _build_parser
-    from flatloops.errors import FlatloopsError
-
-    try:
-        return list(_build_parser()[0].parse_args([command_name, *extra]).systems)
-    except (FlatloopsError, SystemExit):
-        return []
-
-
 class _TreeMemory:
     """Resident memory [B] of a process and all its descendants (Linux /proc; 0 elsewhere),
     sampled often: the descendants are found from the parent of every process on the machine
@@ -558,7 +506,10 @@ def _registry_costs(system, states, ref, ref_t, repeat: int) -> dict[str, float]
     return {name: seconds / steps for name, seconds in zip(names, best, strict=True)}
 
 
-def main(args: argparse.Namespace) -> int:
+def main(args: argparse.Namespace, systems_of: Callable[[str, list[str]], list[str]] | None = None) -> int:
+    """``python -m bench perf``; ``systems_of(command, options)``: the systems a suite or sweep
+    command line runs (the command line's parser knows them), for its floor (none: sampled on
+    the run's own plants only)."""
     check_timing(args.duration, RATE)  # at least one control step, within the memory budget
     print(f"cost per control step (1 kHz, trajectory {TRAJECTORY}, {args.duration:g} s simulated, "
           f"best of {args.repeat}) [us]")
@@ -630,7 +581,7 @@ def main(args: argparse.Namespace) -> int:
                         f"sweep ({args.sweep}, batched, {args.jobs} processes):"))
     for command_name, extra, title in studies:
         print(title, flush=True)
-        systems = _systems_of(command_name, extra)
+        systems = systems_of(command_name, extra) if systems_of is not None else []
         floors = {name: _system_floor(name, args.repeat) for name in systems}
 
         def moment(systems=systems) -> dict[str, float]:  # the nominal plants' cost now, the run stopped

@@ -22,6 +22,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from bench.floors import system_floor
+
 #: the copies of each measured vector environment
 NUM_ENVS = 64
 #: steps per timed stretch
@@ -70,9 +72,7 @@ def measure_envs(system: str = "arm", num_envs: int = NUM_ENVS, steps: int = STE
     for env in envs.values():
         env.close()
     best.setdefault("reacher", None)
-    from bench.perf import _system_floor
-
-    best["floor"] = 1.0 / _system_floor(system, repeat, steps, threads=1)  # the rollout on one thread
+    best["floor"] = 1.0 / system_floor(system, repeat, steps, threads=1)  # the rollout on one thread
     return best
 
 

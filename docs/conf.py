@@ -9,9 +9,8 @@ function that a page or a docstring still names fails the build, which ``.ci/run
 from __future__ import annotations
 
 import sys
-from pathlib import Path
-
 import tomllib
+from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))

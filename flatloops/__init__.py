@@ -1,5 +1,9 @@
 """flatloops: flatness-based control in successive loops, benchmarked with MuJoCo in the loop."""
 
+from flatloops import requirements as _requirements
+
+_requirements.check()  # a MuJoCo, Pinocchio or NumPy too old: one line, before any of them loads
+
 from flatloops.controllers import Controller, ControlOutput, Setup, SolverReport, SuccessiveLoops, SystemInfo
 from flatloops.errors import (
     ControllerFailure,

@@ -82,7 +82,9 @@ def _ci_cases(system):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("system", SYSTEM_NAMES)
+# the paper's two case studies in the quick command; .ci/run runs every system (pytest -m ci)
+@pytest.mark.parametrize("system", [s if s in ("arm", "auv") else pytest.param(s, marks=pytest.mark.ci)
+                                    for s in SYSTEM_NAMES])
 def test_batched_runs_are_bitwise_the_single_runs_on_every_controller_and_scenario(system):
     cases = _ci_cases(system)
     groups: dict[tuple, list] = {}

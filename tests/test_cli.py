@@ -119,7 +119,7 @@ def test_top_level_list_shows_systems_commands_controllers_and_scenarios(tmp_pat
     assert [line.split()[0] for line in blocks[0].splitlines()] == [
         "arm", "auv", "ur5", "panda", "flexarm", "flexarm-stiff", "rov", "suite", "sweep", "tune", "learn",
         "plot", "perf", "table",
-        "convergence", "check-controller"]
+        "convergence", "check-controller", "check-thresholds"]
     for name in ["flatness", "backstepping", "ctc", "pd", "nominal", "mismatch", "noise", "disturbance",
                  "saturation", "slow", "failure"]:
         assert f"\n  {name} " in blocks[1]
@@ -164,6 +164,7 @@ def test_auv_run_records_the_xy_path_and_hull(tmp_path):
     np.testing.assert_array_equal(series["/auv/input/u2"][:, 0], run.u[:, 1])  # sway thrust
 
 
+@pytest.mark.ci  # a benchmark's run: .ci/run runs it, not the quick command
 def test_perf_prints_its_figures(tmp_path):
     # one system of each kind of path: the rigid arm (Pinocchio), the AUV (its C callback), the
     # elastic arm (the compiled jets), the ROV (eight thrusters); UR5 and Panda run the arm's
@@ -207,6 +208,7 @@ def test_perf_memory_sampler_counts_a_grandchild_it_found_once(tmp_path):
     assert memory.sample() == 0  # both ended
 
 
+@pytest.mark.ci  # a benchmark's run: .ci/run runs it, not the quick command
 def test_perf_measures_a_suite_its_steps_per_second_and_memory(tmp_path):
     from bench.perf import measure_suite
 
@@ -368,7 +370,8 @@ BAD_INPUT = [
     (["arm"], "bench: error: --traj is required; arm has trajectories 1-8"),
     (["robot", "--traj", "3"],
      "bench: error: unknown system or command 'robot'; known: arm, auv, ur5, panda, flexarm, "
-     "flexarm-stiff, rov, suite, sweep, tune, learn, plot, perf, table, convergence, check-controller"),
+     "flexarm-stiff, rov, suite, sweep, tune, learn, plot, perf, table, convergence, check-controller, "
+     "check-thresholds"),
     (["arm", "--traj", "3", "--rate", "0"],
      "bench: error: argument --rate: 0 is not allowed; the control rate must be > 0 [Hz]"),
     (["arm", "--traj", "3", "--duration", "-1"],

@@ -24,6 +24,8 @@ from flatloops.testing import check_controller
 from flatloops.trajectories import Reference
 from flatloops.util.compute_time import without_timing
 
+pytestmark = pytest.mark.floors  # a smoke test at the declared lowest versions too
+
 EXAMPLE = REPO / "examples" / "flatloops-pid"
 
 

@@ -18,7 +18,9 @@ from flatloops.runner.case import run_case
 from flatloops.systems import SYSTEMS
 
 
-@pytest.mark.parametrize("system", SYSTEMS.keys())
+# the arm and the stiff elastic arm (whose step was the hard one) here, the others in .ci/run (-m ci)
+@pytest.mark.parametrize("system", [s if s in ("arm", "flexarm-stiff") else
+                                    pytest.param(s, marks=pytest.mark.ci) for s in SYSTEMS])
 def test_halving_each_system_s_default_step_moves_its_error_by_less_than_1_percent(system):
     h = SYSTEMS.get(system).physics_dt
     assert change(rms_at(system, 3, h), rms_at(system, 3, h / 2)) < TOLERANCE

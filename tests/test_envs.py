@@ -23,6 +23,7 @@ IDS = {"arm": "flatloops/Arm-v0", "auv": "flatloops/AUV-v0", "ur5": "flatloops/U
 DIAGNOSTIC = {"rms_e46", "max_e46", "final_V", "V_floor", "V_monotone", "V_max_rise"}
 
 
+@pytest.mark.floors  # a smoke test at the declared lowest versions too
 @pytest.mark.parametrize("system", IDS)
 def test_check_env_passes(system):
     env = gym.make(IDS[system], trajectory=3, scenario="noise", seed=0, duration=0.5)

@@ -12,6 +12,7 @@ from conftest import run_bench
 from flatloops.util.compute_time import without_timing
 
 pytest.importorskip("ray")
+pytestmark = pytest.mark.ci  # Ray starts a cluster per suite: .ci/run runs these, not the quick command
 
 MATRIX = ["--systems", "arm", "--controllers", "flatness,pd", "--scenarios", "nominal,noise", "--seeds", "2",
           "--duration", "1", "--jobs", "2"]

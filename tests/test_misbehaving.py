@@ -80,6 +80,7 @@ def test_a_suite_with_laws_that_hang_exit_and_segfault_keeps_every_other_row(cle
     assert (out / "results.jsonl").read_bytes() == before  # resume runs nothing that has a row
 
 
+@pytest.mark.ci  # the same suite once more, run by run: .ci/run runs it
 def test_without_batches_the_culprit_is_found_run_by_run(clean, tmp_path):
     out, proc, _ = _suite_beside_flatness(tmp_path, "--no-batch")
     _check(out, proc, clean)

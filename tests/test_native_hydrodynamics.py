@@ -25,8 +25,8 @@ def _runs(scenario, controller="flatness"):
     return c, python
 
 
-@pytest.mark.parametrize("scenario", ["nominal", "mismatch", "noise", "disturbance", "saturation", "bias",
-                                      "slow"])
+@pytest.mark.parametrize("scenario", ["nominal", *(pytest.param(s, marks=pytest.mark.ci) for s in  # the rest:
+                                      ("mismatch", "noise", "disturbance", "saturation", "bias", "slow"))])
 def test_c_and_python_hydrodynamics_are_bitwise_equal_over_40_s(c_available, scenario):
     c, python = _runs(scenario)
     assert c.plant.native and not python.plant.native

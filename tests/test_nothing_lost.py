@@ -225,6 +225,7 @@ def test_resume_cuts_off_a_torn_last_line_and_keeps_every_other_byte(tmp_path):
     assert after.startswith(b"".join(lines[:2])) and len(read_results(results).rows) == 3
 
 
+@pytest.mark.ci  # two minutes of a loaded machine: .ci/run runs it, not the quick command
 def test_ctrl_c_ends_a_suite_of_long_batches_at_once_under_load(tmp_path):
     """Ctrl-C while both workers are inside long batches, with the cores busy: the suite ends
     within seconds (it waited for the running batches before: about 80 s under load), keeps the

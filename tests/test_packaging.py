@@ -70,6 +70,7 @@ def test_the_test_lock_pins_every_dependency_within_its_range():
     test dependency of pyproject.toml at a version its range admits: a range changed without
     regenerating the lock fails here."""
     import tomllib
+
     from packaging.requirements import Requirement
 
     project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]

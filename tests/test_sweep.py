@@ -138,7 +138,7 @@ def _rows(folder):
             for r in map(json.loads, lines)}
 
 
-def test_a_sweep_writes_rows_a_report_resumes_and_runs_on_ray(tmp_path):
+def test_a_sweep_writes_rows_a_report_and_resumes(tmp_path):
     grid = ["--controllers", "flatness,flatness-dob", "--grid", "k1=2,5", "--grid", "k2=10,20",
             "--duration", "3", "--jobs", "2"]
     out = tmp_path / "s"
@@ -156,11 +156,19 @@ def test_a_sweep_writes_rows_a_report_resumes_and_runs_on_ray(tmp_path):
                   "--duration", "3"]
     other = run_bench("sweep", *other_grid, "--out", str(out), "--resume", cwd=tmp_path)
     assert other.returncode == 2 and "was run with sweep = " in other.stderr, other.stderr  # refused
+
+
+@pytest.mark.ci  # Ray starts a cluster: .ci/run runs it, not the quick command
+def test_a_sweep_on_ray_gives_the_rows_of_the_local_pool(tmp_path):
     pytest.importorskip("ray")
+    grid = ["--controllers", "flatness,flatness-dob", "--grid", "k1=2,5", "--grid", "k2=10,20",
+            "--duration", "3", "--jobs", "2"]
+    local = run_bench("sweep", *grid, "--out", str(tmp_path / "s"), cwd=tmp_path, timeout=300)
+    assert local.returncode == 0, local.stderr
     on_ray = run_bench("sweep", *grid, "--out", str(tmp_path / "r"), "--executor", "ray", cwd=tmp_path,
                        timeout=300)
     assert on_ray.returncode == 0, on_ray.stderr
-    assert _rows(tmp_path / "r") == rows
+    assert _rows(tmp_path / "r") == _rows(tmp_path / "s")
 
 
 def test_the_sweep_figure_is_a_png_of_the_robustness_curves(tmp_path):

@@ -70,6 +70,7 @@ def _drive(vector, sync, steps: int, scale: float, seed: int = 0) -> dict:
     return seen
 
 
+@pytest.mark.floors  # a smoke test at the declared lowest versions too
 @pytest.mark.parametrize("system", list(SYSTEMS.keys()))
 def test_each_copy_is_the_single_environment_to_the_bit_autoreset_included(system):
     vector, sync = _pair(system, COPIES)
