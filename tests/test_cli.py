@@ -273,6 +273,7 @@ def test_the_floor_over_a_run_is_the_mean_of_its_moments():
         run_mean([0.0], [1.0])
 
 
+@pytest.mark.ci  # a benchmark's run: .ci/run runs it
 def test_perf_stops_the_run_to_sample_its_floor_and_leaves_the_stops_out(monkeypatch):
     """Every ``every`` seconds the run's processes are stopped (all of them: the command and its
     workers) while the sample is taken, and its wall time leaves the stops out."""

@@ -78,6 +78,7 @@ def test_example_output_is_what_the_command_prints(tmp_path):
             assert got == want
 
 
+@pytest.mark.ci  # four systems' nominal runs: .ci/run runs it, not the quick command
 def test_metrics_tables_are_what_bench_table_prints(nominal_arm_runs, nominal_auv_runs, nominal_robot_runs):
     by_system = {"arm": nominal_arm_runs, "auv": nominal_auv_runs}
     for name in ("ur5", "panda"):
@@ -155,13 +156,17 @@ def test_readme_ratio_and_compute_tables_are_those_of_the_committed_rows(marker,
         assert between("ratios:learned-held-out").strip() == ratio_table(held_out).strip()
 
 
-@pytest.mark.parametrize("key", ["arm/flatness/mismatch/3/0", "arm/pd/noise/2/1", "arm/ctc/slow/7/0",
-                                 "auv/backstepping/disturbance/5/0", "ur5/pd/saturation/8/0",
-                                 "panda/flatness/mismatch/4/0", "flexarm/flatness/nominal/3/0",
-                                 "flexarm-stiff/flat-ff-pd/noise/5/1", "arm/adaptive/mismatch/4/0",
-                                 "auv/flatness-dob/bias/3/0", "ur5/smc/noise/6/2",
-                                 "flexarm-stiff/flatness-i/disturbance/2/0", "arm/mpc/noise/5/2",
-                                 "arm/learned/mismatch/3/0", "auv/learned/noise/3/1"])
+# five in the quick command, the other ten in .ci/run (pytest -m ci)
+IN_CI = ("arm/pd/noise/2/1", "arm/ctc/slow/7/0", "panda/flatness/mismatch/4/0",
+         "flexarm-stiff/flat-ff-pd/noise/5/1", "arm/adaptive/mismatch/4/0", "auv/flatness-dob/bias/3/0",
+         "ur5/smc/noise/6/2", "flexarm-stiff/flatness-i/disturbance/2/0", "arm/mpc/noise/5/2",
+         "auv/learned/noise/3/1")
+
+
+@pytest.mark.parametrize("key", ["arm/flatness/mismatch/3/0", "auv/backstepping/disturbance/5/0",
+                                 "ur5/pd/saturation/8/0", "flexarm/flatness/nominal/3/0",
+                                 "arm/learned/mismatch/3/0",
+                                 *(pytest.param(key, marks=pytest.mark.ci) for key in IN_CI)])
 def test_committed_suite_rows_are_current(key):
     """Rerun a few committed rows: the same metrics as the code gives now (to 1e-9 relative, so
     that another CPU's last-bit differences in vectorised math do not count as stale)."""

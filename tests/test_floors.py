@@ -47,6 +47,7 @@ def test_a_mujoco_below_the_floor_is_one_line_and_exit_2(tmp_path):
     assert not list(tmp_path.iterdir())  # nothing ran
 
 
+@pytest.mark.ci  # (the quick command checks these cases otherwise: tests/test_closed_loop.py and others)
 @pytest.mark.parametrize("system", SYSTEMS)
 def test_the_main_job_of_each_system_meets_its_thresholds(system, tmp_path):
     proc = run_bench(system, "--traj", "3", "--check", "--json", "run.json", "--no-record", cwd=tmp_path,
@@ -62,6 +63,7 @@ def test_the_rov_allocates_its_thrust_with_the_qp(tmp_path):
     assert json.loads((tmp_path / "run.json").read_text())["status"] == "ok"
 
 
+@pytest.mark.ci  # (the quick command runs suites in tests/test_suite.py)
 def test_a_small_suite_writes_its_rows_and_leaderboard(tmp_path):
     out = tmp_path / "suite"
     proc = run_bench("suite", "--systems", "arm,auv", "--controllers", "flatness,pd", "--scenarios",

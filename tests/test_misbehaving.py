@@ -20,7 +20,7 @@ from flatloops.util.compute_time import without_timing
 
 LAWS = Path(__file__).parent / "laws"
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(LAWS), os.environ.get("PYTHONPATH", "")])}
-TIMEOUT = 5.0
+TIMEOUT = 3.0
 MATRIX = ["--systems", "arm", "--scenarios", "nominal,noise", "--seeds", "1", "--trajs", "1-2",
           "--duration", "1", "--jobs", "2"]
 BAD = {"misbehaving:Hangs": "timeout", "misbehaving:Exits": "crashed", "misbehaving:Segfaults": "crashed",

@@ -103,7 +103,8 @@ def _sine(times):
                      (-w * w * np.sin(w * times))[:, None])
 
 
-@pytest.mark.parametrize("system", ["arm", "ur5", "panda"])
+@pytest.mark.parametrize("system", ["arm", *(pytest.param(s, marks=pytest.mark.ci)  # those in .ci/run
+                                            for s in ("ur5", "panda"))])
 def test_mpc_tracks_better_than_ctc_at_its_rate_and_within_2x_of_ctc_at_1khz(system):
     # 5 s: two seconds of steady part (t >= 3 s); the committed suite has the 10-s runs
     mpc = run_case(system, 3, 5.0, rate=100.0, controller="mpc")

@@ -245,7 +245,8 @@ def test_a_closed_pipe_ends_quietly_and_the_files_are_still_written(folder):
     assert (folder / "runs" / "arm-traj3-d0.5s.json").exists()
 
 
-@pytest.mark.parametrize("suite", ["suite", "suite-robots", "suite-flex"])
+@pytest.mark.parametrize("suite", ["suite", *(pytest.param(s, marks=pytest.mark.ci)  # those in .ci/run
+                                              for s in ("suite-robots", "suite-flex"))])
 def test_plot_draws_every_committed_suite(folder, suite):
     pytest.importorskip("matplotlib")
     proc = run_bench("plot", "--results", str(REPO / "results" / suite), "--out", f"{suite}.png", cwd=folder)

@@ -23,7 +23,7 @@ def _final_error(result, seconds: float = 1.0) -> float:
     return float(np.abs(run.e13[run.t >= run.t[-1] - seconds]).max())
 
 
-@pytest.mark.parametrize("system", ["arm", "auv", "ur5", "flexarm"])
+@pytest.mark.parametrize("system", ["arm", pytest.param("auv", marks=pytest.mark.ci), "ur5", "flexarm"])
 @pytest.mark.parametrize("controller", ["flatness-i", "flatness-dob"])
 def test_a_constant_input_disturbance_leaves_no_steady_state_error(system, controller):
     """Regulation (trajectory 1) under the bias scenario: flatness keeps an offset; integral
@@ -57,7 +57,7 @@ def test_the_disturbance_estimate_converges_to_the_injected_bias(system, traject
     assert error < (1e-6 if trajectory == 1 else 0.05), error
 
 
-@pytest.mark.parametrize("system", ["auv", "flexarm"])
+@pytest.mark.parametrize("system", [pytest.param("auv", marks=pytest.mark.ci), "flexarm"])
 def test_with_a_constant_input_gain_the_estimate_sees_exactly_the_injected_bias(system):
     """The AUV's and the elastic arm's last stages have a constant g (1/M, 1/J): the lumped
     disturbance of the bias run is that of the nominal run plus g d exactly, so the two

@@ -193,7 +193,8 @@ class _Pool:
             worker.process.kill()
         worker.process.join(5)
         worker.conn.close()
-        self.workers.remove(worker)
+        if worker in self.workers:
+            self.workers.remove(worker)
 
     def finished(self, worker: _Worker) -> None:
         """A reply from ``worker``: its task's rows (or our own error, raised here)."""
@@ -249,7 +250,9 @@ class _Pool:
                 if worker is None or worker not in self.workers:
                     continue
                 if worker.task is not None and worker.conn.poll():
-                    self.finished(worker)
+                    self.finished(worker)  # its last reply, or its death while replying
+                    if worker not in self.workers:
+                        continue
                 if worker.task is not None:
                     self.lost(worker, "crashed")
                 else:
