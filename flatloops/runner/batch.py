@@ -659,9 +659,10 @@ def _check_time(watch, episode: BatchEpisode) -> None:
     now = time.perf_counter()
     t = episode.t[episode.k]
     watch.progress[0], watch.progress[1] = t, now
-    if now > watch.deadline:
+    ticket = watch.current
+    if now > ticket.deadline:
         raise OverTime(f"a batch of {episode.copies} runs passed its wall-time limit at t = {t:.4f} s")
-    if watch.stop is not None:
+    if ticket.stop is not None:
         raise KeyboardInterrupt
 
 

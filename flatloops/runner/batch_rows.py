@@ -90,6 +90,7 @@ def run_rows(cases: list[dict], duration: float | None, arguments: Arguments,
                 runs = None  # the one-run path words the rows, each with its own limit
         share = (time.perf_counter() - begun) / len(members)
         for k, (i, started, setup_time) in enumerate(members):
+            WATCH.beat()  # alive between rows too (a recording each can take a second)
             if runs is None:
                 started.case.plant.close()
                 rows[i] = _alone(cases[i], duration, arguments, record_dir)

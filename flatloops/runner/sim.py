@@ -377,16 +377,16 @@ def _loop(episode: Episode, step) -> None:
     wall, cpu = time.perf_counter, time.thread_time  # read nested: CPU <= wall
     wall_of, cpu_of = episode.compute.wall, episode.compute.cpu
     episode.timed = True
-    watch = WATCH  # the run's limits (flatloops.runner.watch)
-    watch.episode, progress, deadline = episode, watch.progress, watch.deadline
+    ticket = WATCH.current  # the run's limits (flatloops.runner.watch)
+    ticket.episode, progress, deadline = episode, WATCH.progress, ticket.deadline
     try:
         while True:
             obs = observe()
             k = episode.k
             w0 = wall()
             progress[0], progress[1] = obs[0], w0
-            if w0 > deadline or watch.stop is not None:
-                episode.stopped(watch.stop or "timeout", watch.limit)
+            if w0 > deadline or ticket.stop is not None:
+                episode.stopped(ticket.stop or "timeout", ticket.limit)
                 break
             c0 = cpu()
             try:
@@ -399,7 +399,7 @@ def _loop(episode: Episode, step) -> None:
             c1 = cpu()
             wall_of[k] = wall() - w0
             cpu_of[k] = c1 - c0
-            if watch.stop is not None:  # the run was left behind while in step: record nothing more
+            if ticket.stop is not None:  # the run was left behind while in step: record nothing more
                 break
             if not apply(out):
                 break

@@ -2,11 +2,13 @@
 it has got.
 
 The loops (:func:`~flatloops.runner.sim.simulate`, :func:`~flatloops.runner.batch.simulate_batch`)
-read :data:`WATCH` at every control instant: past ``WATCH.deadline`` (a
-:func:`time.perf_counter` time, CLOCK_MONOTONIC on Linux, the same clock in every process) a
-single run ends with status ``timeout`` and a batch raises :class:`OverTime` (its cases are then
-run alone, each with its own limit: :func:`flatloops.runner.batch_rows.run_rows`); with
-``WATCH.stop`` set (Ctrl-C seen by another thread) a run ends ``interrupted``. They write the
+read their thread's :class:`Ticket` (``WATCH.current``) at every control instant: past its
+``deadline`` (a :func:`time.perf_counter` time, CLOCK_MONOTONIC on Linux, the same clock in every
+process) a single run ends with status ``timeout`` and a batch raises :class:`OverTime` (its
+cases are then run alone, each with its own limit: :func:`flatloops.runner.batch_rows.run_rows`);
+with its ``stop`` set (by another thread: Ctrl-C, or the limit passed while the controller
+is blocked) a run ends ``interrupted`` or ``timeout``. A ticket belongs to one run: a run left
+behind keeps its own, and the next run gets a fresh one. They write the
 simulated time reached and the wall time of that instant into ``WATCH.progress``, which a
 worker of :mod:`flatloops.runner.pool` shares with its parent: the parent reads there where a
 controller that never returns from ``step`` got to, and that the worker is still alive.
@@ -40,18 +42,35 @@ class OverTime(FlatloopsError):
     """A batch of runs passed its wall-time limit (its runs are then run alone)."""
 
 
+class Ticket:
+    """The limits of one run (or one batch of runs) while it steps."""
+
+    __slots__ = ("deadline", "limit", "stop", "episode")
+
+    def __init__(self, deadline: float = INFINITY, limit: float | None = None):
+        self.deadline = deadline  #: perf_counter time past which the run is over time
+        self.limit = limit  #: [s] the limit the deadline came from (None: none)
+        self.stop: str | None = None  #: a reason to end the run now ("interrupted", "timeout")
+        self.episode = None  #: the episode being stepped (what a run left behind had recorded)
+
+
 class Watch:
-    """The limits of the run in progress in this process (one at a time)."""
+    """This process's limits per run, its progress, and each thread's current :class:`Ticket`."""
 
     def __init__(self):
-        self.deadline = INFINITY  #: perf_counter time past which the run is over time
-        self.limit: float | None = None  #: [s] the limit the deadline came from
         self.per_run: float | None = None  #: [s] each run's limit in this process (None: none)
-        self.stop: str | None = None  #: a reason to end the run now ("interrupted"), or None
         #: [simulated time reached [s], wall time of that instant (perf_counter) [s]]; a list, or
         #: a shared array in a worker of :mod:`flatloops.runner.pool`
         self.progress = [0.0, 0.0]
-        self.episode = None  #: the episode being stepped (what a run left behind had recorded)
+        self._local = threading.local()
+
+    @property
+    def current(self) -> Ticket:
+        """The ticket of the run this thread steps (one with no limit outside :meth:`running`)."""
+        ticket = getattr(self._local, "ticket", None)
+        if ticket is None:
+            ticket = self._local.ticket = Ticket()
+        return ticket
 
     def beat(self, t: float = 0.0) -> None:
         """Note that the process is alive at simulated time ``t`` [s] (between instants: a
@@ -61,18 +80,18 @@ class Watch:
 
     @contextmanager
     def running(self, copies: int = 1, limit: float | None = None):
-        """The limit of a run (``copies`` > 1: a batch of that many, which gets that many
-        limits) from now: ``limit`` [s], default :attr:`per_run`; none when both are None."""
+        """A fresh ticket for this thread's run (``copies`` > 1: a batch of that many, which gets
+        that many limits) from now: ``limit`` [s], default :attr:`per_run`; none when both are
+        None. Yields the ticket (another thread may set its ``stop``)."""
         limit = self.per_run if limit is None else limit
-        saved = self.deadline, self.limit
-        self.limit = limit
-        self.deadline = INFINITY if limit is None else time.perf_counter() + copies * limit
+        saved = getattr(self._local, "ticket", None)
+        ticket = self._local.ticket = Ticket(
+            INFINITY if limit is None else time.perf_counter() + copies * limit, limit)
         self.beat()
         try:
-            yield self
+            yield ticket
         finally:
-            self.deadline, self.limit = saved
-            self.episode = None
+            self._local.ticket = saved
 
 
 #: The process's watch (see the module docstring).
@@ -111,30 +130,34 @@ def watched(work: Callable[[], object], limit: float | None = None):
     outcome: dict = {}
     done = threading.Event()  # (not Thread.join: a join that Ctrl-C interrupts can leave the
     # thread looking ended while it runs on, CPython 3.11)
+    begun = threading.Event()
 
     def target() -> None:
         try:
-            with WATCH.running(limit=limit):
+            with WATCH.running(limit=limit) as ticket:
+                outcome["ticket"] = ticket
+                begun.set()
                 outcome["value"] = work()
         except BaseException as exc:  # handed to the caller
             outcome["error"] = exc
         finally:
+            begun.set()
             done.set()
 
-    WATCH.stop = None
     threading.Thread(target=target, name="flatloops-run", daemon=True).start()
+    begun.wait()
+    ticket = outcome.get("ticket") or Ticket()
     end = INFINITY if limit is None else time.perf_counter() + limit + LATE
     try:
         while not done.is_set() and time.perf_counter() < end:
             done.wait(min(0.2, max(0.0, end - time.perf_counter())))
     except KeyboardInterrupt:
-        WATCH.stop = "interrupted"
+        ticket.stop = "interrupted"
         if not done.wait(GRACE):
-            raise LeftBehind("interrupted", WATCH.episode, WATCH.progress[0]) from None
+            raise LeftBehind("interrupted", ticket.episode, WATCH.progress[0]) from None
     if not done.is_set():
-        WATCH.stop = "timeout"
-        raise LeftBehind("timeout", WATCH.episode, WATCH.progress[0])
-    WATCH.stop = None
+        ticket.stop = "timeout"
+        raise LeftBehind("timeout", ticket.episode, WATCH.progress[0])
     if "error" in outcome:
         raise outcome["error"]
     return outcome["value"]
