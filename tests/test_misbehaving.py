@@ -161,3 +161,22 @@ def test_evaluate_with_jobs_gives_crashed_rows_and_the_others(tmp_path):
     assert [r["status"] for r in rows] == ["crashed"] * 4
     assert all("exit code 7" in r["failure"] for r in rows)
     assert [r["status"] for r in hung] == ["timeout"]
+
+
+def test_a_run_left_behind_in_this_process_does_not_stop_the_next(tmp_path):
+    """``run_case(watched=True)`` leaves a blocked run behind at its limit; the stop it was given is
+    its own, so the next run in the same process runs whole."""
+    from flatloops.runner.case import run_case
+
+    sys.path.insert(0, str(LAWS))
+    try:
+        begun = time.perf_counter()
+        left = run_case("arm", 1, duration=1.0, controller="misbehaving:Hangs", timeout=1.0, watched=True)
+        took = time.perf_counter() - begun
+        after = run_case("arm", 1, duration=1.0, watched=True)
+        plain = run_case("arm", 1, duration=1.0)
+    finally:
+        sys.path.remove(str(LAWS))
+    assert left.run.status == "timeout" and left.metrics.duration == pytest.approx(0.2, abs=2e-3)
+    assert took < 1.0 + 3.0
+    assert after.run.status == "ok" and plain.run.status == "ok" and len(plain.run.t) == 1001
