@@ -180,3 +180,16 @@ def test_a_run_left_behind_in_this_process_does_not_stop_the_next(tmp_path):
     assert left.run.status == "timeout" and left.metrics.duration == pytest.approx(0.2, abs=2e-3)
     assert took < 1.0 + 3.0
     assert after.run.status == "ok" and plain.run.status == "ok" and len(plain.run.t) == 1001
+
+
+def test_a_sweep_beside_a_law_that_exits_keeps_the_other_rows(tmp_path):
+    grid = ["--systems", "arm", "--controllers", "flatness,misbehaving:Exits", "--grid", "k1=3,5",
+            "--duration",
+            "1", "--jobs", "2", "--timeout", str(TIMEOUT)]
+    proc = run_bench("sweep", *grid, "--out", str(tmp_path / "s"), cwd=tmp_path, env=ENV, timeout=300)
+    assert proc.returncode == 3, proc.stderr
+    rows = _rows(tmp_path / "s")
+    status = {(r["controller"], r["point"]["k1"], r["trajectory"]): r["status"] for r in rows.values()}
+    assert len(status) == 2 * 2  # (a sweep runs trajectory 3 unless told otherwise)
+    assert {s for (c, _, _), s in status.items() if c == "flatness"} == {"ok"}
+    assert {s for (c, _, _), s in status.items() if c != "flatness"} == {"crashed"}
