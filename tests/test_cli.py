@@ -306,7 +306,10 @@ def test_perf_stops_the_run_to_sample_its_floor_and_leaves_the_stops_out(monkeyp
     figures = measure_suite(2, matrix.split(), sample=sample, every=0.5)
     elapsed = time.perf_counter() - begun
     assert len(figures["floor_samples"]) >= 2 and len(states) == len(figures["floor_samples"])
-    assert all(group and set(group) == {"T"} for group in states), states  # every process stopped
+    # every process of the run stopped ("T"), or already ended and not yet reaped by its stopped
+    # parent ("Z": a worker that finished its last task just before the stop): none runs ("R"),
+    # sleeps ("S") or waits on the disk ("D") meanwhile
+    assert all("T" in group and set(group) <= {"T", "Z"} for group in states), states
     assert figures["paused"] >= 0.4 * len(states)
     assert figures["wall"] < elapsed - figures["paused"] + 0.5
     times = [t for t, _ in figures["floor_samples"]]
