@@ -331,7 +331,7 @@ def _run(args: argparse.Namespace, system: System) -> int:
         print(f"recording: {out}  (open with: rerun {out})")
     print(f"metrics: {json_path}")
     if result.run.status == "interrupted":
-        print(f"bench: interrupted at t = {result.run.t[-1]:.3f} s; kept what ran until then",
+        print(f"bench: interrupted at t = {result.metrics.duration:.3f} s; kept what ran until then",
               file=sys.stderr)
         return EXIT_INTERRUPTED
     if result.run.failure is not None:

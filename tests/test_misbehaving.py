@@ -193,3 +193,20 @@ def test_a_sweep_beside_a_law_that_exits_keeps_the_other_rows(tmp_path):
     assert len(status) == 2 * 2  # (a sweep runs trajectory 3 unless told otherwise)
     assert {s for (c, _, _), s in status.items() if c == "flatness"} == {"ok"}
     assert {s for (c, _, _), s in status.items() if c != "flatness"} == {"crashed"}
+
+
+def test_ctrl_c_while_a_slow_step_runs_ends_the_run_as_interrupted(tmp_path):
+    """A law that returns from each step but spends its time there (20 ms a step): Ctrl-C lands
+    while it is in ``step``, the step returns within the grace, and the run must say it was
+    interrupted (not end "ok" halfway, exit 0: what the first form of the loop did)."""
+    proc = subprocess.Popen([sys.executable, "-m", "bench", "arm", "--traj", "1", "--duration", "60",
+                             "--controller", "misbehaving:Slow", "--no-record"], cwd=tmp_path, env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert "simulating" in proc.stderr.readline()
+    time.sleep(3.0)  # well past t = 0.2 s, where each step takes 20 ms
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    assert "interrupted at t = " in err and "Traceback" not in err
+    data = json.loads(next(tmp_path.glob("runs/*.json")).read_text())
+    assert data["status"] == "interrupted" and 0.2 < data["metrics"]["duration"] < 60.0

@@ -399,7 +399,8 @@ def _loop(episode: Episode, step) -> None:
             c1 = cpu()
             wall_of[k] = wall() - w0
             cpu_of[k] = c1 - c0
-            if ticket.stop is not None:  # the run was left behind while in step: record nothing more
+            if ticket.stop is not None:  # asked to stop while in step: record nothing more
+                episode.stopped(ticket.stop, ticket.limit)
                 break
             if not apply(out):
                 break
