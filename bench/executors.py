@@ -38,9 +38,8 @@ from collections.abc import Callable
 from flatloops.errors import InvalidParameter
 from flatloops.registry import Registry
 from flatloops.runner.evaluation import run_row
-from flatloops.runner.pool import GRACE, POLL, return_freed_memory, run_tasks
+from flatloops.runner.pool import GRACE, POLL, is_culprit, run_tasks
 from flatloops.runner.rows import lost_row
-from flatloops.runner.watch import per_run
 
 RECORDINGS_PER_WORKER = 20
 #: for the tests: a file path; the first batch that finds no file there makes it and kills its worker
@@ -73,15 +72,7 @@ def run_local(tasks: list[list[dict]], duration, record_dir, jobs: int, on_row: 
         for case, row in zip(cases, rows, strict=True):
             on_row(case, row)
 
-    run_tasks(tasks, run_task, (duration, record_dir, work, timeout), jobs, on_rows, timeout, **options)
-
-
-def run_task(cases: list[dict], duration, record_dir, work=each, timeout: float | None = None) -> list[dict]:
-    """The rows of ``cases``, in order, each run with ``timeout`` [s] of wall time (a task of
-    either executor, in the worker process of :func:`flatloops.runner.pool.run_tasks`)."""
-    return_freed_memory()
-    with per_run(timeout):
-        return work(cases, duration, record_dir)
+    run_tasks(tasks, work, (duration, record_dir), jobs, on_rows, timeout, **options)
 
 
 def run_ray_task(cases: list[dict], duration, record_dir, work=each,
@@ -103,7 +94,7 @@ def run_ray_task(cases: list[dict], duration, record_dir, work=each,
     def on_rows(done: list[dict], done_rows: list[dict]) -> None:
         rows.update((case_key(c), row) for c, row in zip(done, done_rows, strict=True))
 
-    run_tasks([cases], run_task, (duration, record_dir, work, timeout), 1, on_rows, timeout, context)
+    run_tasks([cases], work, (duration, record_dir), 1, on_rows, timeout, context)
     return [rows[case_key(c)] for c in cases]
 
 
@@ -142,7 +133,7 @@ def _ray_tasks(ray, tasks, args: tuple, on_row: OnRow, timeout: float | None, sl
     pending: dict = {}  # ref -> (cases, alone, submitted)
 
     def lost(cases: list[dict], isolated: bool, how: str, begun: float) -> None:
-        if len(cases) == 1 and (how == "timeout" or isolated):
+        if is_culprit(cases, how, isolated):
             on_row(cases[0], lost_row(cases[0], how, None, time.perf_counter() - begun, timeout))
         else:
             queue.extendleft(([case], True) for case in reversed(cases))

@@ -27,7 +27,7 @@ ROLLOUT_COPIES, ROLLOUT_THREADS = 64, 2
 
 
 def rollout_floor(plant, x13, x46, substeps: int, steps: int, repeat: int,
-                   threads: int = ROLLOUT_THREADS) -> float:
+                  threads: int = ROLLOUT_THREADS) -> float:
     """Per copy and control step [s]: ``mujoco.rollout`` stepping ROLLOUT_COPIES copies of the
     plant open loop (zero input) on ``threads`` threads, with its callbacks (the C
     hydrodynamics needs no GIL): the floor a batched runner could reach with no controller."""
@@ -46,7 +46,7 @@ def rollout_floor(plant, x13, x46, substeps: int, steps: int, repeat: int,
 
 
 def system_floor(name: str, repeat: int, steps: int = 2000, threads: int = ROLLOUT_THREADS,
-                  options: dict | None = None) -> float:
+                 options: dict | None = None) -> float:
     """:func:`rollout_floor` of system ``name`` (its plant built with ``options``: a
     scenario's or a sweep point's) at 1 kHz, trajectory 3's start [s per step]."""
     system = SYSTEMS.get(name)

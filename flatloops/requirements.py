@@ -31,7 +31,7 @@ def version_tuple(text: str) -> tuple[int, ...]:
     return tuple(int(n) for n in numbers.group(0).split(".")) if numbers else ()
 
 
-def too_old(name: str, installed: str, floor: str) -> bool:
+def too_old(installed: str, floor: str) -> bool:
     """Whether ``installed`` is below ``floor`` (missing parts count as 0: 3.17 == 3.17.0)."""
     have, need = version_tuple(installed), version_tuple(floor)
     width = max(len(have), len(need))
@@ -46,6 +46,6 @@ def check(floors: dict[str, str] = FLOORS) -> None:
             installed = metadata.version(name)
         except metadata.PackageNotFoundError:
             continue
-        if too_old(name, installed, floor):
+        if too_old(installed, floor):
             raise DependencyTooOld(f"flatloops needs {name} >= {floor}, and {name} {installed} is installed: "
                                    f"pip install --upgrade '{name}>={floor}'")

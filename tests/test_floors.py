@@ -29,9 +29,9 @@ def test_the_checked_floors_are_those_pyproject_declares():
 
 def test_versions_compare_by_their_release_numbers():
     assert version_tuple("3.17.0rc1") == (3, 17, 0) and version_tuple("4.1.0.post2") == (4, 1, 0)
-    assert too_old("mujoco", "3.2.7", "3.17") and too_old("numpy", "2.1.3", "2.2")
-    assert not too_old("mujoco", "3.17.0", "3.17") and not too_old("pin", "3.10.0", "3.3.1")
-    assert not too_old("mujoco", "4.1.0", "3.17")
+    assert too_old("3.2.7", "3.17") and too_old("2.1.3", "2.2")
+    assert not too_old("3.17.0", "3.17") and not too_old("3.10.0", "3.3.1")
+    assert not too_old("4.1.0", "3.17")
     check()  # the environment running this test meets them
 
 

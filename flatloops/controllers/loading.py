@@ -95,9 +95,9 @@ class ControllerSpec:
         except InvalidParameter:
             raise
         except BaseException as exc:  # SystemExit, GeneratorExit, its own KeyboardInterrupt too
-            from flatloops.util import debug
             if users_interrupt(exc):
                 raise
+            from flatloops.util import debug
 
             debug.show(exc, f"controller {self.label!r} failed to start")
             raise InvalidParameter(

@@ -560,7 +560,7 @@ def _simulate_batch(plants, controllers, references, t, rate, initial_states, no
                            input_biases, nthread, keep_states)
     law = _vectorised(controllers, episode.active, keep_states)
     log = episode.compute
-    watch = WATCH  # the batch's limits (flatloops.runner.watch)
+    ticket = WATCH.current  # the batch's limits (flatloops.runner.watch)
     try:
         rows_step = getattr(law, "rows_step", None) if episode.plain() else None
         rows_step = None if rows_step is None else rows_step()
@@ -572,7 +572,7 @@ def _simulate_batch(plants, controllers, references, t, rate, initial_states, no
                 law = _vectorised(controllers, episode.active, keep_states)
         while going:
             active = episode.active
-            _check_time(watch, episode)
+            _check_time(ticket, episode)
             t_k, x13, x46, ref = episode.observe()
             ended: dict[int, RunFailure] = {}
             no_v: frozenset = frozenset()
@@ -628,10 +628,10 @@ def _run_plain(episode: BatchEpisode, rows_step, counts: dict | None) -> bool:
     measure, qpos, qvel = episode._measure, episode._qpos, episode._qvel
     rows = None if episode._ref_in_order else episode._ref_of
     wall, cpu = time.perf_counter, time.thread_time
-    watch = WATCH
+    ticket = WATCH.current
     while True:
         k, active = episode.k, episode.active
-        _check_time(watch, episode)
+        _check_time(ticket, episode)
         x13, x46 = measure(qpos, qvel)
         p, v, a = (f[k] if rows is None else f[k].take(rows, axis=0) for f in fields)
         w0 = wall()
@@ -653,13 +653,13 @@ def _run_plain(episode: BatchEpisode, rows_step, counts: dict | None) -> bool:
             return True
 
 
-def _check_time(watch, episode: BatchEpisode) -> None:
+def _check_time(ticket, episode: BatchEpisode) -> None:
     """Note the batch's progress; raise :class:`~flatloops.runner.watch.OverTime` past its
-    deadline, KeyboardInterrupt when asked to stop (:mod:`flatloops.runner.watch`)."""
+    ticket's deadline, KeyboardInterrupt when asked to stop (:mod:`flatloops.runner.watch`)."""
     now = time.perf_counter()
     t = episode.t[episode.k]
-    watch.progress[0], watch.progress[1] = t, now
-    ticket = watch.current
+    progress = WATCH.progress
+    progress[0], progress[1] = t, now
     if now > ticket.deadline:
         raise OverTime(f"a batch of {episode.copies} runs passed its wall-time limit at t = {t:.4f} s")
     if ticket.stop is not None:

@@ -78,7 +78,7 @@ def worker_start(parent: int | None) -> None:
         except (OSError, AttributeError):
             pass
     mine = os.getppid()
-    if mine != (mine if parent is None else parent):  # the parent died before the signal was armed
+    if parent is not None and mine != parent:  # the parent died before the signal was armed
         os._exit(1)
 
     def watch() -> None:
@@ -87,6 +87,14 @@ def worker_start(parent: int | None) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True, name="flatloops-parent-watch").start()
+
+
+def is_culprit(cases: list, how: str, isolated: bool) -> bool:
+    """Whether a lost task's loss is its one case's own (its row is then ``how``: "timeout" or
+    "crashed"), or its cases are to run again one by one: a case alone that timed out is the
+    culprit anywhere, one that crashed only in a fresh worker of its own (an earlier task of the
+    same worker may have left it broken)."""
+    return len(cases) == 1 and (how == "timeout" or isolated)
 
 
 class WorkerError(RuntimeError):
@@ -187,11 +195,13 @@ class _Pool:
             pass
 
     def remove(self, worker: _Worker, kill: bool = False) -> None:
-        if kill and worker.process.is_alive():
-            worker.process.join(0.5)  # one that is dying: its own exit code, not the kill's
-        if kill and worker.process.is_alive():
-            worker.process.kill()
-        worker.process.join(5)
+        """Forget ``worker`` once its process has ended: killed now (``kill``, after half a second
+        for one that is dying by itself, so that its own exit code is kept), or after 5 s."""
+        process = worker.process
+        process.join(0.5 if kill else 5)
+        if process.is_alive():
+            process.kill()
+            process.join(5)
         worker.conn.close()
         if worker in self.workers:
             self.workers.remove(worker)
@@ -222,7 +232,7 @@ class _Pool:
         self.remove(worker, kill=True)
         if task is None:
             return
-        if len(task) == 1 and (how == "timeout" or worker.isolated):
+        if is_culprit(task, how, worker.isolated):
             wall = time.perf_counter() - worker.started
             self.on_rows(task, [lost_row(task[0], how, t, wall, self.limit, worker.process.exitcode)])
             return
@@ -268,9 +278,7 @@ class _Pool:
             elif not worker.closing:
                 self.retire(worker)
         for worker in list(self.workers):
-            self.remove(worker, kill=True) if now else self.remove(worker)
-            if worker.process.is_alive():
-                worker.process.kill()
+            self.remove(worker, kill=now)
 
 
 def run_tasks(tasks: list[list], work: Callable, args: tuple = (), jobs: int = 1, on_rows: OnRows = None,

@@ -98,26 +98,15 @@ class Watch:
 WATCH = Watch()
 
 
-@contextmanager
-def per_run(limit: float | None):
-    """Every run started in this process within gets ``limit`` [s] of wall time (None: none)."""
-    saved = WATCH.per_run
-    WATCH.per_run = limit
-    try:
-        yield
-    finally:
-        WATCH.per_run = saved
-
-
 class LeftBehind(Exception):
     """:func:`watched`'s run did not end within its limit plus :data:`LATE` (``reason``
     "timeout") or within :data:`GRACE` of Ctrl-C ("interrupted"): it is still blocked in a call
     (the controller's step, as a rule). ``episode`` is what it was stepping (None: none yet),
     whose samples up to its current instant are whole."""
 
-    def __init__(self, reason: str, episode, t: float):
+    def __init__(self, reason: str, episode):
         super().__init__(reason)
-        self.reason, self.episode, self.t = reason, episode, t
+        self.reason, self.episode = reason, episode
 
 
 def watched(work: Callable[[], object], limit: float | None = None):
@@ -154,10 +143,10 @@ def watched(work: Callable[[], object], limit: float | None = None):
     except KeyboardInterrupt:
         ticket.stop = "interrupted"
         if not done.wait(GRACE):
-            raise LeftBehind("interrupted", ticket.episode, WATCH.progress[0]) from None
+            raise LeftBehind("interrupted", ticket.episode) from None
     if not done.is_set():
         ticket.stop = "timeout"
-        raise LeftBehind("timeout", ticket.episode, WATCH.progress[0])
+        raise LeftBehind("timeout", ticket.episode)
     if "error" in outcome:
         raise outcome["error"]
     return outcome["value"]
