@@ -58,6 +58,13 @@ class Divergence(RunFailure, ArithmeticError):
     what = "run diverged"
 
 
+class LimitStop(RunFailure):
+    """The machine stopped the run, as the real one does: a joint passed its velocity limit (the
+    Panda's reflex, the UR5's protective stop; the ``actuators`` scenario)."""
+
+    what = "robot stopped"
+
+
 class RunTimeout(RunFailure):
     """The run passed its wall-time limit (``--timeout``) before its simulated time was over."""
 

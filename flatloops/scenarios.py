@@ -75,6 +75,10 @@ class Conditions:
         delay: samples of delay between computing and applying the input.
         random: whether the seed matters.
         input_bias: a constant input disturbance [N m or N] added to every applied input, or None.
+        actuators: the actuators between the law and the plant
+            (:mod:`flatloops.plants.actuators`), or None (every input applied as computed).
+        velocity_limits: joint velocity limits [rad/s] where the machine stops the run (status
+            ``stopped``), or None.
     """
 
     plant_options: dict = field(default_factory=dict)
@@ -83,11 +87,15 @@ class Conditions:
     delay: int = 0
     random: bool = False
     input_bias: tuple[float, ...] | None = None
+    actuators: object | None = None
+    velocity_limits: tuple[float, ...] | None = None
 
     def merge(self, other: Conditions) -> Conditions:
         clash = set(self.plant_options) & set(other.plant_options)
         if clash:
             raise InvalidParameter(f"scenarios set {sorted(clash)[0]!r} twice; compose different ones")
+        if self.actuators is not None and other.actuators is not None:
+            raise InvalidParameter("scenarios set the actuators twice; compose different ones")
         return Conditions(
             {**self.plant_options, **other.plant_options},
             other.noise_std or self.noise_std,
@@ -95,6 +103,8 @@ class Conditions:
             max(self.delay, other.delay),
             self.random or other.random,
             other.input_bias or self.input_bias,
+            other.actuators or self.actuators,
+            other.velocity_limits or self.velocity_limits,
         )
 
 
@@ -280,3 +290,57 @@ def compose(names: tuple[str, ...] | list[str], system: str) -> Conditions:
     for name in names:
         out = out.merge(SCENARIOS.get(name).conditions(system))
     return out
+
+
+def _friction() -> dict[str, Conditions]:
+    return {name: Conditions({"friction": friction}) for name, friction in FRICTION.items()}
+
+
+def _actuators() -> dict[str, Conditions]:
+    return {name: Conditions(actuators=model, velocity_limits=ACTUATOR_VELOCITY_LIMITS.get(name))
+            for name, model in ACTUATORS.items()}
+
+
+def _real() -> dict[str, Conditions]:
+    out = {}
+    for name in ACTUATORS:
+        parts = ("friction", "actuators", "noise") if name in FRICTION else ("actuators", "noise")
+        out[name] = compose(parts, name)
+    return out
+
+
+def _load_machines() -> None:
+    """The friction and actuator models per system (:mod:`flatloops.parameters.friction`,
+    :mod:`flatloops.parameters.actuators`)."""
+    from flatloops.parameters import actuators as a
+    from flatloops.parameters.friction import PANDA_GAZ, UR5_TORQUE_LIMITS, DryFriction
+    from flatloops.plants.actuators import FrankaTorqueInterface, MotorLag, T200Thrusters
+
+    FRICTION.update({
+        "arm": DryFriction.of_limits(a.ARM_TORQUE_LIMITS), "ur5": DryFriction.of_limits(UR5_TORQUE_LIMITS),
+        "panda": PANDA_GAZ, **{name: DryFriction.of_limits(a.FLEX_ROTOR_LIMITS) for name in FLEX_NAMES}})
+    ACTUATORS.update({
+        "arm": MotorLag(a.MOTOR_LAG, a.ARM_TORQUE_LIMITS), "ur5": None,
+        "panda": FrankaTorqueInterface(a.PANDA_TORQUE_LIMITS, a.PANDA_CUTOFF, a.PANDA_TORQUE_RATE),
+        **{name: MotorLag(a.MOTOR_LAG, a.FLEX_ROTOR_LIMITS) for name in FLEX_NAMES},
+        "auv": T200Thrusters(allocation=a.auv_allocation()), "rov": T200Thrusters()})
+    ACTUATOR_VELOCITY_LIMITS.update({"panda": a.PANDA_VELOCITY_LIMITS, "ur5": a.UR5_VELOCITY_LIMITS})
+
+
+#: the ``friction`` scenario's model per system, at its documented level (scale 1)
+FRICTION: dict[str, object] = {}
+#: the ``actuators`` scenario's actuator model per system (None: the published torque limits,
+#: which the nominal plant has, and the velocity limits only)
+ACTUATORS: dict[str, object] = {}
+#: joint velocity limits [rad/s] where the machine stops (``actuators``)
+ACTUATOR_VELOCITY_LIMITS: dict[str, tuple[float, ...]] = {}
+_load_machines()
+
+SCENARIOS.register("friction", Scenario(
+    "friction", "joint friction in the plant: Gaz et al.'s identified Panda model | Coulomb + viscous",
+    _friction()))
+SCENARIOS.register("actuators", Scenario(
+    "actuators", "each machine's actuators: libfranka's filter and rate limit, motor lags, T200 thrusters; "
+    "velocity limits stop the run", _actuators()))
+SCENARIOS.register("real", Scenario(
+    "real", "friction + actuators + noise: the closest the suite comes to the machine", _real()))

@@ -28,6 +28,7 @@ from flatloops.controllers.learned import LearnedResidual
 from flatloops.envs.tracking import TrackingEnv
 from flatloops.errors import InvalidParameter
 from flatloops.runner.metrics import compute_metrics
+from flatloops.runner.sim import TERMINAL
 
 
 @dataclass
@@ -113,7 +114,7 @@ class ResidualEnv(gym.Env):
             total += env.reward(episode.e13[k], out.u)
             if not going:
                 break
-        terminated = episode.status in ("diverged", "failed")
+        terminated = episode.status in TERMINAL
         truncated = not going and not terminated
         info = {}
         if going:

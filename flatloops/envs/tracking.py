@@ -43,7 +43,7 @@ from flatloops.errors import InvalidParameter
 from flatloops.method.gains import Gains
 from flatloops.runner.case import DEFAULT_RATE, prepare_case
 from flatloops.runner.metrics import compute_metrics
-from flatloops.runner.sim import Episode, Noise
+from flatloops.runner.sim import TERMINAL, Episode, Noise
 from flatloops.scenarios import parse_scenario
 from flatloops.systems import SYSTEMS
 
@@ -111,7 +111,8 @@ class TrackingEnv(gym.Env):
         case = self.case
         self.episode = Episode(case.plant, case.reference, case.t, case.rate, self.system.n,
                                case.trajectory.initial_state(), noise, case.delay, label="agent",
-                               input_bias=case.input_bias)
+                               input_bias=case.input_bias, actuators=case.actuators,
+                               velocity_limits=case.velocity_limits)
         return self.episode
 
     def next_noise(self, seed: int | None = None) -> Noise | None:
@@ -142,7 +143,7 @@ class TrackingEnv(gym.Env):
         u = np.asarray(action, dtype=np.float64)
         going = episode.apply(ControlOutput(u))
         reward = self.reward(episode.e13[k], u)
-        terminated = episode.status in ("diverged", "failed")
+        terminated = episode.status in TERMINAL
         truncated = not going and not terminated
         obs = self._observe() if going else self._last
         info = self._info()

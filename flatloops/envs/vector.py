@@ -40,6 +40,7 @@ from flatloops.method.columns import squared_norm
 from flatloops.runner.batch import BatchEpisode, batchable, state_shape
 from flatloops.runner.case import DEFAULT_RATE
 from flatloops.runner.metrics import compute_metrics
+from flatloops.runner.sim import TERMINAL
 
 
 def _per_copy(value, num_envs: int, name: str, scalar: type | tuple) -> list:
@@ -96,6 +97,11 @@ class TrackingVectorEnv(VectorEnv):
                     f"copy {i} ({scenarios[i]!r}) has other control instants or delay than copy 0 "
                     f"({scenarios[0]!r}): the copies of a vector environment step together, so a scenario "
                     "that sets the rate (slow) must be in all of them or none")
+            if (case.actuators, case.velocity_limits) != (first.actuators, first.velocity_limits):
+                raise InvalidParameter(
+                    f"copy {i} ({scenarios[i]!r}) has other actuators than copy 0 ({scenarios[0]!r}): the "
+                    "copies of a vector environment share one actuator model, so a scenario that sets it "
+                    "(actuators, real) must be in all of them or none")
         self.num_envs = int(num_envs)
         self.nthread = int(nthread)
         self.system = self.envs[0].system
@@ -254,7 +260,8 @@ class _Batch(_Group):
                                     first.rate, vec.system.n, [c.trajectory.initial_state() for c in cases],
                                     [noises[i] for i in members], first.delay, ["agent"] * len(members),
                                     [c.input_bias for c in cases], nthread=vec.nthread, keep_states=True,
-                                    whole_data=vec.render_mode is not None)
+                                    whole_data=vec.render_mode is not None, actuators=first.actuators,
+                                    velocity_limits=first.velocity_limits)
         self._flat = slice(0, vec.system.n)
         self._effort_weight = vec.envs[members[0]].effort_weight  # one for every copy (the constructor's)
         self._every = bool(np.array_equal(self.members, np.arange(vec.num_envs)))  # the group of all copies
@@ -307,7 +314,7 @@ class _Batch(_Group):
             i = int(self.members[local])
             env = vec.envs[i]
             status = episode.status[local]
-            terminated[j] = term = status in ("diverged", "failed")
+            terminated[j] = term = status in TERMINAL
             truncated[j] = not term
             # the info of the instant last observed, and the benchmark's metrics
             x13, x46 = episode.x13[local, k].copy(), episode.x46[local, k].copy()

@@ -8,6 +8,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
+from flatloops.parameters.friction import DryFriction
 from flatloops.parameters.mjcf import asset_path
 from flatloops.plants.serial import PAYLOAD_RADIUS, SerialArmPlant, SerialArmSpec, build_model
 
@@ -29,8 +30,9 @@ class ArmPlant(SerialArmPlant):
     """The planar arm; :meth:`link_lengths` feeds the task-space trajectory's inverse kinematics."""
 
     def __init__(self, payload_mass: float = 0.0, inertia_scale=None, ctrl_limits=None,
-                 disturbance: Callable[[float], np.ndarray] | None = None):
-        super().__init__(PLANAR_ARM, payload_mass, inertia_scale, ctrl_limits, disturbance)
+                 disturbance: Callable[[float], np.ndarray] | None = None,
+                 friction: DryFriction | None = None):
+        super().__init__(PLANAR_ARM, payload_mass, inertia_scale, ctrl_limits, disturbance, friction=friction)
 
     def link_lengths(self) -> np.ndarray:
         """Joint-to-joint lengths L1, L2 and joint-to-tip L3 [m], read from the model."""

@@ -6,7 +6,8 @@ the inputs are the rotor torques [N m].
 Perturbations, as for the planar arm (:mod:`flatloops.plants.serial`): a payload at the end
 effector, link inertia factors, rotor torque limits, an external link torque; and
 ``stiffness`` [N m/rad], the springs' K (the soft or stiff setting), and ``stiffness_scale``,
-factors on it (a stiffness the controller's model does not know).
+factors on it (a stiffness the controller's model does not know); ``friction``: dry and viscous
+friction on the rotors (the motor side, where the gearbox is).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import mujoco
 import numpy as np
 
 from flatloops.errors import InvalidParameter
+from flatloops.parameters.friction import DryFriction
 from flatloops.parameters.mjcf import asset_path
 from flatloops.plants.serial import SerialArmPlant, SerialArmSpec, build_model
 
@@ -35,7 +37,8 @@ class FlexArmPlant(SerialArmPlant):
     value) and the perturbations of the module docstring; drawn as the planar arm is."""
 
     def __init__(self, stiffness=SOFT, payload_mass: float = 0.0, inertia_scale=None, ctrl_limits=None,
-                 disturbance: Callable[[float], np.ndarray] | None = None, stiffness_scale=1.0):
+                 disturbance: Callable[[float], np.ndarray] | None = None, stiffness_scale=1.0,
+                 friction: DryFriction | None = None):
         model = build_model(FLEX_ARM, payload_mass, inertia_scale)
         k = np.broadcast_to(np.asarray(stiffness, float) * np.asarray(stiffness_scale, float),
                             (len(LINKS),))
@@ -45,5 +48,5 @@ class FlexArmPlant(SerialArmPlant):
             spring = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, f"spring{i + 1}")
             model.tendon_stiffness[spring] = k[i]
         super().__init__(FLEX_ARM, ctrl_limits=ctrl_limits, disturbance=disturbance, model=model,
-                         extra_joints=ROTORS, actuators=ROTORS)
+                         extra_joints=ROTORS, actuators=ROTORS, friction=friction, friction_joints=ROTORS)
         self.stiffness = k.copy()

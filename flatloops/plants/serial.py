@@ -9,7 +9,9 @@ them), are programmatic edits of the ``MjSpec``:
 - ``inertia_scale``: factors on the inertia tensors of the links moved by each joint;
 - ``ctrl_limits`` [N m]: torque saturation through MuJoCo's ``ctrlrange``;
 - ``disturbance``: external joint torque [N m] as a function of time [s], applied through
-  ``qfrc_applied`` and held over each control step.
+  ``qfrc_applied`` and held over each control step;
+- ``friction``: joint friction (:mod:`flatloops.plants.friction`), on the link joints (the
+  elastic arm's: on its rotors).
 """
 
 from __future__ import annotations
@@ -23,7 +25,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from flatloops.parameters.friction import DryFriction, JointFriction
 from flatloops.plants import callbacks
+from flatloops.plants import friction as joint_friction
 from flatloops.plants.base import MAX_PHYSICS_DT, MujocoPlant, saved_bytes
 
 #: the radius of the payload's solid sphere [m]
@@ -58,7 +62,8 @@ def _loaded(spec: SerialArmSpec) -> mujoco.MjSpec:
     return spec.load()
 
 
-def build_model(spec: SerialArmSpec, payload_mass: float = 0.0, inertia_scale=None) -> mujoco.MjModel:
+def build_model(spec: SerialArmSpec, payload_mass: float = 0.0, inertia_scale=None,
+                friction_field: bool = False) -> mujoco.MjModel:
     """``spec`` with motors (named after the joints), a payload at the tool point and scaled
     link inertias; physics RK4 at 1 ms as for every plant.
 
@@ -66,7 +71,10 @@ def build_model(spec: SerialArmSpec, payload_mass: float = 0.0, inertia_scale=No
     of one compiled with a payload, its payload's mass and inertia set and MuJoCo's derived
     constants recomputed (:func:`with_payload`): the bytes of compiling it (tested over masses
     and scales) in half the time, for a sweep whose every run has a payload of its own (the
-    compiler took 0.41 ms a run, a copy 0.18 ms)."""
+    compiler took 0.41 ms a run, a copy 0.18 ms). ``friction_field``: with the numeric field of
+    the sigmoid friction's C callback (:func:`flatloops.plants.friction.add_field`)."""
+    if friction_field:
+        return compile_model(spec, payload_mass, inertia_scale, friction_field=True)
     if payload_mass > 0:
         scale = None if inertia_scale is None else tuple(float(f) for f in np.ravel(inertia_scale))
         template = _payload_template(spec, scale)
@@ -136,9 +144,12 @@ def _payload_inertia(payload_mass: float) -> list[float]:
     return [0.4 * payload_mass * PAYLOAD_RADIUS**2] * 3
 
 
-def compile_model(spec: SerialArmSpec, payload_mass: float = 0.0, inertia_scale=None) -> mujoco.MjModel:
+def compile_model(spec: SerialArmSpec, payload_mass: float = 0.0, inertia_scale=None,
+                  friction_field: bool = False) -> mujoco.MjModel:
     """:func:`build_model` by MuJoCo's compiler (the reference of :func:`with_payload`)."""
     s = spec.fresh()
+    if friction_field:
+        joint_friction.add_field(s)
     s.option.integrator = mujoco.mjtIntegrator.mjINT_RK4  # URDF files get Euler by default
     s.option.timestep = MAX_PHYSICS_DT
     if spec.effort is not None:
@@ -170,14 +181,28 @@ class SerialArmPlant(MujocoPlant):
 
     def __init__(self, spec: SerialArmSpec, payload_mass: float = 0.0, inertia_scale=None,
                  ctrl_limits=None, disturbance: Callable[[float], np.ndarray] | None = None, *,
-                 model: mujoco.MjModel | None = None, extra_joints: tuple[str, ...] = (),
-                 actuators: tuple[str, ...] | None = None):
-        """``model``: an already built (and edited) model of ``spec``; ``extra_joints``: joints
-        measured after the links (the elastic arm's rotors); ``actuators``: the actuators, when
-        they are not the link joints' motors."""
+                 friction: JointFriction | None = None, model: mujoco.MjModel | None = None,
+                 extra_joints: tuple[str, ...] = (), actuators: tuple[str, ...] | None = None,
+                 friction_joints: tuple[str, ...] | None = None):
+        """``model``: an already built (and edited) model of ``spec`` (with the friction field
+        if ``friction`` needs it); ``extra_joints``: joints measured after the links (the elastic
+        arm's rotors); ``actuators``: the actuators, when they are not the link joints' motors;
+        ``friction_joints``: the joints ``friction`` acts on (default: the links)."""
         self.spec = spec
-        model = build_model(spec, payload_mass, inertia_scale) if model is None else model
+        if model is None:
+            model = build_model(spec, payload_mass, inertia_scale, joint_friction.needs_field(friction))
+        dofs = [int(model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)])
+                for j in (friction_joints or spec.joints)]
+        if friction is not None and len(friction.coulomb if isinstance(friction, DryFriction)
+                                         else friction.phi1) != len(dofs):
+            raise ValueError(f"friction has the wrong number of joints for {len(dofs)}")
+        if isinstance(friction, DryFriction):
+            joint_friction.apply_dry(model, dofs, friction)
         super().__init__(model, [*spec.joints, *extra_joints], list(actuators or spec.joints), ctrl_limits)
+        self.friction = friction
+        self._open = friction is not None and not isinstance(friction, DryFriction)
+        if self._open:
+            joint_friction.install_sigmoid(model, dofs, friction)
         self.disturbance = disturbance
         self._links = self.dof_index[: len(spec.joints)]
         self._bodies = [int(model.jnt_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)])
@@ -193,6 +218,18 @@ class SerialArmPlant(MujocoPlant):
 
     def force_source(self) -> object:
         return self if self.disturbance is None else self.disturbance  # a function of time alone
+
+    def close(self) -> None:
+        """Remove the friction callback, if any (idempotent)."""
+        if self._open:
+            callbacks.unregister(self.model)
+            self._open = False
+
+    def without_callbacks(self) -> SerialArmPlant:
+        """The same model without the sigmoid friction's callback (for benchmarks)."""
+        if not self._open:
+            return self
+        return SerialArmPlant(self.spec, model=copy.copy(self.model), ctrl_limits=None)
 
     def step(self, substeps: int = 1) -> bool:
         force = self.applied_force(self.data.time)  # held over the step, as a batch holds it

@@ -50,7 +50,7 @@ from flatloops.plants import callbacks
 from flatloops.plants.base import MujocoPlant
 from flatloops.runner.batch_models import batch_models
 from flatloops.runner.episode_kernel import episode_kernel
-from flatloops.runner.sim import RUNAWAY, Noise, Run, _why
+from flatloops.runner.sim import RUNAWAY, Noise, Run, _why, limit_stop, status_of
 from flatloops.runner.watch import WATCH, OverTime
 from flatloops.trajectories.base import Reference
 from flatloops.util import debug
@@ -141,7 +141,7 @@ class BatchEpisode:
 
     def __init__(self, plants: list[MujocoPlant], references: list[Reference], t: np.ndarray, rate: float,
                  n: int, initial_states, noises, delay: int, labels, input_biases, nthread: int = 1,
-                 keep_states: bool = False, whole_data: bool = False):
+                 keep_states: bool = False, whole_data: bool = False, actuators=None, velocity_limits=None):
         copies = len(plants)
         if not (isinstance(delay, int) and delay >= 0):
             raise InvalidParameter(f"delay must be a whole number of samples >= 0, got {delay!r}")
@@ -187,6 +187,9 @@ class BatchEpisode:
                     raise InvalidParameter(f"input bias must have {m} entries, got {b.shape}")
                 self.bias[i], self._biased[i] = b, True
         self._biased_any = bool(self._biased.any())
+        # the actuators and velocity limits, one model for every copy (as in a single run)
+        self._stage = None if actuators is None else actuators.stage(copies, m, 1.0 / rate)
+        self._velocity_limits = None if velocity_limits is None else np.array(velocity_limits, float)
         # histories, copies first (each copy's rows contiguous: its Run holds views of them)
         self.e13, self.e46 = (np.full((copies, size, n), np.nan) for _ in range(2))
         self.u = np.full((copies, size, m), np.nan)
@@ -271,7 +274,11 @@ class BatchEpisode:
         reference fields (a two-stage chain)."""
         return (self._kernel is not None and len(self._parts) == 1 and self._n13 is None and not self._delay
                 and not self._biased_any and not self._disturbed and not self.keep_states
-                and len(self._ref_fields) == 3)
+                and len(self._ref_fields) == 3 and self._machine_free())
+
+    def _machine_free(self) -> bool:
+        """No actuator stage and no velocity limit (the C bookkeeping has neither)."""
+        return self._stage is None and self._velocity_limits is None
 
     def _rows(self):
         """The active copies as an index: a slice while every copy runs (cheaper), else an array."""
@@ -292,7 +299,7 @@ class BatchEpisode:
         k, act = self.k, self.active
         ended = ended or {}
         if (self._kernel is not None and not ended and not no_lyapunov and not self._delay
-                and len(act) == self.copies and self._apply_kernel(k, out)):
+                and len(act) == self.copies and self._machine_free() and self._apply_kernel(k, out)):
             return bool(len(self.active))
         if ended:
             rec = np.delete(act, sorted(ended))
@@ -329,6 +336,17 @@ class BatchEpisode:
         if lost or ended:
             keep = np.isin(recorded, self.active)
             u, x13, x46 = u[keep], x13[keep], x46[keep]
+        if self._velocity_limits is not None and len(self.active):  # rows: the active copies now
+            stops = {}
+            for j in range(len(x46)):
+                stop = limit_stop(self.t[k], x13[j], x46[j], self._velocity_limits)
+                if stop is not None:
+                    stops[j] = stop
+            if stops:
+                before = self.active
+                self._end(stops)
+                keep = np.isin(before, self.active)
+                u, x13, x46 = u[keep], x13[keep], x46[keep]
         if not len(self.active):
             return False
         if k == self.steps:
@@ -341,6 +359,8 @@ class BatchEpisode:
             fresh[act] = u
             self._pending.append(fresh)
             u = held[act]
+        if self._stage is not None:
+            u = self._stage(u, act)
         if self._biased_any:
             u = u + self.bias[act]
         self._step(u, x13, x46)
@@ -500,7 +520,7 @@ class BatchEpisode:
         for j, failure in lost.items():
             i = int(among[j])
             self.failures[i] = failure
-            self.status[i] = "diverged" if isinstance(failure, Divergence) else "failed"
+            self.status[i] = status_of(failure)
         self.active = np.array([i for i in self.active if int(i) not in gone], int)
 
     # -- results ---------------------------------------------------------------------------
@@ -538,26 +558,29 @@ class BatchEpisode:
 def simulate_batch(plants: list[MujocoPlant], controllers: list, references: list[Reference], t: np.ndarray,
                    rate: float, initial_states, noises: list[Noise | None] | None = None, delay: int = 0,
                    labels=None, input_biases=None, nthread: int = 1, keep_states: bool = False,
-                   counts: dict | None = None) -> list[Run]:
+                   counts: dict | None = None, actuators=None, velocity_limits=None) -> list[Run]:
     """Run ``controllers[i]`` on ``plants[i]`` along ``references[i]`` (sampled at ``t``) for
     every copy i at once; the :class:`~flatloops.runner.sim.Run` of each, bitwise equal to
     :func:`~flatloops.runner.sim.simulate`'s (module docstring). All controllers are of one class.
     ``counts``, if given, gets how many instants the law ran ``vectorised`` and ``alone``
-    (copy by copy)."""
+    (copy by copy). ``actuators``, ``velocity_limits``: the machine's, one for every copy (as for
+    :class:`~flatloops.runner.sim.Episode`)."""
     with noting_interrupts():  # the user's Ctrl-C, told from a controller's own raise
         return _simulate_batch(plants, controllers, references, t, rate, initial_states, noises, delay,
-                               labels, input_biases, nthread, keep_states, counts)
+                               labels, input_biases, nthread, keep_states, counts, actuators, velocity_limits)
 
 
 def _simulate_batch(plants, controllers, references, t, rate, initial_states, noises, delay, labels,
-                    input_biases, nthread, keep_states, counts) -> list[Run]:
+                    input_biases, nthread, keep_states, counts, actuators=None,
+                    velocity_limits=None) -> list[Run]:
     copies = len(plants)
     noises = noises or [None] * copies
     labels = labels or [getattr(c, "name", "") or type(c).__name__ for c in controllers]
     input_biases = input_biases or [None] * copies
     n = len(references[0].p[0])
     episode = BatchEpisode(plants, references, t, rate, n, initial_states, noises, delay, labels,
-                           input_biases, nthread, keep_states)
+                           input_biases, nthread, keep_states, actuators=actuators,
+                           velocity_limits=velocity_limits)
     law = _vectorised(controllers, episode.active, keep_states)
     log = episode.compute
     ticket = WATCH.current  # the batch's limits (flatloops.runner.watch)

@@ -74,7 +74,8 @@ def run_rows(cases: list[dict], duration: float | None, arguments: Arguments,
             else:
                 alike.append(c.reference)
             key = (started.system.name, type(started.law), len(c.t), float(c.t[-1]), c.rate, c.delay,
-                   c.plant.max_physics_dt, state_shape(c.plant.model), started.label)
+                   c.plant.max_physics_dt, state_shape(c.plant.model), started.label, c.actuators,
+                   c.velocity_limits)
             groups[key].append((i, started, time.perf_counter() - begun))
     for members in groups.values():
         plants = [s.case.plant for _, s, _ in members]
@@ -115,7 +116,7 @@ def simulate_started(started: list, threads: int = 1, keep_states: bool = False,
                           first.t, first.rate, [c.trajectory.initial_state() for c in cases],
                           [c.noise for c in cases], first.delay, [s.label for s in started],
                           [c.input_bias for c in cases], nthread=threads, keep_states=keep_states,
-                          counts=counts)
+                          counts=counts, actuators=first.actuators, velocity_limits=first.velocity_limits)
 
 
 def _alone(case: dict, duration, arguments: Arguments, record_dir) -> dict:

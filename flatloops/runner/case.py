@@ -120,7 +120,8 @@ def _run(started: StartedCase) -> CaseResult:
     with case.plant as plant:
         run = simulate(plant, started.law, case.trajectory, case.duration, case.rate, noise=case.noise,
                        delay=case.delay, reference=case.reference, label=started.label,
-                       input_bias=case.input_bias)
+                       input_bias=case.input_bias, actuators=case.actuators,
+                       velocity_limits=case.velocity_limits)
     return started.finish(run)
 
 
@@ -206,6 +207,9 @@ class PreparedCase:
     noise_std: tuple | None  #: the scenario's noise (std on x13, x46), for other seeds
     delay: int  #: samples between computing and applying an input
     input_bias: np.ndarray | None = None  #: the scenario's constant input disturbance
+    #: the actuators between the law and the plant (:mod:`flatloops.plants.actuators`), or None
+    actuators: object | None = None
+    velocity_limits: tuple | None = None  #: [rad/s] where the machine stops the run, or None
 
     def setup(self, gains: Gains, match: bool = True, params=None) -> Setup:
         """What a controller is given at the start (the nominal model, built fresh; the
@@ -245,7 +249,7 @@ def prepare_case(system: System, trajectory: int, duration: float | None = None,
         raise
     bias = None if conditions.input_bias is None else np.array(conditions.input_bias, float)
     return PreparedCase(system, traj, plant, t, reference, duration, rate, noise, conditions.noise_std,
-                        conditions.delay, bias)
+                        conditions.delay, bias, conditions.actuators, conditions.velocity_limits)
 
 
 def check_physics_dt(physics_dt: float | None) -> float | None:

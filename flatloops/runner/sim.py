@@ -21,7 +21,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flatloops.controllers.output import ControlOutput, as_output
-from flatloops.errors import ControllerFailure, Divergence, InvalidParameter, RunFailure, RunTimeout
+from flatloops.errors import (
+    ControllerFailure,
+    Divergence,
+    InvalidParameter,
+    LimitStop,
+    RunFailure,
+    RunTimeout,
+)
 from flatloops.plants.base import MujocoPlant
 from flatloops.runner.watch import WATCH
 from flatloops.trajectories.base import Reference, Trajectory
@@ -32,6 +39,9 @@ from flatloops.util.interrupts import noting_interrupts, users_interrupt
 _new = tuple.__new__
 
 DEFAULT_RATE = 1000.0  #: the control rate of a run unless told otherwise [Hz]
+
+#: the statuses that end an episode of an environment as terminated (the system's own end)
+TERMINAL = ("diverged", "failed", "stopped")
 
 #: V or ``|u|^2`` beyond this counts as divergence (the run is lost long before).
 RUNAWAY = 1e16
@@ -60,8 +70,8 @@ class Run:
     substeps: int  #: physics steps per control step
     physics_dt: float  #: [s]
     integrator: str
-    #: "ok", "diverged", "failed" (the controller), "timeout" (over its wall-time limit) or
-    #: "interrupted"
+    #: "ok", "diverged", "failed" (the controller), "stopped" (the machine stopped it: a
+    #: velocity limit), "timeout" (over its wall-time limit) or "interrupted"
     status: str = "ok"
     failure: RunFailure | None = None
     info: dict = field(default_factory=dict)
@@ -161,11 +171,16 @@ class Episode:
         label: the controller's name, for failure messages.
         input_bias: a constant input disturbance [N m or N], added to every input the plant
             receives (the ``bias`` scenario), or None.
+        actuators: the actuator model between the law and the plant
+            (:mod:`flatloops.plants.actuators`; the input bias is added to what it delivers), or None.
+        velocity_limits: joint velocity limits [rad/s] on the first entries of x46 where the
+            machine stops the run (status ``stopped``, :class:`~flatloops.errors.LimitStop`), or None.
     """
 
     def __init__(self, plant: MujocoPlant, reference: Reference, t: np.ndarray, rate: float, n: int,
                  initial_state: tuple[np.ndarray, np.ndarray], noise: Noise | None = None, delay: int = 0,
-                 label: str = "controller", input_bias: np.ndarray | None = None):
+                 label: str = "controller", input_bias: np.ndarray | None = None, actuators=None,
+                 velocity_limits=None):
         if not (isinstance(delay, int) and delay >= 0):
             raise InvalidParameter(f"delay must be a whole number of samples >= 0, got {delay!r}")
         if len(reference.p) != len(t):
@@ -199,6 +214,10 @@ class Episode:
                 raise InvalidParameter(f"input bias must have {m} entries, got {self.input_bias.shape}")
             actuate, bias = plant.actuate, self.input_bias
             self._actuate = lambda u: actuate(u + bias)
+        if actuators is not None:
+            stage, biased = actuators.stage(1, m, 1.0 / rate), self._actuate
+            self._actuate = lambda u: biased(stage(u[None], slice(None))[0])
+        self._velocity_limits = None if velocity_limits is None else np.array(velocity_limits, float)
         self.estimates: dict[str, np.ndarray] = {}
         self._true = self._seen = None
         self._observed = 0
@@ -248,6 +267,10 @@ class Episode:
         self.k = k + 1
         if not ((0.0 if v is None else v) + float(u @ u) < RUNAWAY):
             return self._fail(Divergence(self.t[k], np.concatenate([xk, dxk]), _why(v, u)))
+        if self._velocity_limits is not None:
+            stop = limit_stop(self.t[k], xk, dxk, self._velocity_limits)
+            if stop is not None:
+                return self._fail(stop)
         if k == self.steps:
             self.over = True
             return False
@@ -310,8 +333,7 @@ class Episode:
 
     def _fail(self, failure: RunFailure) -> bool:
         self.failure, self.over = failure, True
-        self.status = ("diverged" if isinstance(failure, Divergence) else
-                       "timeout" if isinstance(failure, RunTimeout) else "failed")
+        self.status = status_of(failure)
         return False
 
     def run(self) -> Run:
@@ -341,6 +363,8 @@ def simulate(
     reference: Reference | None = None,
     label: str | None = None,
     input_bias: np.ndarray | None = None,
+    actuators=None,
+    velocity_limits=None,
 ) -> Run:
     """Run ``controller`` (anything with ``step(t, x13, x46, ref)``, see
     :mod:`flatloops.controllers.base`) on ``plant`` along ``trajectory`` for ``duration`` [s]
@@ -355,6 +379,8 @@ def simulate(
             caller has it (sampling an inverse-kinematics reference is not free).
         label: the controller's name in failure messages (default: its ``name``).
         input_bias: a constant input disturbance added to every applied input, or None.
+        actuators, velocity_limits: the machine's actuators and velocity limits (as for
+            :class:`Episode`), or None.
 
     ``Run.x13``, ``Run.x46`` and ``Run.e13`` are the true state and error; ``x46_star``,
     ``e46``, ``u`` and ``lyapunov`` are what the controller computed from its measurement
@@ -365,7 +391,8 @@ def simulate(
     x0 = initial_state if initial_state is not None else trajectory.initial_state()
     n = len(ref.p[0])
     episode = Episode(plant, ref, t, rate, n, x0, noise, delay,
-                      label or getattr(controller, "name", "") or type(controller).__name__, input_bias)
+                      label or getattr(controller, "name", "") or type(controller).__name__, input_bias,
+                      actuators, velocity_limits)
     with noting_interrupts():  # the user's Ctrl-C, told from the controller's own raise
         _loop(episode, controller.step)
     return episode.run()
@@ -406,6 +433,24 @@ def _loop(episode: Episode, step) -> None:
                 break
     except KeyboardInterrupt:
         episode.interrupt()
+
+
+def status_of(failure: RunFailure) -> str:
+    """A run's status after ``failure``."""
+    return ("diverged" if isinstance(failure, Divergence) else "timeout" if isinstance(failure, RunTimeout)
+            else "stopped" if isinstance(failure, LimitStop) else "failed")
+
+
+def limit_stop(t: float, x13: np.ndarray, x46: np.ndarray, limits: np.ndarray) -> LimitStop | None:
+    """The stop of a machine whose joint velocities ``x46`` [rad/s] (true, at time ``t`` [s])
+    passed ``limits`` [rad/s], or None: the first joint past its limit is named."""
+    speed = np.abs(x46[: len(limits)])
+    if not (speed > limits).any():
+        return None
+    i = int(np.argmax(speed > limits))
+    return LimitStop(t, np.concatenate([x13, x46]),
+                     f"joint {i + 1} reached {x46[i]:.4g} rad/s, beyond its velocity limit of "
+                     f"{limits[i]:g} rad/s (the robot stops, as the real one does)")
 
 
 def timeout_reason(limit: float | None) -> str:
