@@ -26,8 +26,7 @@ at the first command* (the machine was holding its state before the run began: n
 
 The arithmetic is elementwise over a leading copies axis with constants computed once, so that a
 batch of copies gives each copy's single run bitwise (:mod:`flatloops.runner.batch`); products
-with matrices are written out term by term, in one order (no BLAS, whose summation order
-depends on the shapes).
+with matrices are summed in one order (no BLAS, whose summation order depends on the shapes).
 """
 
 from __future__ import annotations
@@ -245,15 +244,10 @@ class _ThrusterStage(Stage):
 
 
 def _product(matrix: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """``rows @ matrix.T``, summed term by term left to right (bitwise the same for any number of
-    rows)."""
-    out = np.empty((rows.shape[0], matrix.shape[0]))
-    for i, line in enumerate(matrix.tolist()):
-        acc = line[0] * rows[:, 0]
-        for j in range(1, len(line)):
-            acc = acc + line[j] * rows[:, j]
-        out[:, i] = acc
-    return out
+    """``rows @ matrix.T`` for a matrix of at most 7 columns: the products elementwise, summed
+    along the last axis, which NumPy does left to right below 8 terms, whatever the number of
+    rows (bitwise the same for one copy or many; BLAS's order depends on the shapes)."""
+    return (rows[:, None, :] * matrix[None, :, :]).sum(axis=-1)
 
 
 ActuatorModel = MotorLag | FrankaTorqueInterface | T200Thrusters
