@@ -630,6 +630,9 @@ def _build_parser() -> tuple[_Parser, Registry]:
     plot.add_argument("--results", type=options.path("--results"), default=None, metavar="DIR",
                       help="draw the rows of a suite or sweep already run (its --out folder) instead: "
                            "median rms e13 per controller and scenario, one panel per system")
+    plot.add_argument("--real-loop", action="store_true",
+                      help="draw the real loop's models instead (docs/real-loop.md): real-friction.png, "
+                           "real-t200.png and real-lag.png in the folder of --out")
     commands.register("plot", _plot_command)
     perf = sub.add_parser("perf", help="measure the cost of each part of a control step",
                           description="Cost per control step of mj_step, Pinocchio, the controller, "

@@ -4,6 +4,7 @@ matplotlib).
 - By default: the tracking error of controllers over time, one trajectory per system, nominal
   and perturbed (:data:`PANELS`), each controller run here (``--controllers``, any built-in,
   entry-point or ``module:attribute`` controller; default :data:`DEFAULT_CONTROLLERS`).
+- ``--real-loop``: the models of the real loop (:mod:`bench.plot_real`).
 - ``--results DIR``: the rows of a suite or sweep already run (``DIR/results.jsonl``): the
   median rms e13 of every controller in every scenario, one panel per system, whatever the
   controllers are (their labels as the rows give them).
@@ -127,6 +128,12 @@ def _save(fig, plt, path: Path) -> Path:
 
 def main(args: argparse.Namespace) -> int:
     ensure_writable(args.out, "--out")  # before the 20 s of runs
+    if getattr(args, "real_loop", False):
+        from bench.plot_real import figures
+
+        for path in figures(args.out.parent):
+            print(f"figure: {path}")
+        return 0
     if args.results is not None:
         if args.controllers is not None or args.duration is not None:
             raise InvalidParameter("--results draws the rows as they are; --controllers and --duration "

@@ -20,6 +20,14 @@ saturation     actuator limits in MuJoCo's ctrlrange, told to the controller in
 bias           a constant input disturbance, added to every applied input (a torque or thrust
                offset): arm (1.0, 0.5, 0.15) N m | AUV (8, -6) N, 0.3 N m
 slow           control at 100 Hz with one sample of delay (the first period holds u = 0)
+friction       joint friction in the plant (manipulators only; docs/real-loop.md): the Panda's as
+               Gaz et al. identified it (a sigmoid per joint), Coulomb with stiction plus viscous
+               on the others (2 % and 0.2 %/(rad/s) of each torque limit)
+actuators      each machine's actuators (:mod:`flatloops.plants.actuators`): libfranka's filter,
+               rate and torque limits, and the velocity limits that stop the Panda and the UR5;
+               a 1.6 ms motor lag and torque limits on the planar and elastic arms | T200
+               thrusters at 16 V (measured map, dead band, 4-us commands, 30 ms lag)
+real           friction + actuators + noise: the closest the suite comes to the machine
 =============  ===================================================================================
 
 Elastic-joint arm (flexarm, flexarm-stiff): mismatch = the arm's 0.1 kg payload and link inertias

@@ -28,7 +28,7 @@ def ci_matrix_rows():
 def test_ci_matrix_meets_its_thresholds(ci_matrix_rows):
     failed = []
     for case, row in ci_matrix_rows:
-        assert row["status"] in ("ok", "diverged"), case
+        assert row["status"] in ("ok", "diverged", "stopped"), case
         failed += row_violations(case, row)
     assert failed == []
 

@@ -25,11 +25,25 @@ def _case(point, controller="flatness", system="arm", trajectory=3, seed=0):
     ({"noise": 1.0}, "noise"),
     ({"rate": 100.0, "delay": 1.0}, "slow"),
     ({"noise": 0.0, "bias": 0.0}, "nominal"),
+    ({"friction": 1.0}, "friction"),
+    ({"friction": 0.0}, "nominal"),
+    ({"voltage": 16.0}, "actuators"),
+    ({"thruster_lag": 0.03}, "actuators"),
 ])
 def test_a_point_at_a_scenarios_magnitude_is_that_scenario_bitwise(point, scenario):
-    row = run_point(_case(point, seed=1), duration=3.0)
-    named = run_case("arm", 3, 3.0, scenarios=(scenario,), seed=1)
+    system = "auv" if {"voltage", "thruster_lag"} & set(point) else "arm"
+    row = run_point(_case(point, seed=1, system=system), duration=3.0)
+    named = run_case(system, 3, 3.0, scenarios=(scenario,), seed=1)
     assert row["status"] == "ok" and row["metrics"] == finite_or_none(named.metrics.as_dict())
+
+
+def test_the_friction_magnitude_scales_the_documented_levels():
+    from flatloops.scenarios import FRICTION
+
+    row = run_point(_case({"friction": 2.0}, system="panda"), duration=4.0)
+    named = run_case("panda", 3, 4.0, scenarios=("friction",))
+    assert row["metrics"]["rms_e13"] > 1.1 * named.metrics.rms_e13  # twice the friction: more error
+    assert FRICTION["panda"].scaled(2.0).phi1[3] == 2 * 1.2794
 
 
 def test_a_points_gains_are_the_runs_gains():
@@ -105,13 +119,15 @@ BAD = [
     (["--grid", "rate=0"], "rate = 0 Hz is not allowed: it must be finite and > 0"),
     (["--grid", "delay=0.5"], "delay = 0.5 is not allowed: a whole number of samples"),
     (["--grid", "current=0.1"], "magnitude 'current' applies to the AUV and the ROV only"),
+    (["--systems", "auv", "--grid", "voltage=24"],
+     "T200 supply 24 V is not allowed: the measured curves span"),
     (["--grid", "k1"], "--grid 'k1' is not NAME=V1,V2,..."),
     (["--random", "5"], "--random needs at least one --range NAME=LOW:HIGH"),
     (["--random", "5", "--range", "k1=3:1"], "--range 'k1=3:1' is not NAME=LOW:HIGH with LOW < HIGH"),
     ([], "give either --grid NAME=V1,V2,... (a grid) or --random N"),
     (["--grid", "bandwidth=5,20"], "'bandwidth' cannot be swept; known: k1, k2, k3, k4, payload_mass, "
-     "inertia_scale, current, noise, bias, rate, delay, and the controllers' parameters (flatness: "
-     "allocation)"),
+     "inertia_scale, current, noise, bias, rate, delay, friction, voltage, thruster_lag, and the "
+     "controllers' parameters (flatness: allocation)"),
     (["--controllers", "flatness,flatness-dob", "--grid", "bandwidth=5,20"],
      "parameter 'bandwidth' cannot be swept with 'flatness', which does not declare it"),
     (["--controllers", "flatness-dob", "--grid", "bandwidth=5,1e4"],

@@ -92,6 +92,36 @@ MAGNITUDES.register("delay", Magnitude("samples", "samples between computing and
                                        lambda s, v: Conditions(delay=int(v)), whole=True))
 
 
+def _friction(system: str, value: float) -> Conditions:
+    from flatloops.scenarios import FRICTION
+
+    if system not in FRICTION:
+        raise InvalidParameter(f"magnitude 'friction' applies to the manipulators ({', '.join(FRICTION)}), "
+                               f"not the {system.upper()}")
+    return Conditions({"friction": FRICTION[system].scaled(value)})
+
+
+def _thrusters(name: str, system: str, value: float) -> Conditions:
+    from dataclasses import replace
+
+    from flatloops.scenarios import ACTUATORS
+
+    if system not in VEHICLES:
+        raise InvalidParameter(f"magnitude {name!r} applies to the AUV and the ROV only (T200 thrusters)")
+    model = replace(ACTUATORS[system], **{"voltage" if name == "voltage" else "tau": value})
+    return Conditions(actuators=model)
+
+
+MAGNITUDES.register("friction", Magnitude(
+    "x", "joint friction in the plant, times the friction scenario's (manipulators)", _friction))
+MAGNITUDES.register("voltage", Magnitude(
+    "V", "the T200 thrusters' supply, 10-20 (AUV, ROV; as the actuators scenario otherwise)",
+    lambda s, v: _thrusters("voltage", s, v)))
+MAGNITUDES.register("thruster_lag", Magnitude(
+    "s", "the T200 thrust's time constant (AUV, ROV; as the actuators scenario otherwise)",
+    lambda s, v: _thrusters("thruster_lag", s, v)))
+
+
 def check_value(name: str, value: float) -> None:
     """Refuse a value no run could take (one line naming it and what is allowed); any name
     that is neither a gain nor a magnitude is a controller parameter, checked here for being
@@ -105,9 +135,10 @@ def check_value(name: str, value: float) -> None:
             raise InvalidParameter(f"parameter {name} = {value:g} is not allowed: it must be finite")
         return
     magnitude = MAGNITUDES.get(name)
-    if not math.isfinite(value) or value < 0 or (name in ("rate", "inertia_scale") and value == 0):
+    positive = ("rate", "inertia_scale", "voltage", "thruster_lag")
+    if not math.isfinite(value) or value < 0 or (name in positive and value == 0):
         raise InvalidParameter(f"{name} = {value:g} {magnitude.unit} is not allowed: it must be finite and "
-                               + ("> 0" if name in ("rate", "inertia_scale") else ">= 0"))
+                               + ("> 0" if name in positive else ">= 0"))
     if magnitude.whole and value != int(value):
         raise InvalidParameter(f"{name} = {value:g} is not allowed: a whole number of {magnitude.unit}")
 
