@@ -163,7 +163,8 @@ class T200Thrusters:
     def __post_init__(self):
         lo, hi = t200.VOLTAGES[0], t200.VOLTAGES[-1]
         if not (isinstance(self.voltage, (int, float)) and lo <= self.voltage <= hi):
-            raise InvalidParameter(f"T200 supply {self.voltage!r} V is not allowed: the measured curves "
+            shown = f"{self.voltage:g}" if isinstance(self.voltage, (int, float)) else repr(self.voltage)
+            raise InvalidParameter(f"T200 supply {shown} V is not allowed: the measured curves "
                                    f"span {lo:g}-{hi:g} V")
         _positive("thruster time constant", self.tau, "s")
 
