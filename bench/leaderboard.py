@@ -139,7 +139,8 @@ def compute_cells(runs: list[dict]) -> str:
 
 
 #: The scenarios of the ratio table, in its column order.
-RATIO_SCENARIOS = ("nominal", "mismatch", "disturbance", "bias", "noise", "saturation", "slow", "failure")
+RATIO_SCENARIOS = ("nominal", "mismatch", "disturbance", "bias", "noise", "saturation", "slow", "failure",
+                   "friction", "actuators", "real")
 
 
 def _registry_order(controller: str) -> tuple[int, str]:
@@ -222,14 +223,17 @@ def compute_table(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-HEADLINE_SCENARIOS = ("nominal", "mismatch", "noise", "disturbance")
+HEADLINE_SCENARIOS = ("nominal", "mismatch", "noise", "disturbance", "real")
+#: the scenarios whose best controller the headline names
+HEADLINE_BEST = ("mismatch", "real")
 
 
 def headline_table(rows: list[dict], baseline: str = "flatness") -> str:
     """Markdown, the README's headline table: per system, ``baseline``'s median ``rms_e13`` (rad for
     the arms, m and rad for the vehicles) in each of :data:`HEADLINE_SCENARIOS` (``div`` where
     more than half of its runs diverged), and under ``mismatch`` the controller with the lowest
-    median, over all the rows' trajectories and seeds."""
+    median, and the same under ``real`` (:data:`HEADLINE_BEST`), over all the rows' trajectories
+    and seeds."""
     runs: dict[tuple[str, str, str], list[dict]] = defaultdict(list)
     for row in rows:
         runs[(row["system"], row["controller"], row["scenario"])].append(row)
@@ -242,15 +246,18 @@ def headline_table(rows: list[dict], baseline: str = "flatness") -> str:
     systems = sorted({row["system"] for row in rows},
                      key=lambda s: (order.index(s) if s in order else len(order), s))
     head = " | ".join(f"{baseline}, {s}" for s in HEADLINE_SCENARIOS)
-    lines = [f"| system | {head} | best under mismatch |", "|---|" + "---|" * (len(HEADLINE_SCENARIOS) + 1)]
+    best_head = " | ".join(f"best under {s}" for s in HEADLINE_BEST)
+    lines = [f"| system | {head} | {best_head} |",
+             "|---|" + "---|" * (len(HEADLINE_SCENARIOS) + len(HEADLINE_BEST))]
     for system in systems:
         cells = []
         for scenario in HEADLINE_SCENARIOS:
             value = medians.get((system, baseline, scenario))
             cells.append("" if value is None else "div" if not math.isfinite(value) else _fmt(value))
-        rivals = {c: v for (s, c, sc), v in medians.items()
-                  if s == system and sc == "mismatch" and math.isfinite(v)}
-        best = min(rivals, key=lambda c: (rivals[c], c)) if rivals else None
-        cells.append(f"{best} {_fmt(rivals[best])}" if best else "")
+        for scenario in HEADLINE_BEST:
+            rivals = {c: v for (s, c, sc), v in medians.items()
+                      if s == system and sc == scenario and math.isfinite(v)}
+            best = min(rivals, key=lambda c: (rivals[c], c)) if rivals else None
+            cells.append(f"{best} {_fmt(rivals[best])}" if best else "")
         lines.append(f"| {system} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

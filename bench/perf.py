@@ -35,6 +35,9 @@ fastest of ``--repeat`` timings:
   1 thread, stepped with no law, open loop with the inputs the batched run applied (the same
   motion; the rest is the law and the loop, in Python).
 
+The real loop's plants (:mod:`bench.perf_real`): the ``friction`` plant's physics step and the
+``actuators`` stage over the nominal step, single and batched, per system.
+
 ``--suite`` also runs the default suite (``python -m bench suite``'s matrix, batched, on
 ``--jobs`` processes) in a process of its own in a temporary folder and prints its wall time,
 its runs, control and physics steps, the steps per second, the peak memory of the suite's
@@ -565,6 +568,9 @@ def main(args: argparse.Namespace, systems_of: Callable[[str, list[str]], list[s
         for label, seconds in costs.items():
             print(f"    {label:<48} {seconds * 1e6:8.2f}   ({seconds / costs['flatness']:.2f}x)")
         sys.stdout.flush()
+    from bench.perf_real import print_real_loop
+
+    print_real_loop(systems, args.repeat)
     if args.envs:
         from bench.perf_envs import print_envs
 

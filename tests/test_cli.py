@@ -179,6 +179,10 @@ def test_perf_prints_its_figures(tmp_path):
                      "of which physics (the batch stepped, no law)"]:
         assert proc.stdout.count(fragment) == 4
     assert "the same law with the NumPy RNEA jets" in proc.stdout  # the elastic arm's own line
+    assert "real loop: each plant's step over the nominal one" in proc.stdout
+    for line in ("  arm: mj_step", "  flexarm: mj_step", "  auv: mj_step", "  rov: mj_step"):
+        assert line in proc.stdout
+    assert proc.stdout.count("friction ") >= 2 and proc.stdout.count("actuators: stage") == 4
     assert "longer studies:" in proc.stdout
 
 

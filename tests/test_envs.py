@@ -62,7 +62,8 @@ def drive(env_id: str, controller: str = "flatness", **kwargs):
 @pytest.mark.parametrize("system, scenario, controller", [
     ("arm", "nominal", "flatness"), ("arm", "slow", "flatness"), ("auv", "noise", "flatness"),
     ("ur5", "mismatch", "backstepping"), ("panda", "saturation", "pd"), ("flexarm", "noise", "flatness"),
-    ("flexarm-stiff", "nominal", "flat-ff-pd")])
+    ("flexarm-stiff", "nominal", "flat-ff-pd"), ("panda", "real", "flatness-dob"),
+    ("auv", "actuators", "flatness")])
 def test_the_environment_driven_by_a_controller_is_the_benchmark_run(system, scenario, controller):
     info, rewards, steps, terminated = drive(IDS[system], controller, trajectory=3, scenario=scenario,
                                              seed=1, duration=2.0)

@@ -11,6 +11,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import run_bench
@@ -73,3 +74,16 @@ def test_a_small_suite_writes_its_rows_and_leaderboard(tmp_path):
     rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
     assert len(rows) == 2 * 2 * 2 * 4 and all(r["status"] == "ok" for r in rows)
     assert "| flatness |" in (out / "leaderboard.md").read_text()
+
+
+@pytest.mark.parametrize("system", SYSTEMS)
+def test_the_real_loop_runs_on_every_system(system):
+    """The friction callback (compiled against the installed MuJoCo's headers), the actuator
+    stages and the velocity limits, at the floors too: every system's real loop runs, and where
+    it has friction the plant's friction is really there (the error differs from nominal's)."""
+    from flatloops.runner.case import run_case
+
+    real = run_case(system, 3, 1.0, scenarios=("real",))
+    nominal = run_case(system, 3, 1.0)
+    assert real.run.status == "ok" and len(real.run.t) == len(nominal.run.t)
+    assert not np.array_equal(real.run.e13, nominal.run.e13)

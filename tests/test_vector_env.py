@@ -106,6 +106,16 @@ def test_a_copy_that_diverges_resets_alone_and_the_others_go_on():
             assert got[4]["status"][0] == "diverged" and "ran away" in got[4]["failure"][0]
 
 
+@pytest.mark.parametrize("system", ["arm", "auv"])
+def test_copies_in_the_real_loop_are_the_single_environment_to_the_bit(system):
+    vector, sync = _pair(system, [(3, "real"), (4, "real"), (5, "real")])
+    _drive(vector, sync, 30, 0.5)
+    vector.close()
+    sync.close()
+    with pytest.raises(InvalidParameter, match="other actuators"):
+        TrackingVectorEnv(2, system, 3, ["real", "nominal"])
+
+
 def test_the_copies_must_share_their_control_instants():
     with pytest.raises(InvalidParameter, match="slow"):
         TrackingVectorEnv(2, "arm", 3, ["nominal", "slow"])
