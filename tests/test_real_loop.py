@@ -296,3 +296,25 @@ def test_copies_stopped_by_a_velocity_limit_end_alone_in_a_batch(monkeypatch):
     _assert_batched_is_single("ur5", cases, duration=2.0)
     runs = [_single(start_case("ur5", tr, 2.0, scenarios=("actuators",))) for tr in (1, 2, 3, 4, 5, 6)]
     assert {r.status for r in runs} == {"ok", "stopped"}
+
+
+@pytest.mark.parametrize("system", ["arm", "panda", "auv", "rov"])
+def test_the_c_stages_are_bitwise_their_numpy_form(system):
+    """Random commands (zeros and beyond the limits among them) on all copies, then on random
+    subsets of them (copies that ended): outputs and states bitwise equal."""
+    from flatloops.plants.actuators import numpy_reference
+
+    model = ACTUATORS[system]
+    m = {"arm": 3, "panda": 7, "auv": 3, "rov": 8}[system]
+    scale = {"arm": 20, "panda": 60, "auv": 80, "rov": 45}[system]
+    c_stage = model.stage(10, m, 1e-3)
+    with numpy_reference():
+        reference = model.stage(10, m, 1e-3)
+    assert c_stage.c is not None and reference.c is None
+    rng = np.random.default_rng(3)
+    for k in range(300):
+        rows = slice(None) if k < 100 else np.sort(rng.choice(10, size=rng.integers(1, 10), replace=False))
+        u = rng.normal(size=(10 if k < 100 else len(rows), m)) * scale
+        u[0, 0] = 0.0 if k % 7 == 0 else u[0, 0]
+        assert np.array_equal(c_stage(u, rows), reference(u, rows)), k
+        assert np.array_equal(c_stage.last, reference.last), k

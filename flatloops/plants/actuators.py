@@ -27,17 +27,62 @@ at the first command* (the machine was holding its state before the run began: n
 The arithmetic is elementwise over a leading copies axis with constants computed once, so that a
 batch of copies gives each copy's single run bitwise (:mod:`flatloops.runner.batch`); products
 with matrices are summed in one order (no BLAS, whose summation order depends on the shapes).
+The stages run in C (``flatloops/native/actuator_stage.c``: a T200 stage cost 37 us a step in
+NumPy, a few in C), their NumPy form here the reference and the fallback where no C compiler is
+found (the tests hold the two bitwise equal; :func:`numpy_reference` selects it).
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 
+from flatloops import native
 from flatloops.errors import InvalidParameter
 from flatloops.parameters import t200
+
+_use_c = [True]
+
+
+@contextmanager
+def numpy_reference() -> Iterator[None]:
+    """Stages made inside the block run their NumPy form (for comparisons)."""
+    _use_c.append(False)
+    try:
+        yield
+    finally:
+        _use_c.pop()
+
+
+_P = ctypes.c_void_p
+_SIGNATURES = {
+    "lag": [ctypes.c_int, ctypes.c_int, _P, _P, _P, _P, ctypes.c_double, ctypes.c_int, _P],
+    "franka": [ctypes.c_int, ctypes.c_int, _P, _P, _P, _P, ctypes.c_double, ctypes.c_double, ctypes.c_double,
+               ctypes.c_int, _P],
+    "t200": [ctypes.c_int, ctypes.c_int, ctypes.c_int, _P, _P, _P, _P, _P, _P, _P, ctypes.c_int, _P, _P,
+             ctypes.c_int, _P, _P, ctypes.c_int, ctypes.c_double, ctypes.c_double, ctypes.c_double,
+             ctypes.c_int, _P],
+}
+
+
+def _library():
+    """The C stages (their argument types set), or None where they cannot be had."""
+    lib = native.load("actuator_stage")
+    if lib is not None and not getattr(lib, "_typed", False):
+        for name, types in _SIGNATURES.items():
+            function = getattr(lib, f"flatloops_stage_{name}")
+            function.argtypes, function.restype = types, None
+        lib._typed = True
+    return lib
+
+
+def _address(array: np.ndarray | None):
+    return None if array is None else array.ctypes.data
 
 
 def _positive(name: str, value: float, unit: str) -> float:
@@ -54,14 +99,38 @@ class Stage:
     def __init__(self, copies: int, m: int):
         self.last = np.zeros((copies, m))  #: the last applied (or delivered) value per copy
         self.started = False
+        self.copies = copies
+        self.c = _library() if _use_c[-1] else None  #: the C stages, or None: the NumPy form
+        self._io: dict[int, native.Buffers] = {}  # per number of rows: the command and output buffers
 
     def __call__(self, u: np.ndarray, rows) -> np.ndarray:
-        if not self.started:
+        settle = not self.started
+        self.started = True
+        if self.c is not None:
+            k = len(u)
+            io = self._io.get(k)
+            if io is None:
+                io = self._io[k] = native.Buffers([u.shape, (k, self.outputs(u.shape[1]))])
+            np.copyto(io.arrays[0], u)
+            index = None
+            if not (isinstance(rows, slice) and rows == slice(None)):
+                index = np.ascontiguousarray(np.arange(self.copies)[rows], dtype=np.int64)
+            self.in_c(k, io.addresses[0], _address(index), int(settle), io.addresses[1])
+            return io.arrays[1].copy()
+        if settle:
             self.last[rows] = self.settle(u)
-            self.started = True
         out = self.next(u, self.last[rows])
         self.last[rows] = self.remember
         return out
+
+    def outputs(self, m: int) -> int:
+        """How many inputs the plant receives for ``m`` commands."""
+        return m
+
+    def in_c(self, k: int, u: int, index: int | None, settle: int, out: int) -> None:
+        """:meth:`__call__` by the C stage, on ``k`` rows at address ``u`` (``index``: the
+        copies' numbers, None for all in order), into ``out``."""
+        raise NotImplementedError
 
     def settle(self, u: np.ndarray) -> np.ndarray:
         """The state of a stage that has long held ``u``."""
@@ -97,6 +166,7 @@ class _LagStage(Stage):
     def __init__(self, copies, m, a, limits):
         super().__init__(copies, m)
         self.a, self.limits = a, limits
+        self._last, self._limits = self.last.ctypes.data, limits.ctypes.data
 
     def settle(self, u):
         return _clip(u, self.limits)
@@ -104,6 +174,10 @@ class _LagStage(Stage):
     def next(self, u, last):
         self.remember = out = last + self.a * (_clip(u, self.limits) - last)
         return out
+
+    def in_c(self, k, u, index, settle, out):
+        self.c.flatloops_stage_lag(k, len(self.limits), u, self._last, index, self._limits, self.a, settle,
+                                   out)
 
 
 @dataclass(frozen=True)
@@ -128,6 +202,7 @@ class _FrankaStage(Stage):
     def __init__(self, copies, m, gain, step, limits):
         super().__init__(copies, m)
         self.gain, self.keep, self.step, self.limits = gain, 1.0 - gain, step, limits
+        self._last, self._limits = self.last.ctypes.data, limits.ctypes.data
 
     def settle(self, u):
         return _clip(u, self.limits)
@@ -137,6 +212,10 @@ class _FrankaStage(Stage):
         limited = last + np.minimum(np.maximum(filtered - last, -self.step), self.step)
         self.remember = out = _clip(limited, self.limits)
         return out
+
+    def in_c(self, k, u, index, settle, out):
+        self.c.flatloops_stage_franka(k, len(self.limits), u, self._last, index, self._limits, self.gain,
+                                      self.keep, self.step, settle, out)
 
 
 #: the thrust lag's default [s]: between MarineGym's 0.01 s (on the rotor speed, which the thrust
@@ -205,8 +284,8 @@ def _inverse_16v():
     forward = _PWM >= 1500
     start = np.flatnonzero(forward & (f == 0))[-1]  # the band's upper edge, 1528 us
     end = np.flatnonzero((~forward) & (f == 0))[0]  # its lower edge, 1472 us
-    fwd = (f[start:], _PWM[start:])
-    rev = (-f[: end + 1][::-1], _PWM[: end + 1][::-1])
+    fwd = (np.ascontiguousarray(f[start:]), np.ascontiguousarray(_PWM[start:]))
+    rev = (np.ascontiguousarray(-f[: end + 1][::-1]), np.ascontiguousarray(_PWM[: end + 1][::-1]))
     return fwd, rev
 
 
@@ -230,7 +309,15 @@ class _ThrusterStage(Stage):
         self.curve = curve(model.voltage)
         b = None if model.allocation is None else np.array(model.allocation, float)
         self.b = b
-        self.split = None if b is None else np.linalg.pinv(b)  # (thrusters, forces)
+        self.split = None if b is None else np.ascontiguousarray(np.linalg.pinv(b))  # (thrusters, forces)
+        if thrusters > 16:
+            raise InvalidParameter(f"at most 16 thrusters, got {thrusters}")
+        self.m = thrusters if b is None else b.shape[0]
+        (fx, fy), (rx, ry) = _FORWARD, _REVERSE
+        self._last = self.last.ctypes.data
+        self._tables = (_address(self.split), _address(b), fx.ctypes.data, fy.ctypes.data, len(fx),
+                        rx.ctypes.data, ry.ctypes.data, len(rx), _PWM.ctypes.data, self.curve.ctypes.data,
+                        len(_PWM), 1500.0, float(t200.PWM_STEP))
 
     def _target(self, u):
         thrust = u if self.split is None else _product(self.split, u)
@@ -243,12 +330,23 @@ class _ThrusterStage(Stage):
         self.remember = y = last + self.a * (self._target(u) - last)
         return y if self.b is None else _product(self.b, y)
 
+    def outputs(self, m):
+        return m if self.b is not None else self.last.shape[1]
+
+    def in_c(self, k, u, index, settle, out):
+        self.c.flatloops_stage_t200(k, self.m, self.last.shape[1], u, self._last, index, *self._tables,
+                                    self.a, settle, out)
+
 
 def _product(matrix: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """``rows @ matrix.T`` for a matrix of at most 7 columns: the products elementwise, summed
-    along the last axis, which NumPy does left to right below 8 terms, whatever the number of
-    rows (bitwise the same for one copy or many; BLAS's order depends on the shapes)."""
-    return (rows[:, None, :] * matrix[None, :, :]).sum(axis=-1)
+    """``rows @ matrix.T``: the products elementwise, summed left to right from the first, in
+    that order whatever the number of rows (BLAS's order, and a NumPy reduction's, depend on the
+    shapes); the C stage sums them so too."""
+    products = rows[:, None, :] * matrix[None, :, :]
+    out = products[..., 0]
+    for j in range(1, matrix.shape[1]):
+        out = out + products[..., j]
+    return out
 
 
 ActuatorModel = MotorLag | FrankaTorqueInterface | T200Thrusters
