@@ -318,3 +318,12 @@ def test_the_c_stages_are_bitwise_their_numpy_form(system):
         u[0, 0] = 0.0 if k % 7 == 0 else u[0, 0]
         assert np.array_equal(c_stage(u, rows), reference(u, rows)), k
         assert np.array_equal(c_stage.last, reference.last), k
+
+
+def test_copies_with_and_without_the_friction_field_share_a_batch():
+    """The Panda's real copies (their models carry the friction callback's numeric field) and its
+    actuators copies (no field) in one batch, as a suite's task puts them: each its single run
+    (the batch keeps a model per copy where the models differ in more than expandable fields)."""
+    cases = [("flatness", "actuators", 3, 0), ("flatness", "real", 3, 0), ("flatness", "actuators", 5, 0),
+             ("flatness", "real", 5, 1)]
+    _assert_batched_is_single("panda", cases)

@@ -93,6 +93,8 @@ def _expandable_differences(distinct: list[mujoco.MjModel], blobs: list[bytes]) 
         if saved_bytes(scratch) != blob:
             if candidates is None:  # the expandable fields this layout has
                 candidates = [n for n in mujoco.batch.MODEL_FIELDS if _size(base, n)]
+            if any(_value(model, n).shape != _value(scratch, n).shape for n in candidates):
+                return None  # a field of another size (a model with more names or custom data)
             new = [n for n in candidates
                    if n not in names and _value(model, n).tobytes() != _value(scratch, n).tobytes()]
             for name in new:
