@@ -6,7 +6,10 @@ the machine's interface does (libfranka runs its filter and rate limiter on each
 an ESC takes one command per update): a discrete-time stage of the loop, between the controller
 and MuJoCo's ``ctrl``, held over the control period like any input. Every model starts *settled
 at the first command* (the machine was holding its state before the run began: no jump at t =
-0). The controller is told only the nominal limits (``setup.system.u_limits``).
+0). The controller is told only the nominal limits (``setup.system.u_limits``). MuJoCo's own
+actuator dynamics are not exact here: under RK4, every plant's integrator, a ``filterexact``
+actuator measured 6.2e-3 off :math:`1 - e^{-t/\tau}` over 100 ms at tau = 30 ms (exact under
+Euler and implicitfast only), ``filter`` 3.9e-9; these stages are exact to round-off.
 
 - :class:`MotorLag`: a first-order lag :math:`\tau_m \dot y = \mathrm{clip}(u) - y` (a motor's
   current loop), discretised exactly for the held command: :math:`y_{k+1} = y_k + a (u_k - y_k)`,
@@ -92,7 +95,7 @@ def _positive(name: str, value: float, unit: str) -> float:
 
 
 class Stage:
-    """The state of an actuator model over ``copies`` runs (:meth:`ActuatorModel.stage`): call it
+    """The state of an actuator model over ``copies`` runs (its ``stage`` method makes it): call it
     with the commands of the active copies (a row each) and their index (a slice or an array of
     copy numbers); it returns what their plants receive."""
 
@@ -128,7 +131,7 @@ class Stage:
         return m
 
     def in_c(self, k: int, u: int, index: int | None, settle: int, out: int) -> None:
-        """:meth:`__call__` by the C stage, on ``k`` rows at address ``u`` (``index``: the
+        """A call by the C stage, on ``k`` rows at address ``u`` (``index``: the
         copies' numbers, None for all in order), into ``out``."""
         raise NotImplementedError
 
@@ -137,7 +140,8 @@ class Stage:
         raise NotImplementedError
 
     def next(self, u: np.ndarray, last: np.ndarray) -> np.ndarray:
-        """The applied input for commands ``u`` from the state ``last``; sets :attr:`remember`."""
+        """The applied input for commands ``u`` from the state ``last``; sets ``remember``, the
+        copies' next state."""
         raise NotImplementedError
 
 

@@ -380,7 +380,7 @@ def simulate(
         label: the controller's name in failure messages (default: its ``name``).
         input_bias: a constant input disturbance added to every applied input, or None.
         actuators, velocity_limits: the machine's actuators and velocity limits (as for
-            :class:`Episode`), or None.
+            :class:`~flatloops.runner.sim.Episode`), or None.
 
     ``Run.x13``, ``Run.x46`` and ``Run.e13`` are the true state and error; ``x46_star``,
     ``e46``, ``u`` and ``lyapunov`` are what the controller computed from its measurement
