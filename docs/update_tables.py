@@ -23,7 +23,7 @@ from bench.learn import training_table  # noqa: E402
 from bench.suite import board_text, read_rows  # noqa: E402
 
 SUITES = {name: REPO / "results" / name for name in ("suite", "suite-robots", "suite-flex", "suite-mpc",
-                                                      "suite-rov", "suite-learned")}
+                                                      "suite-rov", "suite-learned", "suite-real")}
 
 
 def _rows(*names: str) -> list[dict]:
@@ -55,7 +55,11 @@ BLOCKS = {
     "ratios:learned-held-out": lambda: ratio_table(held_out(_rows("suite-learned"))),
     "compute:learned": lambda: compute_table(_rows("suite-learned")),
     "learned:training": lambda: training_table(),
-    "headline": lambda: headline_table(_rows("suite", "suite-robots", "suite-flex", "suite-rov")),
+    "leaderboard:real": lambda: leaderboard(_rows("suite-real")),
+    "ratios:real": lambda: ratio_table(_rows("suite-real")),
+    "compute:real": lambda: compute_table(_rows("suite-real")),
+    "headline": lambda: headline_table(_rows("suite", "suite-robots", "suite-flex", "suite-rov",
+                                             "suite-real")),
 }
 
 

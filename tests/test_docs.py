@@ -105,6 +105,7 @@ SUITE_FLEX = REPO / "results" / "suite-flex" / "results.jsonl"
 SUITE_MPC = REPO / "results" / "suite-mpc" / "results.jsonl"
 SUITE_ROV = REPO / "results" / "suite-rov" / "results.jsonl"
 SUITE_LEARNED = REPO / "results" / "suite-learned" / "results.jsonl"
+SUITE_REAL = REPO / "results" / "suite-real" / "results.jsonl"
 
 
 @pytest.mark.parametrize("marker, results, size", [("leaderboard", SUITE, 1080),
@@ -112,7 +113,8 @@ SUITE_LEARNED = REPO / "results" / "suite-learned" / "results.jsonl"
                                                    ("leaderboard:flex", SUITE_FLEX, 1008),
                                                    ("leaderboard:mpc", SUITE_MPC, 864),
                                                    ("leaderboard:rov", SUITE_ROV, 560),
-                                                   ("leaderboard:learned", SUITE_LEARNED, 576)])
+                                                   ("leaderboard:learned", SUITE_LEARNED, 576),
+                                                   ("leaderboard:real", SUITE_REAL, 2192)])
 def test_readme_leaderboard_is_the_suites_leaderboard_of_the_committed_rows(marker, results, size):
     from bench.leaderboard import leaderboard
     from bench.suite import board_text, read_rows
@@ -134,7 +136,7 @@ def test_readme_headline_is_that_of_the_committed_rows():
     from bench.leaderboard import headline_table
     from bench.suite import read_rows
 
-    rows = [r for path in (SUITE, SUITE_ROBOTS, SUITE_FLEX, SUITE_ROV) for r in read_rows(path)]
+    rows = [r for path in (SUITE, SUITE_ROBOTS, SUITE_FLEX, SUITE_ROV, SUITE_REAL) for r in read_rows(path)]
     block = re.search(r"<!-- headline -->\n(.*?)<!-- /headline -->", README, re.S)
     assert block and block.group(1).strip() == headline_table(rows).strip()
 
@@ -142,7 +144,8 @@ def test_readme_headline_is_that_of_the_committed_rows():
 @pytest.mark.parametrize("marker, suites", [("ratios", (SUITE, SUITE_ROBOTS, SUITE_FLEX)),
                                             ("ratios:mpc", (SUITE_MPC,)),
                                             ("ratios:rov", (SUITE_ROV,)),
-                                            ("ratios:learned", (SUITE_LEARNED,))])
+                                            ("ratios:learned", (SUITE_LEARNED,)),
+                                            ("ratios:real", (SUITE_REAL,))])
 def test_readme_ratio_and_compute_tables_are_those_of_the_committed_rows(marker, suites):
     from bench.leaderboard import compute_table, ratio_table
     from bench.suite import read_rows
@@ -156,16 +159,18 @@ def test_readme_ratio_and_compute_tables_are_those_of_the_committed_rows(marker,
         assert between("ratios:learned-held-out").strip() == ratio_table(held_out).strip()
 
 
-# five in the quick command, the other ten in .ci/run (pytest -m ci)
+# seven in the quick command, the other fourteen in .ci/run (pytest -m ci)
 IN_CI = ("arm/pd/noise/2/1", "arm/ctc/slow/7/0", "panda/flatness/mismatch/4/0",
          "flexarm-stiff/flat-ff-pd/noise/5/1", "arm/adaptive/mismatch/4/0", "auv/flatness-dob/bias/3/0",
          "ur5/smc/noise/6/2", "flexarm-stiff/flatness-i/disturbance/2/0", "arm/mpc/noise/5/2",
-         "auv/learned/noise/3/1")
+         "auv/learned/noise/3/1", "auv/flatness/actuators/5/0", "rov/smc/real/2/2",
+         "flexarm-stiff/composite/real/4/0", "ur5/adaptive/friction/6/0")
 
 
 @pytest.mark.parametrize("key", ["arm/flatness/mismatch/3/0", "auv/backstepping/disturbance/5/0",
                                  "ur5/pd/saturation/8/0", "flexarm/flatness/nominal/3/0",
-                                 "arm/learned/mismatch/3/0",
+                                 "arm/learned/mismatch/3/0", "arm/flatness-dob/real/3/1",
+                                 "panda/flatness/friction/3/0",
                                  *(pytest.param(key, marks=pytest.mark.ci) for key in IN_CI)])
 def test_committed_suite_rows_are_current(key):
     """Rerun a few committed rows: the same metrics as the code gives now (to 1e-9 relative, so
@@ -174,7 +179,8 @@ def test_committed_suite_rows_are_current(key):
     from flatloops.runner.evaluation import run_row
     from flatloops.runner.rows import case_key
 
-    results = (SUITE_MPC if "/mpc/" in key else SUITE_LEARNED if "/learned/" in key
+    real = key.split("/")[2] in ("friction", "actuators", "real")
+    results = (SUITE_REAL if real else SUITE_MPC if "/mpc/" in key else SUITE_LEARNED if "/learned/" in key
                else SUITE if key.startswith(("arm", "auv"))
                else SUITE_FLEX if key.startswith("flexarm") else SUITE_ROBOTS)
     (row,) = [r for r in read_rows(results) if case_key(r) == key]
