@@ -77,7 +77,8 @@ def measure(name: str, repeat: int) -> dict[str, float]:
     if model is None:
         out["stage"] = out["stage_batched"] = out["actuators"] = out["actuators_batched"] = float("nan")
     else:
-        m = SYSTEMS.get(name).plant().model.nu
+        with SYSTEMS.get(name).plant() as plant:  # (closed: an open AUV keeps its callback)
+            m = plant.model.nu
         out["stage"] = _stage_step(model, m, 1, repeat)
         out["stage_batched"] = _stage_step(model, m, COPIES, repeat)
         out["actuators"] = (nominal + out["stage"]) / nominal
