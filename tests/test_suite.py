@@ -84,7 +84,7 @@ BAD = [
      "or module:attribute of your own"),
     (["--scenarios", "nominal,wind"],
      "argument --scenarios: unknown scenario 'wind'; known: nominal, mismatch, noise, disturbance, "
-     "saturation, bias, slow, failure"),
+     "saturation, bias, slow, failure, friction, actuators, real"),
     (["--controllers", ","],
      "argument --controllers: no controller given; known: flatness, backstepping, ctc, pd, "
      "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, mpc, learned, "
@@ -146,8 +146,11 @@ def test_ci_matrix_covers_every_controller_and_scenario():
     seen = {(c["system"], c["controller"], c["scenario"]) for c in ci_cases()}
     # rigid systems x their controllers (ur5, panda 9; the arm 10: learned; the AUV 9: learned, no
     # adaptive) x 7 scenarios, then the elastic ones (5 of their own and 2 robust ones; no mpc), then
-    # the ROV (7 laws, no mpc, adaptive or learned, x 8 scenarios: its thruster failure too)
-    assert len(seen) == (10 + 9 + 9 + 9) * 7 + 2 * 7 * 7 + 7 * 8
+    # the ROV (7 laws, no mpc, adaptive or learned, x 8 scenarios: its thruster failure too); then
+    # the real loop: friction, actuators, real on the arms (the rigid three, the elastic two), and
+    # actuators, real on the vehicles (no joints: no friction)
+    assert len(seen) == ((10 + 9 + 9 + 9) * 7 + 2 * 7 * 7 + 7 * 8
+                         + (10 + 9 + 9) * 3 + 2 * 7 * 3 + (9 + 7) * 2)
 
 
 def test_every_ci_case_has_thresholds():
