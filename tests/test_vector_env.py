@@ -112,8 +112,12 @@ def test_copies_in_the_real_loop_are_the_single_environment_to_the_bit(system):
     _drive(vector, sync, 30, 0.5)
     vector.close()
     sync.close()
+    from flatloops.plants import callbacks
+
+    before = callbacks.registered()
     with pytest.raises(InvalidParameter, match="other actuators"):
         TrackingVectorEnv(2, system, 3, ["real", "nominal"])
+    assert callbacks.registered() == before  # the refused copies' plants were closed (the AUV's callback)
 
 
 def test_the_copies_must_share_their_control_instants():

@@ -88,6 +88,28 @@ class TrackingVectorEnv(VectorEnv):
                                  height)
                      for traj, scen, s in zip(trajectories, scenarios, seeds, strict=True)]
         self.render_mode = render_mode
+        try:
+            self._check_alike(scenarios)
+        except BaseException:  # refused: the copies' plants (an AUV's callback) are released
+            for env in self.envs:
+                env.close()
+            raise
+        self.num_envs = int(num_envs)
+        self.nthread = int(nthread)
+        self.system = self.envs[0].system
+        self.single_observation_space = self.envs[0].observation_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        lows = np.stack([env.action_space.low for env in self.envs])
+        highs = np.stack([env.action_space.high for env in self.envs])
+        #: the widest of the copies' action boxes (they differ where a copy saturates)
+        self.single_action_space = spaces.Box(lows.min(axis=0), highs.max(axis=0), dtype=np.float64)
+        self.action_space = spaces.Box(lows, highs, dtype=np.float64)  # each copy's own box, a row each
+        self._obs = np.zeros(self.observation_space.shape, dtype=np.float64)
+        self._groups: list[_Group] = []
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+
+    def _check_alike(self, scenarios) -> None:
+        """Refuse copies that cannot step together (other control instants, delay or actuators)."""
         first = self.envs[0].case
         for i, env in enumerate(self.envs):
             case = env.case
@@ -102,19 +124,6 @@ class TrackingVectorEnv(VectorEnv):
                     f"copy {i} ({scenarios[i]!r}) has other actuators than copy 0 ({scenarios[0]!r}): the "
                     "copies of a vector environment share one actuator model, so a scenario that sets it "
                     "(actuators, real) must be in all of them or none")
-        self.num_envs = int(num_envs)
-        self.nthread = int(nthread)
-        self.system = self.envs[0].system
-        self.single_observation_space = self.envs[0].observation_space
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        lows = np.stack([env.action_space.low for env in self.envs])
-        highs = np.stack([env.action_space.high for env in self.envs])
-        #: the widest of the copies' action boxes (they differ where a copy saturates)
-        self.single_action_space = spaces.Box(lows.min(axis=0), highs.max(axis=0), dtype=np.float64)
-        self.action_space = spaces.Box(lows, highs, dtype=np.float64)  # each copy's own box, a row each
-        self._obs = np.zeros(self.observation_space.shape, dtype=np.float64)
-        self._groups: list[_Group] = []
-        self._autoreset = np.zeros(self.num_envs, dtype=bool)
 
     # -- Gymnasium's API ---------------------------------------------------------------------
     def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
