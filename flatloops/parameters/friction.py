@@ -22,9 +22,9 @@ identification papers publish no tables). Coulomb friction with stiction (MuJoCo
 joint's torque limit, viscous 0.2 % of it per rad/s. The 2 % is the Panda's, rounded up: Gaz
 et al.'s :math:`\varphi_1` over Franka's torque limits is 0.63-7.0 % (0.63-1.5 % on joints 1-4,
 2.5-7.0 % on the wrist), median 1.5 %, and that is the residual friction of an arm with link-side
-torque sensing (arms without it show more). Limits: the UR5's published ones (150, 28 N m); the planar and elastic
-arms' actuator limits of :mod:`flatloops.parameters.actuators`. The elastic arms' friction is on
-the motor side (the rotors), where the gearbox is.
+torque sensing (arms without it show more). Limits: the UR5's published ones (150, 28 N m); the
+planar and elastic arms' actuator limits of :mod:`flatloops.parameters.actuators`. The elastic
+arms' friction is on the motor side (the rotors), where the gearbox is.
 """
 
 from __future__ import annotations
