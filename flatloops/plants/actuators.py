@@ -112,36 +112,30 @@ class Stage:
         if self.c is not None:
             k = len(u)
             io = self._io.get(k)
-            if io is None:
-                io = self._io[k] = native.Buffers([u.shape, (k, self.outputs(u.shape[1]))])
+            if io is None:  # the plant receives as many inputs as the law commands
+                io = self._io[k] = native.Buffers([u.shape, u.shape])
             np.copyto(io.arrays[0], u)
             index = None
             if not (isinstance(rows, slice) and rows == slice(None)):
                 index = np.ascontiguousarray(np.arange(self.copies)[rows], dtype=np.int64)
-            self.in_c(k, io.addresses[0], _address(index), int(settle), io.addresses[1])
+            self.in_c(k, u.shape[1], io.addresses[0], _address(index), int(settle), io.addresses[1])
             return io.arrays[1].copy()
         if settle:
             self.last[rows] = self.settle(u)
-        out = self.next(u, self.last[rows])
-        self.last[rows] = self.remember
+        out, self.last[rows] = self.next(u, self.last[rows])
         return out
 
-    def outputs(self, m: int) -> int:
-        """How many inputs the plant receives for ``m`` commands."""
-        return m
-
-    def in_c(self, k: int, u: int, index: int | None, settle: int, out: int) -> None:
-        """A call by the C stage, on ``k`` rows at address ``u`` (``index``: the
-        copies' numbers, None for all in order), into ``out``."""
+    def in_c(self, k: int, m: int, u: int, index: int | None, settle: int, out: int) -> None:
+        """A call by the C stage, on ``k`` rows of ``m`` commands at address ``u`` (``index``:
+        the copies' numbers, None for all in order), into ``out``."""
         raise NotImplementedError
 
     def settle(self, u: np.ndarray) -> np.ndarray:
         """The state of a stage that has long held ``u``."""
         raise NotImplementedError
 
-    def next(self, u: np.ndarray, last: np.ndarray) -> np.ndarray:
-        """The applied input for commands ``u`` from the state ``last``; sets ``remember``, the
-        copies' next state."""
+    def next(self, u: np.ndarray, last: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The applied input for commands ``u`` from the state ``last``, and the next state."""
         raise NotImplementedError
 
 
@@ -176,12 +170,11 @@ class _LagStage(Stage):
         return _clip(u, self.limits)
 
     def next(self, u, last):
-        self.remember = out = last + self.a * (_clip(u, self.limits) - last)
-        return out
+        out = last + self.a * (_clip(u, self.limits) - last)
+        return out, out
 
-    def in_c(self, k, u, index, settle, out):
-        self.c.flatloops_stage_lag(k, len(self.limits), u, self._last, index, self._limits, self.a, settle,
-                                   out)
+    def in_c(self, k, m, u, index, settle, out):
+        self.c.flatloops_stage_lag(k, m, u, self._last, index, self._limits, self.a, settle, out)
 
 
 @dataclass(frozen=True)
@@ -213,13 +206,12 @@ class _FrankaStage(Stage):
 
     def next(self, u, last):
         filtered = self.gain * u + self.keep * last
-        limited = last + np.minimum(np.maximum(filtered - last, -self.step), self.step)
-        self.remember = out = _clip(limited, self.limits)
-        return out
+        out = _clip(last + _clip(filtered - last, self.step), self.limits)
+        return out, out
 
-    def in_c(self, k, u, index, settle, out):
-        self.c.flatloops_stage_franka(k, len(self.limits), u, self._last, index, self._limits, self.gain,
-                                      self.keep, self.step, settle, out)
+    def in_c(self, k, m, u, index, settle, out):
+        self.c.flatloops_stage_franka(k, m, u, self._last, index, self._limits, self.gain, self.keep,
+                                      self.step, settle, out)
 
 
 #: the thrust lag's default [s]: between MarineGym's 0.01 s (on the rotor speed, which the thrust
@@ -255,12 +247,6 @@ class T200Thrusters:
         thrusters = m if self.allocation is None else len(self.allocation[0])
         return _ThrusterStage(copies, thrusters, self, -math.expm1(-period / self.tau))
 
-    # -- the maps (N, us) -------------------------------------------------------------------
-    def command(self, thrust: np.ndarray) -> np.ndarray:
-        """The ESC command [us] the vehicle sends for ``thrust`` [N] (elementwise): the nominal
-        inverse of the 16 V curve, rounded to the 4-us resolution, within 1100-1900 us."""
-        return nominal_command(thrust)
-
     def delivered(self, command: np.ndarray) -> np.ndarray:
         """The thrust [N] the curve at :attr:`voltage` gives for ESC commands ``command`` [us]."""
         return np.interp(command, _PWM, curve(self.voltage))
@@ -285,7 +271,7 @@ def _inverse_16v():
     """The 16 V curve's forward and reverse branches outside the dead band, as (thrust [N] >= 0,
     command [us]) with thrust strictly increasing (it is, at 16 V: tested)."""
     f = curve(16.0)
-    forward = _PWM >= 1500
+    forward = _PWM >= t200.PWM_NEUTRAL
     start = np.flatnonzero(forward & (f == 0))[-1]  # the band's upper edge, 1528 us
     end = np.flatnonzero((~forward) & (f == 0))[0]  # its lower edge, 1472 us
     fwd = (np.ascontiguousarray(f[start:]), np.ascontiguousarray(_PWM[start:]))
@@ -302,26 +288,26 @@ def nominal_command(thrust: np.ndarray) -> np.ndarray:
     thrust = np.asarray(thrust, float)
     fwd = np.interp(thrust, *_FORWARD)
     rev = np.interp(-thrust, *_REVERSE)
-    exact = np.where(thrust > 0, fwd, np.where(thrust < 0, rev, 1500.0))
-    return 1500.0 + t200.PWM_STEP * np.round((exact - 1500.0) / t200.PWM_STEP)
+    neutral = float(t200.PWM_NEUTRAL)
+    exact = np.where(thrust > 0, fwd, np.where(thrust < 0, rev, neutral))
+    return neutral + t200.PWM_STEP * np.round((exact - neutral) / t200.PWM_STEP)
 
 
 class _ThrusterStage(Stage):
     def __init__(self, copies, thrusters, model: T200Thrusters, a):
         super().__init__(copies, thrusters)
-        self.model, self.a = model, a
+        self.a = a
         self.curve = curve(model.voltage)
         b = None if model.allocation is None else np.array(model.allocation, float)
         self.b = b
         self.split = None if b is None else np.ascontiguousarray(np.linalg.pinv(b))  # (thrusters, forces)
         if thrusters > 16:
             raise InvalidParameter(f"at most 16 thrusters, got {thrusters}")
-        self.m = thrusters if b is None else b.shape[0]
         (fx, fy), (rx, ry) = _FORWARD, _REVERSE
         self._last = self.last.ctypes.data
         self._tables = (_address(self.split), _address(b), fx.ctypes.data, fy.ctypes.data, len(fx),
                         rx.ctypes.data, ry.ctypes.data, len(rx), _PWM.ctypes.data, self.curve.ctypes.data,
-                        len(_PWM), 1500.0, float(t200.PWM_STEP))
+                        len(_PWM), float(t200.PWM_NEUTRAL), float(t200.PWM_STEP))
 
     def _target(self, u):
         thrust = u if self.split is None else _product(self.split, u)
@@ -331,15 +317,12 @@ class _ThrusterStage(Stage):
         return self._target(u)
 
     def next(self, u, last):
-        self.remember = y = last + self.a * (self._target(u) - last)
-        return y if self.b is None else _product(self.b, y)
+        y = last + self.a * (self._target(u) - last)  # the thrusts
+        return (y if self.b is None else _product(self.b, y)), y
 
-    def outputs(self, m):
-        return m if self.b is not None else self.last.shape[1]
-
-    def in_c(self, k, u, index, settle, out):
-        self.c.flatloops_stage_t200(k, self.m, self.last.shape[1], u, self._last, index, *self._tables,
-                                    self.a, settle, out)
+    def in_c(self, k, m, u, index, settle, out):
+        self.c.flatloops_stage_t200(k, m, self.last.shape[1], u, self._last, index, *self._tables, self.a,
+                                    settle, out)
 
 
 def _product(matrix: np.ndarray, rows: np.ndarray) -> np.ndarray:
