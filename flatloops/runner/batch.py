@@ -336,12 +336,10 @@ class BatchEpisode:
         if lost or ended:
             keep = np.isin(recorded, self.active)
             u, x13, x46 = u[keep], x13[keep], x46[keep]
-        if self._velocity_limits is not None and len(self.active):  # rows: the active copies now
-            stops = {}
-            for j in range(len(x46)):
-                stop = limit_stop(self.t[k], x13[j], x46[j], self._velocity_limits)
-                if stop is not None:
-                    stops[j] = stop
+        limits = self._velocity_limits
+        if limits is not None and len(self.active):  # rows: the active copies now
+            beyond = np.flatnonzero((np.abs(x46[:, :len(limits)]) > limits).any(axis=1))  # one test for all
+            stops = {int(j): limit_stop(self.t[k], x13[j], x46[j], limits) for j in beyond}
             if stops:
                 before = self.active
                 self._end(stops)
