@@ -63,8 +63,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from flatloops.errors import InvalidParameter
+from flatloops.parameters import actuators as machines
 from flatloops.parameters.auv import BLUEROV2_HEAVY, AUVParameters
+from flatloops.parameters.friction import PANDA_GAZ, UR5_TORQUE_LIMITS, DryFriction, JointFriction
 from flatloops.parameters.rov import BLUEROV2_HEAVY_6DOF, THRUST_LIMIT
+from flatloops.plants.actuators import ActuatorModel, FrankaTorqueInterface, MotorLag, T200Thrusters
 from flatloops.plants.hydrodynamics import Sinusoids
 from flatloops.plants.rov_hydrodynamics import ThrusterFailure, Waves
 from flatloops.registry import Registry, split_names
@@ -317,32 +320,21 @@ def _real() -> dict[str, Conditions]:
     return out
 
 
-def _load_machines() -> None:
-    """The friction and actuator models per system (:mod:`flatloops.parameters.friction`,
-    :mod:`flatloops.parameters.actuators`)."""
-    from flatloops.parameters import actuators as a
-    from flatloops.parameters.friction import PANDA_GAZ, UR5_TORQUE_LIMITS, DryFriction
-    from flatloops.plants.actuators import FrankaTorqueInterface, MotorLag, T200Thrusters
-
-    FRICTION.update({
-        "arm": DryFriction.of_limits(a.ARM_TORQUE_LIMITS), "ur5": DryFriction.of_limits(UR5_TORQUE_LIMITS),
-        "panda": PANDA_GAZ, **{name: DryFriction.of_limits(a.FLEX_ROTOR_LIMITS) for name in FLEX_NAMES}})
-    ACTUATORS.update({
-        "arm": MotorLag(a.MOTOR_LAG, a.ARM_TORQUE_LIMITS), "ur5": None,
-        "panda": FrankaTorqueInterface(a.PANDA_TORQUE_LIMITS, a.PANDA_CUTOFF, a.PANDA_TORQUE_RATE),
-        **{name: MotorLag(a.MOTOR_LAG, a.FLEX_ROTOR_LIMITS) for name in FLEX_NAMES},
-        "auv": T200Thrusters(allocation=a.auv_allocation()), "rov": T200Thrusters()})
-    ACTUATOR_VELOCITY_LIMITS.update({"panda": a.PANDA_VELOCITY_LIMITS, "ur5": a.UR5_VELOCITY_LIMITS})
-
-
 #: the ``friction`` scenario's model per system, at its documented level (scale 1)
-FRICTION: dict[str, object] = {}
+FRICTION: dict[str, JointFriction] = {
+    "arm": DryFriction.of_limits(machines.ARM_TORQUE_LIMITS), "ur5": DryFriction.of_limits(UR5_TORQUE_LIMITS),
+    "panda": PANDA_GAZ, **{name: DryFriction.of_limits(machines.FLEX_ROTOR_LIMITS) for name in FLEX_NAMES}}
 #: the ``actuators`` scenario's actuator model per system (None: the published torque limits,
 #: which the nominal plant has, and the velocity limits only)
-ACTUATORS: dict[str, object] = {}
+ACTUATORS: dict[str, ActuatorModel | None] = {
+    "arm": MotorLag(machines.MOTOR_LAG, machines.ARM_TORQUE_LIMITS), "ur5": None,
+    "panda": FrankaTorqueInterface(machines.PANDA_TORQUE_LIMITS, machines.PANDA_CUTOFF,
+                                   machines.PANDA_TORQUE_RATE),
+    **{name: MotorLag(machines.MOTOR_LAG, machines.FLEX_ROTOR_LIMITS) for name in FLEX_NAMES},
+    "auv": T200Thrusters(allocation=machines.auv_allocation()), "rov": T200Thrusters()}
 #: joint velocity limits [rad/s] where the machine stops (``actuators``)
-ACTUATOR_VELOCITY_LIMITS: dict[str, tuple[float, ...]] = {}
-_load_machines()
+ACTUATOR_VELOCITY_LIMITS: dict[str, tuple[float, ...]] = {
+    "panda": machines.PANDA_VELOCITY_LIMITS, "ur5": machines.UR5_VELOCITY_LIMITS}
 
 SCENARIOS.register("friction", Scenario(
     "friction", "joint friction in the plant: Gaz et al.'s identified Panda model | Coulomb + viscous",
