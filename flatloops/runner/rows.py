@@ -3,8 +3,9 @@
 A *case* is ``{"system", "controller", "scenario", "trajectory", "seed"}`` (``scenario`` joins
 composed scenarios with ``+``; ``controller`` is the label of the controller, e.g. ``flatness``
 or ``mypkg.ctrl:MyController``; a sweep's case adds its ``point``). A *row* is the case plus
-``status`` (``ok``, ``diverged``, ``failed``: the controller raised, ``timeout``: past its wall-time
-limit, ``interrupted``, ``error``: it could not start, ``crashed``: it killed its process),
+``status`` (``ok``, ``diverged``, ``failed``: the controller raised, ``stopped``: the machine
+stopped it at a velocity limit, ``timeout``: past its wall-time limit, ``interrupted``,
+``error``: it could not start, ``crashed``: it killed its process),
 ``metrics`` (the :class:`~flatloops.runner.metrics.Metrics` as a dict, non-finite numbers as None;
 None when the run could not start or its process was lost), ``failure`` (the reason, or None),
 ``wall_time`` [s], ``compute`` (what the controller's steps cost,
