@@ -59,3 +59,23 @@ def test_the_command_exits_1_with_a_line_per_violation_and_0_when_all_hold(monke
     failed = [line for line in captured.err.splitlines() if line.startswith("check FAILED")]
     assert len(failed) == 1 and "arm trajectory 3: max_e13" in failed[0]
     assert "1 violations in 2 cases" in captured.out
+
+
+def test_every_limit_is_its_measured_value_times_the_files_margin():
+    """No threshold was loosened by hand: each limit is the value measured beside it times the
+    margin the file declares (to 1 %: the stored figures are rounded to three or four digits)."""
+    table = thresholds.load_thresholds()
+    margins = table["margins"]
+    entries = [(f"{s}/{tr}", e) for s, per in table["systems"].items() for tr, e in per.items()]
+    entries += [(f"{s}/{key}", e) for s, ci in table["ci_matrix"].items() for key, e in ci["cases"].items()]
+    off = []
+    for where, entry in entries:
+        for name, value in entry.items():
+            if name == "status":
+                continue
+            bounds = [("limit", "upper")] + ([("lower", "lower")] if "lower" in margins[name] else [])
+            for field, margin in bounds:
+                expected = value["measured"] * margins[name][margin]
+                if not abs(value[field] - expected) <= 0.01 * expected:
+                    off.append((where, name, field, value))
+    assert len(entries) > 600 and off == []
