@@ -56,6 +56,10 @@ class SigmoidFriction:
     phi2: tuple[float, ...]
     phi3: tuple[float, ...]
 
+    def __len__(self) -> int:
+        """The number of joints."""
+        return len(self.phi1)
+
     def scaled(self, scale: float) -> SigmoidFriction:
         """The same curves with their levels (phi1) times ``scale``."""
         s = _check_scale(scale)
@@ -85,6 +89,10 @@ class DryFriction:
 
     coulomb: tuple[float, ...]
     viscous: tuple[float, ...]
+
+    def __len__(self) -> int:
+        """The number of joints."""
+        return len(self.coulomb)
 
     def scaled(self, scale: float) -> DryFriction:
         s = _check_scale(scale)

@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from flatloops import native
-from flatloops.parameters.friction import DryFriction, JointFriction, SigmoidFriction
+from flatloops.parameters.friction import DryFriction, SigmoidFriction
 from flatloops.plants import callbacks, native_hydrodynamics
 
 FIELD = "flatloops_friction"
@@ -36,11 +36,6 @@ FIELD_SIZE = 2 + 5 * MAX_DOFS
 FRICTION_TIMECONST = (0.002, 1.0)
 #: their solimp: d0, d_width, width [m or rad], midpoint, power (MuJoCo's default, d at 0.99)
 FRICTION_IMPEDANCE = (0.99, 0.99, 0.001, 0.5, 2.0)
-
-
-def needs_field(friction: JointFriction | None) -> bool:
-    """Whether a model with ``friction`` must be compiled with the numeric field."""
-    return isinstance(friction, SigmoidFriction)
 
 
 def add_field(spec: mujoco.MjSpec) -> None:

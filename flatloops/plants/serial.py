@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from flatloops.parameters.friction import DryFriction, JointFriction
+from flatloops.parameters.friction import JointFriction, SigmoidFriction
 from flatloops.plants import callbacks
 from flatloops.plants import friction as joint_friction
 from flatloops.plants.base import MAX_PHYSICS_DT, MujocoPlant, saved_bytes
@@ -189,19 +189,20 @@ class SerialArmPlant(MujocoPlant):
         arm's rotors); ``actuators``: the actuators, when they are not the link joints' motors;
         ``friction_joints``: the joints ``friction`` acts on (default: the links)."""
         self.spec = spec
+        sigmoid = isinstance(friction, SigmoidFriction)  # a callback of ours (dry: MuJoCo's own)
         if model is None:
-            model = build_model(spec, payload_mass, inertia_scale, joint_friction.needs_field(friction))
-        dofs = [int(model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)])
-                for j in (friction_joints or spec.joints)]
-        if friction is not None and len(friction.coulomb if isinstance(friction, DryFriction)
-                                         else friction.phi1) != len(dofs):
-            raise ValueError(f"friction has the wrong number of joints for {len(dofs)}")
-        if isinstance(friction, DryFriction):
-            joint_friction.apply_dry(model, dofs, friction)
+            model = build_model(spec, payload_mass, inertia_scale, friction_field=sigmoid)
+        if friction is not None:
+            dofs = [int(model.jnt_dofadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)])
+                    for j in (friction_joints or spec.joints)]
+            if len(friction) != len(dofs):
+                raise ValueError(f"friction for {len(friction)} joints, the plant has {len(dofs)}")
+            if not sigmoid:
+                joint_friction.apply_dry(model, dofs, friction)
         super().__init__(model, [*spec.joints, *extra_joints], list(actuators or spec.joints), ctrl_limits)
         self.friction = friction
-        self._open = friction is not None and not isinstance(friction, DryFriction)
-        if self._open:
+        self._open = sigmoid  # its callback is registered until close()
+        if sigmoid:
             joint_friction.install_sigmoid(model, dofs, friction)
         self.disturbance = disturbance
         self._links = self.dof_index[: len(spec.joints)]
