@@ -20,9 +20,10 @@ import numpy as np
 from bench.plot import _pyplot, _save, colour
 from flatloops.parameters import t200
 from flatloops.parameters.friction import PANDA_GAZ
+from flatloops.parameters.robots import ROBOTS
 from flatloops.plants.actuators import curve, nominal_command
 
-PANDA_HOME = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
+PANDA_HOME = ROBOTS["panda"].home  #: [rad]
 
 
 def friction_figure(path: Path) -> Path:
@@ -85,24 +86,24 @@ def t200_figure(path: Path) -> Path:
 
 def lag_figure(path: Path) -> Path:
     from flatloops.scenarios import ACTUATORS
+    from flatloops.systems import SYSTEMS
 
     plt = _pyplot()
     period, steps = 1e-3, 150
     t = np.arange(steps + 1) * period
     fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
-    shown = [("arm motor lag (1.6 ms), 10 N m step", ACTUATORS["arm"], 10.0, 0),
-             ("Panda, libfranka 100 Hz filter + 1000 N m/s, 40 N m step", ACTUATORS["panda"], 40.0, 0),
-             ("ROV T200 thrust lag (30 ms), 1700 us step", ACTUATORS["rov"],
-              float(curve(16.0)[t200.PWM.index(1700)]), 0)]
-    for i, (label, model, size, joint) in enumerate(shown):
-        m = 7 if "Panda" in label else (8 if "ROV" in label else 3)
-        stage = model.stage(1, m, period)
+    shown = [("arm motor lag (1.6 ms), 10 N m step", "arm", 10.0),
+             ("Panda, libfranka 100 Hz filter + 1000 N m/s, 40 N m step", "panda", 40.0),
+             ("ROV T200 thrust lag (30 ms), 1700 us step", "rov", float(curve(16.0)[t200.PWM.index(1700)]))]
+    for i, (label, system, size) in enumerate(shown):
+        m = len(SYSTEMS.get(system).u_labels)  # the system's inputs; the step on the first
+        stage = ACTUATORS[system].stage(1, m, period)
         out = []
         for k in range(steps + 1):
             u = np.zeros((1, m))
             if k:
-                u[0, joint] = size
-            out.append(stage(u, slice(None))[0, joint] / size)
+                u[0, 0] = size
+            out.append(stage(u, slice(None))[0, 0] / size)
         ax.plot(t * 1e3, out, ".-", color=colour(i), ms=2, lw=1.0, label=label)
     tau = ACTUATORS["rov"].tau
     ax.plot(t * 1e3, 1 - np.exp(-t / tau), "k:", lw=0.8, label="1 - exp(-t / 30 ms)")

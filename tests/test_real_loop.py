@@ -12,6 +12,7 @@ import pytest
 
 from flatloops.parameters import t200
 from flatloops.parameters.friction import PANDA_GAZ, DryFriction
+from flatloops.parameters.robots import ROBOTS
 from flatloops.plants import callbacks, native_hydrodynamics
 from flatloops.plants.actuators import FrankaTorqueInterface, MotorLag, T200Thrusters, curve, nominal_command
 from flatloops.runner.case import prepare_case, start_case
@@ -19,7 +20,7 @@ from flatloops.runner.sim import Episode
 from flatloops.scenarios import ACTUATORS, FRICTION
 from flatloops.systems import SYSTEMS
 
-PANDA_HOME = np.array((0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785))
+PANDA_HOME = np.array(ROBOTS["panda"].home)
 
 
 def _full_mass(plant) -> np.ndarray:
@@ -327,3 +328,12 @@ def test_copies_with_and_without_the_friction_field_share_a_batch():
     cases = [("flatness", "actuators", 3, 0), ("flatness", "real", 3, 0), ("flatness", "actuators", 5, 0),
              ("flatness", "real", 5, 1)]
     _assert_batched_is_single("panda", cases)
+
+
+def test_the_real_loops_figures_are_drawn(tmp_path):
+    """``python -m bench plot --real-loop``'s three figures, from the code the plant runs."""
+    from bench.plot_real import figures
+
+    paths = figures(tmp_path)
+    assert [p.name for p in paths] == ["real-friction.png", "real-t200.png", "real-lag.png"]
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in paths)
