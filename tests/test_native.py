@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import os
 import subprocess
 import sys
@@ -68,6 +69,25 @@ def test_the_kernel_is_built_once_into_the_cache(tmp_path, monkeypatch):
     stamp = first.stat().st_mtime_ns
     assert native.build("rnea_jets") == first and first.stat().st_mtime_ns == stamp
     assert [p.name for p in tmp_path.iterdir()] == [first.name]  # no temporary left behind
+
+
+def test_an_edited_header_rebuilds_the_kernels(tmp_path, monkeypatch):
+    """The cache name covers the headers beside the sources (field.h): a kernel built before
+    an edit of one is not loaded after it."""
+    sources = tmp_path / "src"
+    sources.mkdir()
+    (sources / "k.c").write_text('#include "h.h"\nint flatloops_k(void) { return K; }\n')
+    (sources / "h.h").write_text("#define K 1\n")
+    monkeypatch.setenv("FLATLOOPS_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(native, "_SOURCES", sources)
+    try:
+        first = native.build("k")
+    except OSError as exc:
+        pytest.skip(f"no C compiler here: {exc}")
+    (sources / "h.h").write_text("#define K 2\n")
+    second = native.build("k")
+    assert second != first
+    assert ctypes.CDLL(str(first)).flatloops_k() == 1 and ctypes.CDLL(str(second)).flatloops_k() == 2
 
 
 def _fallback(env: dict) -> subprocess.CompletedProcess:

@@ -4,9 +4,9 @@ Each kernel is one C file beside this module, with a NumPy implementation elsewh
 that is the reference: the tests hold the kernel to it to round-off. :func:`load` compiles the
 file with the system's C compiler (``$CC``, else ``cc``) into a cache folder
 (``$FLATLOOPS_CACHE``, else ``$XDG_CACHE_HOME/flatloops``, else ``~/.cache/flatloops``) under a
-name carrying a hash of the source and the flags, so that an edited kernel is rebuilt and a
-stale one is never loaded; the library is written to a temporary name and renamed, so that
-processes building at once never load a half-written file.
+name carrying a hash of the source, the headers beside it (``field.h``) and the flags, so that
+an edited kernel is rebuilt and a stale one is never loaded; the library is written to a
+temporary name and renamed, so that processes building at once never load a half-written file.
 
 Where no kernel can be had (no compiler, a read-only cache, ``FLATLOOPS_NATIVE=0``), :func:`load`
 returns None and the caller uses its NumPy implementation; the reason is printed once per
@@ -64,7 +64,8 @@ def build(name: str, flags: tuple[str, ...] = (), tag: str = "") -> Path:
     source = _SOURCES / f"{name}.c"
     compiler = os.environ.get("CC", "cc")
     key = " ".join((compiler, *FLAGS, *flags, tag)) if flags or tag else " ".join((compiler, *FLAGS))
-    digest = hashlib.sha256(source.read_bytes() + key.encode()).hexdigest()[:16]
+    headers = b"".join(h.read_bytes() for h in sorted(_SOURCES.glob("*.h")))  # what a kernel may include
+    digest = hashlib.sha256(source.read_bytes() + headers + key.encode()).hexdigest()[:16]
     target = cache_folder() / f"{name}-{digest}.so"
     if target.exists():
         return target

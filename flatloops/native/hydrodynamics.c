@@ -14,6 +14,8 @@
 #include <mujoco/mjdata.h>
 #include <mujoco/mjmodel.h>
 
+#include "field.h"
+
 #define FIELD "flatloops_hydrodynamics"
 #define LAYOUT 1.0
 
@@ -32,23 +34,13 @@ enum {
 /* the size of the layout, for the Python side to check against */
 int flatloops_hydrodynamics_size(void) { return K_SIZE; }
 
-static const mjtNum *field(const mjModel *m) {
-  for (int i = 0; i < m->nnumeric; ++i)
-    if (strcmp(m->names + m->name_numericadr[i], FIELD) == 0) {
-      if (m->numeric_size[i] < K_SIZE) return 0;
-      const mjtNum *p = m->numeric_data + m->numeric_adr[i];
-      return p[K_LAYOUT] == LAYOUT ? p : 0;
-    }
-  return 0;
-}
-
 static double clip(double x, double lo, double hi) { /* Python's min(max(x, lo), hi) */
   double y = lo > x ? lo : x;
   return hi < y ? hi : y;
 }
 
 void flatloops_hydrodynamics(const mjModel *m, mjData *d) {
-  const mjtNum *k = field(m);
+  const mjtNum *k = flatloops_field(m, FIELD, K_SIZE, LAYOUT);
   if (!k) return;
   int ix = (int)k[K_DOF_X], iy = (int)k[K_DOF_Y], iz = (int)k[K_DOF_Z], ipsi = (int)k[K_DOF_PSI];
   double qpos_heave = d->qpos[(int)k[K_QPOS_Z]], psi = d->qpos[(int)k[K_QPOS_PSI]];

@@ -16,6 +16,8 @@
 #include <mujoco/mjdata.h>
 #include <mujoco/mjmodel.h>
 
+#include "field.h"
+
 #define FIELD "flatloops_friction"
 #define LAYOUT 1.0
 #define MAX_DOFS 16
@@ -25,18 +27,8 @@ enum { K_LAYOUT, K_COUNT, K_DOFS, PER_DOF = 5, K_SIZE = K_DOFS + PER_DOF * MAX_D
 
 int flatloops_friction_size(void) { return K_SIZE; }
 
-static const mjtNum *field(const mjModel *m) {
-  for (int i = 0; i < m->nnumeric; ++i)
-    if (strcmp(m->names + m->name_numericadr[i], FIELD) == 0) {
-      if (m->numeric_size[i] < K_SIZE) return 0;
-      const mjtNum *p = m->numeric_data + m->numeric_adr[i];
-      return p[K_LAYOUT] == LAYOUT ? p : 0;
-    }
-  return 0;
-}
-
 void flatloops_friction(const mjModel *m, mjData *d) {
-  const mjtNum *k = field(m);
+  const mjtNum *k = flatloops_field(m, FIELD, K_SIZE, LAYOUT);
   if (!k) return;
   int n = (int)k[K_COUNT];
   for (int j = 0; j < n && j < MAX_DOFS; ++j) {

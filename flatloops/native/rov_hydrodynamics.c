@@ -13,6 +13,8 @@
 #include <mujoco/mjdata.h>
 #include <mujoco/mjmodel.h>
 
+#include "field.h"
+
 #define FIELD "flatloops_rov"
 #define LAYOUT 1.0
 #define NT 8
@@ -30,16 +32,6 @@ enum {
 };
 
 int flatloops_rov_size(void) { return K_SIZE; }
-
-static const mjtNum *field(const mjModel *m) {
-  for (int i = 0; i < m->nnumeric; ++i)
-    if (strcmp(m->names + m->name_numericadr[i], FIELD) == 0) {
-      if (m->numeric_size[i] < K_SIZE) return 0;
-      const mjtNum *p = m->numeric_data + m->numeric_adr[i];
-      return p[K_LAYOUT] == LAYOUT ? p : 0;
-    }
-  return 0;
-}
 
 static double clip(double x, double lo, double hi) { /* Python's min(max(x, lo), hi) */
   double y = lo > x ? lo : x;
@@ -61,7 +53,7 @@ static void thrust(const mjtNum *B, const double *f, double *tau) {
 }
 
 void flatloops_rov(const mjModel *m, mjData *d) {
-  const mjtNum *k = field(m);
+  const mjtNum *k = flatloops_field(m, FIELD, K_SIZE, LAYOUT);
   if (!k) return;
   const mjtNum *qpos = d->qpos + (int)k[K_QPOS], *qvel = d->qvel + (int)k[K_DOF];
   double time = d->time;
