@@ -28,6 +28,11 @@ actuators      each machine's actuators (:mod:`flatloops.plants.actuators`): lib
                a 1.6 ms motor lag and torque limits on the planar and elastic arms | T200
                thrusters at 16 V (measured map, dead band, 4-us commands, 30 ms lag)
 real           friction + actuators + noise: the closest the suite comes to the machine
+sensing        what each machine measures (:mod:`flatloops.parameters.sensors`; docs/sensing.md):
+               quantized joint encoders at the machine's rate, no velocity sensor | IMU, DVL at
+               5 Hz (0.19 s late, 5 % invalid), depth (ROV), an acoustic fix at 1 Hz; the
+               controller receives an estimator's estimate (``--estimator``; default ``truth``).
+               It replaces ``noise``'s Gaussian noise: the readings carry their own
 =============  ===================================================================================
 
 Elastic-joint arm (flexarm, flexarm-stiff): mismatch = the arm's 0.1 kg payload and link inertias
@@ -67,6 +72,7 @@ from flatloops.parameters import actuators as machines
 from flatloops.parameters.auv import BLUEROV2_HEAVY, AUVParameters
 from flatloops.parameters.friction import PANDA_GAZ, UR5_TORQUE_LIMITS, DryFriction, JointFriction
 from flatloops.parameters.rov import BLUEROV2_HEAVY_6DOF, THRUST_LIMIT
+from flatloops.parameters.sensors import SENSORS
 from flatloops.plants.actuators import ActuatorModel, FrankaTorqueInterface, MotorLag, T200Thrusters
 from flatloops.plants.hydrodynamics import Sinusoids
 from flatloops.plants.rov_hydrodynamics import ThrusterFailure, Waves
@@ -90,6 +96,8 @@ class Conditions:
             (:mod:`flatloops.plants.actuators`), or None (every input applied as computed).
         velocity_limits: joint velocity limits [rad/s] where the machine stops the run (status
             ``stopped``), or None.
+        sensors: the sensors between the plant and the estimator
+            (:data:`flatloops.parameters.sensors.SENSORS`), or None (the controller reads the state).
     """
 
     plant_options: dict = field(default_factory=dict)
@@ -100,6 +108,7 @@ class Conditions:
     input_bias: tuple[float, ...] | None = None
     actuators: object | None = None
     velocity_limits: tuple[float, ...] | None = None
+    sensors: tuple | None = None
 
     def merge(self, other: Conditions) -> Conditions:
         clash = set(self.plant_options) & set(other.plant_options)
@@ -107,15 +116,17 @@ class Conditions:
             raise InvalidParameter(f"scenarios set {sorted(clash)[0]!r} twice; compose different ones")
         if self.actuators is not None and other.actuators is not None:
             raise InvalidParameter("scenarios set the actuators twice; compose different ones")
+        sensors = other.sensors or self.sensors
         return Conditions(
             {**self.plant_options, **other.plant_options},
-            other.noise_std or self.noise_std,
+            None if sensors else other.noise_std or self.noise_std,  # the readings carry their own
             other.rate or self.rate,
             max(self.delay, other.delay),
             self.random or other.random,
             other.input_bias or self.input_bias,
             other.actuators or self.actuators,
             other.velocity_limits or self.velocity_limits,
+            sensors,
         )
 
 
@@ -344,3 +355,7 @@ SCENARIOS.register("actuators", Scenario(
     "velocity limits stop the run", _actuators()))
 SCENARIOS.register("real", Scenario(
     "real", "friction + actuators + noise: the closest the suite comes to the machine", _real()))
+SCENARIOS.register("sensing", Scenario(
+    "sensing", "what each machine measures: encoders | IMU, DVL, depth, acoustic fix; the controller gets "
+    "an estimator's estimate",
+    {name: Conditions(sensors=sensors, random=True) for name, sensors in SENSORS.items()}))

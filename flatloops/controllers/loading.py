@@ -170,7 +170,7 @@ def _resolve_text(text: str) -> ControllerSpec:
                 "rename the entry point")
         return _spec_of(CONTROLLERS.get(text), text, text, text)
     if ":" in text:
-        return _spec_of(_import(text), None, text, text)
+        return _spec_of(import_attribute(text), None, text, text)
     if text in entry_points:
         target = entry_points[text]
         try:
@@ -202,17 +202,19 @@ def known_controllers() -> str:
     return f"known: {', '.join(names)}, or module:attribute of your own"
 
 
-def _import(text: str):
+def import_attribute(text: str, kind: str = "controller"):
+    """The object ``module:attribute`` names (the module imported from the current folder first);
+    a failure is one line naming the ``kind`` of thing asked for."""
     module_name, _, attribute = text.partition(":")
     if not module_name or not attribute:
-        raise InvalidParameter(f"controller {text!r} is not of the form module:attribute")
+        raise InvalidParameter(f"{kind} {text!r} is not of the form module:attribute")
     if os.getcwd() not in sys.path and "" not in sys.path:
         sys.path.insert(0, os.getcwd())  # the current folder, as `python -m` would have it
     try:
         module = importlib.import_module(module_name)
     except Exception as exc:
         raise InvalidParameter(
-            f"controller {text!r}: cannot import module {module_name!r} ({type(exc).__name__}: {exc})"
+            f"{kind} {text!r}: cannot import module {module_name!r} ({type(exc).__name__}: {exc})"
         ) from None
     obj = module
     for part in attribute.split("."):
@@ -220,7 +222,7 @@ def _import(text: str):
             obj = getattr(obj, part)
         except AttributeError:
             raise InvalidParameter(
-                f"controller {text!r}: module {module_name!r} has no attribute {attribute!r}") from None
+                f"{kind} {text!r}: module {module_name!r} has no attribute {attribute!r}") from None
     return obj
 
 

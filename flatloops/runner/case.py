@@ -15,6 +15,7 @@ import numpy as np
 
 from flatloops.controllers import Setup, resolve, system_info
 from flatloops.errors import InvalidParameter, RunTimeout
+from flatloops.estimators import EstimatorSetup, resolve_estimator
 from flatloops.method.gains import Gains
 from flatloops.plants.base import MujocoPlant
 from flatloops.runner.metrics import Metrics, compute_metrics
@@ -41,6 +42,7 @@ class CaseResult:
     seed: int = 0
     law: object = None  #: the controller object (its model is the nominal one)
     params: dict | None = None  #: the controller parameters the user gave
+    estimator: str | None = None  #: the estimator's label under sensing (None: no sensors)
 
     def settings(self) -> dict:
         """The run's settings, for reports."""
@@ -58,6 +60,7 @@ class CaseResult:
             "integrator": self.run.integrator,
             "steady_after": self.metrics.steady_after,
             **({"params": self.params} if self.params else {}),
+            **({"estimator": self.estimator} if self.estimator is not None else {}),
         }
 
 
@@ -78,6 +81,8 @@ def run_case(
     physics_dt: float | None = None,
     timeout: float | None = None,
     watched: bool = False,
+    estimator=None,
+    estimator_params=None,
 ) -> CaseResult:
     """Simulate trajectory ``trajectory`` of ``system`` and compute its metrics.
 
@@ -101,6 +106,11 @@ def run_case(
             default: the system's (:attr:`~flatloops.systems.System.physics_dt`).
         timeout: wall seconds the run may take, its start included (None: no limit); past it
             the run ends with status ``timeout`` and the samples taken until then.
+        estimator: under the ``sensing`` scenario, what turns the sensors' readings into the state
+            the controller receives: a built-in name (:mod:`flatloops.estimators`),
+            ``module:attribute``, an entry point or a class; default ``truth`` (the true state).
+            Another estimator without ``sensing`` is refused (it would have nothing to read).
+        estimator_params: the estimator's own parameters by name.
         watched: run in a thread of its own while this one waits
             (:func:`flatloops.runner.watch.watched`), so that the timeout, and Ctrl-C, end the
             run even while its controller is blocked in ``step`` (what the command line does).
@@ -108,7 +118,7 @@ def run_case(
     The plant is closed (its callbacks removed) when the run is over; it can still draw.
     """
     arguments = (system, trajectory, duration, rate, k1, k2, controller, scenarios, seed, match, k_more,
-                 params, conditions, physics_dt)
+                 params, conditions, physics_dt, estimator, estimator_params)
     if watched:
         return _run_watched(arguments, timeout)
     with WATCH.running(limit=timeout):
@@ -121,7 +131,8 @@ def _run(started: StartedCase) -> CaseResult:
         run = simulate(plant, started.law, case.trajectory, case.duration, case.rate, noise=case.noise,
                        delay=case.delay, reference=case.reference, label=started.label,
                        input_bias=case.input_bias, actuators=case.actuators,
-                       velocity_limits=case.velocity_limits)
+                       velocity_limits=case.velocity_limits, sensors=case.sensors,
+                       estimator=started.estimator, seed=case.seed)
     return started.finish(run)
 
 
@@ -160,34 +171,49 @@ class StartedCase:
     scenarios: tuple[str, ...]
     seed: int
     params: dict
+    estimator: object = None  #: the run's estimator (None: the controller reads the state)
+    estimator_label: str = "truth"
 
     def finish(self, run: Run) -> CaseResult:
         metrics = compute_metrics(run, self.system.steady_after)
         case = self.case
         gains = getattr(self.law, "gains", self.gains)
         return CaseResult(self.system, case.trajectory, gains, case.plant, run, metrics, float(case.duration),
-                          self.label, self.scenarios, self.seed, self.law, self.params)
+                          self.label, self.scenarios, self.seed, self.law, self.params,
+                          self.estimator_label if case.sensors is not None else None)
 
 
 def start_case(system: str | System, trajectory: int, duration: float | None = None,
                rate: float = DEFAULT_RATE, k1=None, k2=None, controller="flatness", scenarios=("nominal",),
                seed: int = 0, match: bool = True, k_more=None, params=None,
-               conditions: Conditions | None = None, physics_dt: float | None = None) -> StartedCase:
+               conditions: Conditions | None = None, physics_dt: float | None = None, estimator=None,
+               estimator_params=None) -> StartedCase:
     """Everything :func:`run_case` does before the run (same arguments): the plant is open
     (close it when done)."""
     sys_ = SYSTEMS.get(system) if isinstance(system, str) else system
     spec = resolve(controller)
     spec.check_system(sys_.name)
+    estimator_spec = resolve_estimator(estimator)
+    estimator_spec.check_system(sys_.name)
     more = sys_.more_gains if k_more is None else [m if m is not None else d
                                                     for m, d in zip(k_more, sys_.more_gains, strict=True)]
     gains = Gains.of(sys_.k1 if k1 is None else k1, sys_.k2 if k2 is None else k2, sys_.n, *more)
     case = prepare_case(sys_, trajectory, duration, rate, scenarios, seed, conditions, physics_dt)
+    if case.sensors is None and not estimator_spec.truth:
+        case.plant.close()
+        raise InvalidParameter(f"estimator {estimator_spec.label!r} needs the sensors' readings: add the "
+                               "sensing scenario (--scenario sensing, composable: sensing+real); without it"
+                               " the controller reads the state (estimator truth)")
     try:
         law = spec.build(case.setup(gains, match, params))
+        built = None
+        if case.sensors is not None and not estimator_spec.truth:
+            built = estimator_spec.build(case.estimator_setup(law, estimator_params))
     except BaseException:
         case.plant.close()
         raise
-    return StartedCase(sys_, case, gains, law, spec.label, tuple(scenarios), seed, dict(params or {}))
+    return StartedCase(sys_, case, gains, law, spec.label, tuple(scenarios), seed, dict(params or {}),
+                       built, estimator_spec.label)
 
 
 @dataclass
@@ -210,6 +236,22 @@ class PreparedCase:
     #: the actuators between the law and the plant (:mod:`flatloops.plants.actuators`), or None
     actuators: object | None = None
     velocity_limits: tuple | None = None  #: [rad/s] where the machine stops the run, or None
+    sensors: tuple | None = None  #: the sensors between the plant and the estimator, or None
+    seed: int = 0  #: the seed of the scenario's randoms (the noise, the readings)
+
+    def estimator_setup(self, law, params=None) -> EstimatorSetup:
+        """What an estimator is given at the start (the controller's system and nominal model,
+        the sensors, the initial state)."""
+        setup = getattr(law, "setup", None)
+        info = setup.system if setup is not None else system_info(self.system, self.rate,
+                                                                   self.plant.input_limits())
+        model = self.system.make_model()
+        if hasattr(model, "for_limits"):
+            model = model.for_limits(info.u_limits)
+        x13, x46 = (np.array(v, float) for v in self.trajectory.initial_state())
+        sensors = MappingProxyType({s.name: s for s in self.sensors})
+        return EstimatorSetup(info, model, sensors, 1.0 / self.rate, (x13, x46),
+                              MappingProxyType(dict(params or {})))
 
     def setup(self, gains: Gains, match: bool = True, params=None) -> Setup:
         """What a controller is given at the start (the nominal model, built fresh; the
@@ -249,7 +291,8 @@ def prepare_case(system: System, trajectory: int, duration: float | None = None,
         raise
     bias = None if conditions.input_bias is None else np.array(conditions.input_bias, float)
     return PreparedCase(system, traj, plant, t, reference, duration, rate, noise, conditions.noise_std,
-                        conditions.delay, bias, conditions.actuators, conditions.velocity_limits)
+                        conditions.delay, bias, conditions.actuators, conditions.velocity_limits,
+                        conditions.sensors, seed)
 
 
 def check_physics_dt(physics_dt: float | None) -> float | None:

@@ -34,6 +34,11 @@ Definitions (``Run`` samples at the control instants :math:`t_k`, period :math:`
   plant; ``V_max_rise``: the largest rise of V between two samples of that stretch, relative to
   V(0) (0 when V only fell).
 
+Under the ``sensing`` scenario every metric above is still of the plant's true state (never of
+the estimate the controller received); a row adds ``est_rms_e13`` and ``est_rms_e46``, the rms
+over the steady part and all entries of the estimation error (estimate - truth) on x13 and x46
+(0 with ``truth``).
+
 A run with no samples at all (its controller failed at t = 0) has every metric None but
 ``steady_after``, ``duration`` (the time of the failure) and ``status``.
 
@@ -81,10 +86,16 @@ class Metrics:
     duration: float
     status: str
     settled: bool | None = None
+    #: under sensing: the estimator's rms error on x13 and x46 over the steady part (else absent)
+    est_rms_e13: float | None = None
+    est_rms_e46: float | None = None
+    estimated: bool = False  #: whether the run had an estimator (its two errors are then reported)
 
     def as_dict(self) -> dict:
         d = asdict(self)
         d["peak_u"] = None if self.peak_u is None else list(self.peak_u)
+        if not d.pop("estimated"):
+            del d["est_rms_e13"], d["est_rms_e46"]
         return d
 
 
@@ -148,7 +159,20 @@ def compute_metrics(run: Run, steady_after: float = STEADY_AFTER) -> Metrics:
         duration=duration,
         status=run.status,
         settled=settle is not None,
+        **_estimation(run, steady, has_steady),
     )
+
+
+def _estimation(run: Run, steady: np.ndarray, has_steady: bool) -> dict:
+    """The estimation error's rms over the steady part (``est_rms_e13``, ``est_rms_e46``), for a
+    run with an estimator."""
+    if run.est_e13 is None:
+        return {}
+    out = {"estimated": True}
+    for name, error in (("est_rms_e13", run.est_e13), ("est_rms_e46", run.est_e46)):
+        part = error[steady] if has_steady else error[:0]
+        out[name] = float(np.sqrt(np.mean(part**2))) if len(part) and np.isfinite(part).all() else None
+    return out
 
 
 def _lyapunov_metrics(lyap: np.ndarray, steady: np.ndarray | None) -> dict:

@@ -84,6 +84,12 @@ class Run:
     #: the time of each call of the controller's step (:mod:`flatloops.util.compute_time`), or None
     #: where the runner did not call it (an environment's agent)
     compute: StepTimes | None = None
+    #: under sensing: the estimator's error, estimate - truth, on x13 and x46 (N, n each), else None
+    est_e13: np.ndarray | None = None
+    est_e46: np.ndarray | None = None
+    #: under sensing, in a single run: every reading by sensor name, arrays ``(arrival [s], time of
+    #: validity [s], valid, value...)`` per row; None elsewhere
+    readings: dict | None = None
 
     @property
     def period(self) -> float:
@@ -175,12 +181,16 @@ class Episode:
             (:mod:`flatloops.plants.actuators`; the input bias is added to what it delivers), or None.
         velocity_limits: joint velocity limits [rad/s] on the first entries of x46 where the
             machine stops the run (status ``stopped``, :class:`~flatloops.errors.LimitStop`), or None.
+        sensors, estimator: the sensors (:data:`flatloops.parameters.sensors.SENSORS`) and the
+            estimator built for this run (:mod:`flatloops.estimators`): the controller then
+            receives the estimate from the readings, not the state; None: the state.
+        seed: the seed of the sensors' randoms.
     """
 
     def __init__(self, plant: MujocoPlant, reference: Reference, t: np.ndarray, rate: float, n: int,
                  initial_state: tuple[np.ndarray, np.ndarray], noise: Noise | None = None, delay: int = 0,
                  label: str = "controller", input_bias: np.ndarray | None = None, actuators=None,
-                 velocity_limits=None):
+                 velocity_limits=None, sensors=None, estimator=None, seed: int = 0):
         if not (isinstance(delay, int) and delay >= 0):
             raise InvalidParameter(f"delay must be a whole number of samples >= 0, got {delay!r}")
         if len(reference.p) != len(t):
@@ -223,10 +233,24 @@ class Episode:
         self._observed = 0
         self.compute = ComputeLog(size)  #: the step times, filled by whoever calls the law
         self.timed = False  #: whether any step was timed (:meth:`run` then gives the times)
+        self._sensing = self._estimate = None
+        self._sensors = None if sensors is None else {s.name: len(s.reads) for s in sensors}
+        if sensors is not None and estimator is None:  # truth: the estimate is the state
+            self.est_e13, self.est_e46 = (np.zeros((size, n_state)) for _ in range(2))
+        if estimator is not None:
+            from flatloops.sensing.stage import SensingStage
+
+            self._sensing = SensingStage(sensors, self.steps, 1.0 / rate, [seed])
+            self._estimate = type(estimator).batch([estimator])
+            self._estimator_label = getattr(estimator, "name", "") or type(estimator).__name__
+            self.est_e13, self.est_e46 = (np.full((size, n_state), np.nan) for _ in range(2))
+            self._commanded = np.zeros((1, m))
+            self.readings: dict[str, list] = {s.name: [] for s in sensors}
 
     def observe(self) -> tuple[float, np.ndarray, np.ndarray, Reference]:
         """What the controller is given at the current instant: ``(t, x13, x46, ref)``,
-        the state as measured (noisy in the noise scenario)."""
+        the state as measured (noisy in the noise scenario), or the estimator's estimate from the
+        sensors' readings (under sensing); None when the estimator failed (the episode is over)."""
         k = self._observed = self.k
         xk, dxk = self._true = self._measure()
         ref = self.reference
@@ -237,7 +261,36 @@ class Episode:
         if self._n13 is not None:
             xk, dxk = xk + self._n13[k], dxk + self._n46[k]
         self._seen = dxk
+        if self._estimate is not None:
+            estimated = self._estimated(k, xk, dxk)
+            if estimated is None:
+                return None
+            xk, dxk = estimated
         return self.t[k], xk, dxk, sample
+
+    def _estimated(self, k: int, x13: np.ndarray, x46: np.ndarray):
+        """The estimator's ``(x13, x46)`` at instant k from the readings of the true state
+        ``(x13, x46)`` (None: it raised or returned no estimate, and the episode is over)."""
+        t = self.t[k]
+        arrivals = self._sensing.read(k, x13[None], x46[None])
+        for name, a in arrivals.items():
+            if a.arrived[0]:
+                self.readings[name].append((t, a.time[0], float(a.valid[0]), *a.value[0]))
+        try:
+            x13_hat, x46_hat, _ = self._estimate.rows(t, arrivals, self._commanded)
+            x13_hat, x46_hat = np.asarray(x13_hat, float)[0], np.asarray(x46_hat, float)[0]
+            if x13_hat.shape != x13.shape or x46_hat.shape != x46.shape:
+                raise ValueError(f"returned x13 of shape {x13_hat.shape} and x46 of shape {x46_hat.shape}; "
+                                 f"both must be {x13.shape}")
+        except BaseException as exc:
+            if users_interrupt(exc):
+                raise
+            debug.show(exc, f"estimator {self._estimator_label!r} raised at t = {t:.4f} s")
+            why = f"estimator {self._estimator_label!r} raised {type(exc).__name__}: {exc}"
+            self._fail(ControllerFailure(t, np.concatenate([x13, x46]), why))
+            return None
+        self.est_e13[k], self.est_e46[k] = x13_hat - x13, x46_hat - x46
+        return x13_hat, x46_hat
 
     def apply(self, out) -> bool:
         """Record the controller's output ``out`` (a :class:`ControlOutput` or the input array)
@@ -250,6 +303,8 @@ class Episode:
             return self._bad_shape(u)
         xk, dxk = self._true
         self.x13[k], self.x46[k], self.u[k] = xk, dxk, u
+        if self._estimate is not None:
+            self._commanded = u[None]
         flat = self._flat
         if out.x46_star is not None:
             self.x46_star[k] = out.x46_star
@@ -348,6 +403,11 @@ class Episode:
             failure=self.failure, estimates={name: v[s] for name, v in self.estimates.items()},
             u_limits=self.plant.input_limits(), input_bias=self.input_bias,
             compute=self.compute.single(self.k) if self.timed else None,
+            est_e13=None if self._sensors is None else self.est_e13[s],
+            est_e46=None if self._sensors is None else self.est_e46[s],
+            readings=None if self._estimate is None else {
+                name: np.array(rows, float).reshape(len(rows), 3 + self._sensors[name])
+                for name, rows in self.readings.items()},
         )
 
 
@@ -365,6 +425,9 @@ def simulate(
     input_bias: np.ndarray | None = None,
     actuators=None,
     velocity_limits=None,
+    sensors=None,
+    estimator=None,
+    seed: int = 0,
 ) -> Run:
     """Run ``controller`` (anything with ``step(t, x13, x46, ref)``, see
     :mod:`flatloops.controllers.base`) on ``plant`` along ``trajectory`` for ``duration`` [s]
@@ -381,6 +444,8 @@ def simulate(
         input_bias: a constant input disturbance added to every applied input, or None.
         actuators, velocity_limits: the machine's actuators and velocity limits (as for
             :class:`~flatloops.runner.sim.Episode`), or None.
+        sensors, estimator, seed: the sensors and the estimator between the plant and the
+            controller, and the seed of the readings (as for :class:`Episode`).
 
     ``Run.x13``, ``Run.x46`` and ``Run.e13`` are the true state and error; ``x46_star``,
     ``e46``, ``u`` and ``lyapunov`` are what the controller computed from its measurement
@@ -392,7 +457,7 @@ def simulate(
     n = len(ref.p[0])
     episode = Episode(plant, ref, t, rate, n, x0, noise, delay,
                       label or getattr(controller, "name", "") or type(controller).__name__, input_bias,
-                      actuators, velocity_limits)
+                      actuators, velocity_limits, sensors, estimator, seed)
     with noting_interrupts():  # the user's Ctrl-C, told from the controller's own raise
         _loop(episode, controller.step)
     return episode.run()
@@ -409,6 +474,8 @@ def _loop(episode: Episode, step) -> None:
     try:
         while True:
             obs = observe()
+            if obs is None:  # the estimator failed
+                break
             k = episode.k
             w0 = wall()
             progress[0], progress[1] = obs[0], w0

@@ -1,0 +1,140 @@
+r"""``ekf``: the vehicles' extended Kalman filter, fusing the IMU, the DVL, the depth sensor and
+the acoustic fix with the vehicle's model and the commanded thrusts as its prediction.
+
+State :math:`s = (x_{13}, x_{46}, b)`: pose, body velocity and the gyro biases (one per rate the
+IMU reads). Prediction, every control instant, through the gaps between readings:
+:math:`s_{k+1} = s_k + T\,F(s_k, u_k)` with :math:`F = (R(x_{13})\,x_{46},\; f(x) + g(x)\,u,\;
+0)` from the nominal model (:meth:`~flatloops.models.base.TriangularModel.last_rate`, the thrusts
+through the thrust matrix on the ROV), :math:`P \leftarrow A P A^T + Q T`, A = I + T dF/ds by
+central differences (one vectorised call of the model for every copy and direction), Q diagonal:
+``process_noise`` times the densities of :data:`DENSITIES`.
+
+Update, for each reading as it arrives: linear in s (each sensor reads entries of s, the IMU's
+rates plus their biases), angles' innovations taken in (-pi, pi], the readings' variance their
+noise's plus their quantization's, the acoustic fix's covariance its range and bearing errors at
+the estimated position; Joseph's form for P. A late reading (the DVL's 0.19 s) is compared with the
+estimate at its time of validity (:class:`~flatloops.estimators.axis_kalman.History`), the
+correction applied now with the current gain. Invalid readings (the DVL's dropouts) are skipped.
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+
+import numpy as np
+
+from flatloops.controllers.base import Parameter
+from flatloops.estimators.axis_kalman import History, history_length
+from flatloops.estimators.base import ColumnsEstimator
+from flatloops.estimators.joint_kalman import reading_variance
+from flatloops.parameters.sensors import AcousticFix
+
+#: process noise densities per second: pose [m^2/s, rad^2/s], body velocity [(m/s^2)^2 s,
+#: (rad/s^2)^2 s], gyro bias [(rad/s)^2/s]
+DENSITIES = {"pose": 1e-8, "velocity": 1e-3, "bias": 1e-10}
+#: the initial covariance's diagonal: pose, velocity (the run's start is known)
+INITIAL = {"pose": 1e-6, "velocity": 1e-6}
+
+
+class VehicleEKF(ColumnsEstimator):
+    """The extended Kalman filter of the AUV and the ROV (module docstring)."""
+
+    name = "ekf"
+    description = "an EKF fusing IMU, DVL, depth and acoustic fix with the vehicle's model and thrusts"
+    systems = ("auv", "rov")
+    columns = True
+    parameters = MappingProxyType({
+        "process_noise": Parameter("", "a factor on the process noise densities (DENSITIES)", 1.0),
+    })
+
+    def start(self, x13, x46):
+        self.model = self.setup.model
+        c, n = x13.shape
+        self.n = n
+        self.biases = []  # (sensor, entry, state index) of each gyro bias
+        index = 2 * n
+        for sensor in self.sensors.values():
+            for j, b in enumerate(sensor.bias or ()):
+                if b > 0:
+                    self.biases.append((sensor.name, j, index))
+                    index += 1
+        nx = self.nx = index
+        self.s = np.concatenate([x13, x46, np.zeros((c, nx - 2 * n))], axis=1)
+        p0 = np.concatenate([np.full(n, INITIAL["pose"]), np.full(n, INITIAL["velocity"]),
+                             [self.sensors[name].bias[j] ** 2 for name, j, _ in self.biases]])
+        self.P = np.broadcast_to(np.diag(p0), (c, nx, nx)).copy()
+        scale = self.param("process_noise")
+        densities = [np.full(n, DENSITIES["pose"]), np.full(n, DENSITIES["velocity"]),
+                     np.full(nx - 2 * n, DENSITIES["bias"])]
+        self.Q = scale * np.diag(np.concatenate(densities))
+        self.H, self.R, self.angles = {}, {}, {}
+        for sensor in self.sensors.values():
+            h = np.zeros((len(sensor.reads), nx))
+            h[np.arange(len(sensor.reads)), sensor.reads] = 1.0
+            for name, j, i in self.biases:
+                if name == sensor.name:
+                    h[j, i] = 1.0
+            self.H[sensor.name] = h
+            self.R[sensor.name] = np.diag(reading_variance(sensor))
+            self.angles[sensor.name] = np.array(sensor.wrap, int)
+        self.history = History(history_length(self.sensors.values(), self.period), (c, nx))
+        self.eye = np.eye(nx)
+
+    # -- the model ---------------------------------------------------------------------------
+    def dynamics(self, s: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """:math:`F(s, u)` for states ``s`` (rows) and inputs ``u`` (rows)."""
+        n = self.n
+        x13, x46 = np.ascontiguousarray(s[:, :n].T), np.ascontiguousarray(s[:, n:2 * n].T)
+        rate13 = self.model.stage1.rate(x13, x46)
+        rate46 = self.model.last_rate(x13, x46, np.ascontiguousarray(u.T))
+        return np.concatenate([rate13.T, rate46.T, np.zeros((len(s), self.nx - 2 * n))], axis=1)
+
+    def predict(self, u: np.ndarray) -> None:
+        """One control period ahead under the inputs ``u`` (rows), every copy."""
+        c, nx = self.s.shape
+        step = 1e-6 * np.maximum(1.0, np.abs(self.s))  # (c, nx)
+        probes = np.repeat(self.s[:, None, :], 2 * nx + 1, axis=1)  # (c, 2 nx + 1, nx)
+        j = np.arange(nx)
+        probes[:, 1 + j, j] += step
+        probes[:, 1 + nx + j, j] -= step
+        values = self.dynamics(probes.reshape(-1, nx), np.repeat(u, 2 * nx + 1, axis=0))
+        values = values.reshape(c, 2 * nx + 1, nx)
+        jacobian = ((values[:, 1:1 + nx] - values[:, 1 + nx:]) / (2.0 * step[:, :, None])).transpose(0, 2, 1)
+        a = self.eye + self.period * jacobian
+        self.s = self.s + self.period * values[:, 0]
+        self.P = a @ self.P @ a.transpose(0, 2, 1) + self.period * self.Q
+
+    def update(self, name: str, arrivals, k: int) -> None:
+        """Fuse sensor ``name``'s readings that arrived at instant ``k``."""
+        use = arrivals.arrived & arrivals.valid
+        if not use.any():
+            return
+        h, sensor = self.H[name], self.sensors[name]
+        ref = self.history.at(arrivals.step, k, self.s)
+        predicted = ref @ h.T
+        innovation = np.where(use[:, None], arrivals.value, predicted) - predicted
+        wrap = self.angles[name]
+        if len(wrap):
+            innovation[:, wrap] = np.remainder(innovation[:, wrap] + np.pi, 2 * np.pi) - np.pi
+        if isinstance(sensor, AcousticFix):
+            r = sensor.covariance(ref[:, sensor.reads[0]], ref[:, sensor.reads[1]])
+        else:
+            r = np.broadcast_to(self.R[name], (len(use), *self.R[name].shape))
+        ph = self.P @ h.T  # (c, nx, d)
+        s = h @ ph + r
+        gain = np.linalg.solve(s, ph.transpose(0, 2, 1)).transpose(0, 2, 1)  # P H^T S^-1
+        state = self.s + (gain @ innovation[:, :, None])[:, :, 0]
+        ikh = self.eye - gain @ h
+        cov = ikh @ self.P @ ikh.transpose(0, 2, 1) + gain @ r @ gain.transpose(0, 2, 1)
+        self.s = np.where(use[:, None], state, self.s)
+        self.P = np.where(use[:, None, None], cov, self.P)
+
+    def rows(self, t, arrivals, u):
+        k = self.step_of(t)
+        if k > 0:
+            self.predict(u)
+        for name in self.sensors:
+            self.update(name, arrivals[name], k)
+        self.history.put(k, self.s)
+        n = self.n
+        return self.s[:, :n].copy(), self.s[:, n:2 * n].copy(), self.P[:, :2 * n, :2 * n].copy()

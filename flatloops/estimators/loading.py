@@ -1,0 +1,140 @@
+"""Finding an estimator from what a user gives, as controllers are found
+(:mod:`flatloops.controllers.loading`): a built-in name (:data:`ESTIMATORS`), ``module:attribute``,
+an installed package's entry point of the group ``flatloops.estimators``, or the class itself.
+
+.. code-block:: toml
+
+    [project.entry-points."flatloops.estimators"]
+    mine = "mypkg.est:MyEstimator"
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cache
+
+from flatloops.controllers.loading import import_attribute, own_name
+from flatloops.errors import InvalidParameter
+from flatloops.registry import Registry
+from flatloops.util.interrupts import noting_interrupts, users_interrupt
+
+#: The built-in estimators: name -> class (called with an :class:`~flatloops.estimators.EstimatorSetup`).
+ESTIMATORS: Registry[str, Callable] = Registry("estimator")
+ENTRY_POINT_GROUP = "flatloops.estimators"
+DEFAULT = "truth"  #: the estimator of every run unless told otherwise
+
+
+@dataclass(frozen=True)
+class EstimatorSpec:
+    """A resolved estimator: its label in rows, what to call per run, the systems it supports.
+
+    Attributes:
+        label: its name in rows and tables.
+        factory: called with an :class:`~flatloops.estimators.EstimatorSetup`, once per run.
+        description: one line for listings.
+        systems: the systems it declares it supports (None: every system).
+        source: the text that resolves it again in another process, or None.
+    """
+
+    label: str
+    factory: Callable
+    description: str = ""
+    systems: tuple[str, ...] | None = None
+    source: str | None = None
+
+    @property
+    def truth(self) -> bool:
+        """Whether it is ``truth``: the runner hands over the true state and reads no sensor."""
+        return bool(getattr(self.factory, "truth", False))
+
+    @property
+    def parameters(self) -> dict:
+        return dict(getattr(self.factory, "parameters", None) or {})
+
+    def supports(self, system: str) -> bool:
+        return self.systems is None or system in self.systems
+
+    def check_system(self, system: str) -> None:
+        if not self.supports(system):
+            raise InvalidParameter(f"estimator {self.label!r} supports {', '.join(self.systems)}, "
+                                   f"not {system!r}")
+
+    def build(self, setup):
+        """A fresh estimator for one run; its construction failing is a one-line error."""
+        try:
+            with noting_interrupts():
+                estimator = self.factory(setup)
+        except InvalidParameter:
+            raise
+        except BaseException as exc:
+            if users_interrupt(exc):
+                raise
+            from flatloops.util import debug
+
+            debug.show(exc, f"estimator {self.label!r} failed to start")
+            raise InvalidParameter(
+                f"estimator {self.label!r} failed to start: {type(exc).__name__}: {exc}") from None
+        if not callable(getattr(estimator, "estimate", None)):
+            raise InvalidParameter(f"estimator {self.label!r} built a {type(estimator).__name__}, which "
+                                   "has no estimate(t, readings, u) method")
+        unknown = sorted(set(setup.params) - set(getattr(estimator, "parameters", {}) or {}))
+        if unknown:
+            raise InvalidParameter(f"estimator {self.label!r} has no parameter {unknown[0]!r}; it takes: "
+                                   f"{', '.join(getattr(estimator, 'parameters', {}) or {}) or 'none'}")
+        return estimator
+
+
+def resolve_estimator(spec) -> EstimatorSpec:
+    """The :class:`EstimatorSpec` of ``spec``: a name, ``module:attribute``, a class or factory,
+    or a spec already."""
+    if isinstance(spec, EstimatorSpec):
+        return spec
+    if spec is None:
+        spec = DEFAULT
+    if isinstance(spec, str):
+        text = spec
+        if not text.strip():
+            raise InvalidParameter(f"estimator name is empty; {known_estimators()}")
+        if text in ESTIMATORS:
+            return _spec_of(ESTIMATORS.get(text), text, text, text)
+        if ":" in text:
+            return _spec_of(import_attribute(text, "estimator"), None, text, text)
+        points = entry_point_estimators()
+        if text in points:
+            try:
+                obj = points[text].load()
+            except Exception as exc:
+                raise InvalidParameter(f"estimator {text!r}: its entry point {points[text].value!r} fails to "
+                                       f"load ({type(exc).__name__}: {exc})") from None
+            return _spec_of(obj, None, text, text)
+        raise InvalidParameter(f"unknown estimator {text!r}; {known_estimators()}")
+    return _spec_of(spec, None, repr(spec))
+
+
+def _spec_of(obj, label, shown: str, source: str | None = None) -> EstimatorSpec:
+    if not callable(obj):
+        raise InvalidParameter(f"estimator {shown!r} is a {type(obj).__name__}, not an estimator; give an "
+                               "Estimator subclass or a factory(setup)")
+    if isinstance(obj, type) and not callable(getattr(obj, "estimate", None)):
+        raise InvalidParameter(f"estimator {shown!r} is the class {obj.__name__}, which has no "
+                               "estimate(t, readings, u) method")
+    if label is None:
+        label = own_name(obj) or f"{obj.__module__}:{obj.__qualname__}"
+        if label in ESTIMATORS and ESTIMATORS.get(label) is not obj:
+            raise InvalidParameter(f"estimator {shown!r} is named {label!r}, the name of a built-in "
+                                   "estimator; give it another name")
+    systems = getattr(obj, "systems", None)
+    return EstimatorSpec(label, obj, getattr(obj, "description", "") or "",
+                         None if systems is None else tuple(systems), source)
+
+
+def known_estimators() -> str:
+    names = [*ESTIMATORS.keys(), *(n for n in entry_point_estimators() if n not in ESTIMATORS)]
+    return f"known: {', '.join(names)}, or module:attribute of your own"
+
+
+@cache
+def entry_point_estimators() -> dict:
+    return {ep.name: ep for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
