@@ -126,6 +126,25 @@ def _add_run_options(p: argparse.ArgumentParser, system: System) -> None:
                    help="the controller's own parameters, e.g. boundary_layer=0.1 for smc, k0 for "
                         "flatness-i, bandwidth for flatness-dob, adaptation_gain for adaptive "
                         "(python -m bench --list shows each controller's)")
+    p.add_argument("--estimator", default=None, type=options.estimator_name, metavar="NAME",
+                   help="under --scenario sensing, what turns the readings into the state the controller "
+                        "receives: truth (default), filtered-difference, joint-kf, flat-kf, ekf, an "
+                        "entry-point name or module:attribute (docs/sensing.md)")
+    p.add_argument("--estimator-param", type=options.parameter_list, default={}, metavar="NAME=V,...",
+                   help="the estimator's own parameters, e.g. cutoff=50 for filtered-difference")
+
+
+def _check_estimator(args: argparse.Namespace, system: System) -> None:
+    """Refuse, before the run, an estimator the system or the scenario cannot take."""
+    from flatloops.estimators import resolve_estimator
+
+    spec = resolve_estimator(args.estimator)
+    spec.check_system(system.name)
+    if compose(args.scenario, system.name).sensors is None and (not spec.truth or args.estimator_param):
+        given = [name for name in args.scenario if name != "nominal"]
+        raise InvalidParameter(f"--estimator {spec.label} needs the sensors' readings: add the sensing "
+                               f"scenario (--scenario {'+'.join(('sensing', *given))}); without it the "
+                               "controller reads the state")
 
 
 def _trajectory_number(system: System, text: str | None) -> int:
@@ -174,6 +193,10 @@ def case_name(system: str, number: int, controller: str, scenarios: tuple[str, .
         name += "-nomatch"
     for key, value in sorted((settings.get("params") or {}).items()):
         name += f"-{file_stem(key)}" + (file_stem(value) if isinstance(value, str) else f"{value:g}")
+    if settings.get("estimator") not in (None, "truth"):
+        name += f"-est-{file_stem(settings['estimator'])}"
+    for key, value in sorted((settings.get("estimator_params") or {}).items()):
+        name += f"-{file_stem(key)}" + (file_stem(value) if isinstance(value, str) else f"{value:g}")
     return name
 
 
@@ -216,6 +239,10 @@ def metrics_rows(result) -> list[tuple[str, str]]:
         ("V_monotone (until the floor)", "n/a" if m.V_monotone is None else "yes" if m.V_monotone else "no"),
         ("V_max_rise (relative to V(0))", _fmt(m.V_max_rise)),
     ]
+    if m.estimated:
+        part = f"(t >= {m.steady_after:g} s)"
+        rows += [(f"est_rms_e13 {part} (estimate - truth)", _steady(m.est_rms_e13)),
+                 (f"est_rms_e46 {part} (estimate - truth)", _steady(m.est_rms_e46))]
     return rows
 
 
@@ -250,7 +277,8 @@ def _run(args: argparse.Namespace, system: System) -> int:
     changed = {"duration": None if duration == system.duration else duration, "rate": args.rate,
                "physics_dt": args.physics_dt,
                "k1": k1, "k2": k2, "match": not args.no_match, "params": args.param,
-               **{f"k{i + 3}": k for i, k in enumerate(k_more)}}
+               **{f"k{i + 3}": k for i, k in enumerate(k_more)},
+               "estimator": args.estimator, "estimator_params": args.estimator_param}
     spec = resolve(args.controller)
     label = spec.label  # the one label of this controller (rows, files, thresholds)
     stem = case_name(system.name, number, label, args.scenario, args.seed, changed)
@@ -265,6 +293,7 @@ def _run(args: argparse.Namespace, system: System) -> int:
         thresholds_for(system.name, number, label, args.scenario, duration)
     rate_used = scenario_rate or rate
     spec.check_system(system.name)
+    _check_estimator(args, system)
     if args.param:  # refuse a parameter the controller does not take, or a bad value, now
         from flatloops.controllers import Setup
         from flatloops.method.gains import Gains
@@ -286,13 +315,15 @@ def _run(args: argparse.Namespace, system: System) -> int:
     started = time.perf_counter()
     result = run_case(system, number, duration, rate, k1, k2, spec, args.scenario,
                       args.seed, match=not args.no_match, k_more=k_more, params=args.param,
-                      physics_dt=args.physics_dt, timeout=args.timeout, watched=True)
+                      physics_dt=args.physics_dt, timeout=args.timeout, watched=True,
+                      estimator=args.estimator, estimator_params=args.estimator_param)
     wall = time.perf_counter() - started
     rows = metrics_rows(result)
     s = result.settings()
     print(f"{system.name} trajectory {number}: {result.trajectory.purpose}")
     if (label, args.scenario) != ("flatness", ("nominal",)):
-        print(f"controller {label}, scenario {'+'.join(args.scenario)}, seed {args.seed}")
+        estimated = f", estimator {result.estimator}" if result.estimator is not None else ""
+        print(f"controller {label}, scenario {'+'.join(args.scenario)}, seed {args.seed}{estimated}")
     gains = "".join(f"K{i} = {','.join(f'{k:g}' for k in s[f'k{i}'])}, "
                     for i in range(1, 10) if f"k{i}" in s)
     print(f"control {s['rate']:g} Hz (ZOH), physics {s['integrator']} dt {s['physics_dt'] * 1e3:g} ms "

@@ -173,6 +173,30 @@ def controller_list(text: str) -> list[str]:
     return names
 
 
+def estimator_name(text: str) -> str:
+    """An estimator's name or ``module:attribute``, resolved now (as :func:`controller_name`)."""
+    from flatloops.estimators import resolve_estimator
+
+    try:
+        resolve_estimator(text)
+    except InvalidParameter as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def estimator_list(text: str) -> list[str]:
+    """Estimators listed with ``,``, each resolved now, none twice."""
+    from flatloops.estimators import resolve_estimator
+    from flatloops.estimators.loading import known_estimators
+
+    names = _entries(text, "estimator", known_estimators())
+    labels = [estimator_name(name) and resolve_estimator(name).label for name in names]
+    for i, label in enumerate(labels):
+        if label in labels[:i]:
+            raise argparse.ArgumentTypeError(f"{text!r} names estimator {label!r} twice; give it once")
+    return names
+
+
 def scenario_list(text: str) -> list[str]:
     """Scenarios listed with ``,``, each composed with ``+``
     (:func:`flatloops.scenarios.parse_scenario_list`)."""

@@ -141,7 +141,8 @@ class BatchEpisode:
 
     def __init__(self, plants: list[MujocoPlant], references: list[Reference], t: np.ndarray, rate: float,
                  n: int, initial_states, noises, delay: int, labels, input_biases, nthread: int = 1,
-                 keep_states: bool = False, whole_data: bool = False, actuators=None, velocity_limits=None):
+                 keep_states: bool = False, whole_data: bool = False, actuators=None, velocity_limits=None,
+                 sensors=None, estimators=None, seeds=None):
         copies = len(plants)
         if not (isinstance(delay, int) and delay >= 0):
             raise InvalidParameter(f"delay must be a whole number of samples >= 0, got {delay!r}")
@@ -190,6 +191,16 @@ class BatchEpisode:
         # the actuators and velocity limits, one model for every copy (as in a single run)
         self._stage = None if actuators is None else actuators.stage(copies, m, 1.0 / rate)
         self._velocity_limits = None if velocity_limits is None else np.array(velocity_limits, float)
+        # the sensors and the estimators (a columns batch over every copy, ended ones included)
+        self._sensors, self._estimate = sensors, None
+        if sensors is not None:
+            self.est_e13, self.est_e46 = (np.zeros((copies, self.steps + 1, n_state)) for _ in range(2))
+        if sensors is not None and estimators is not None:
+            from flatloops.sensing.stage import SensingStage
+
+            self._sensing = SensingStage(sensors, self.steps, 1.0 / rate, seeds or [0] * copies)
+            self._estimate = type(estimators[0]).batch(estimators)
+            self._commanded = np.zeros((copies, m))
         # histories, copies first (each copy's rows contiguous: its Run holds views of them)
         self.e13, self.e46 = (np.full((copies, size, n), np.nan) for _ in range(2))
         self.u = np.full((copies, size, m), np.nan)
@@ -247,7 +258,11 @@ class BatchEpisode:
             else:
                 for part in self._parts:
                     qpos[part.index], qvel[part.index] = part.qpos, part.qvel
-        x13, x46 = self._measure(qpos[act], qvel[act])
+        if self._estimate is not None:  # every copy's truth: the estimator takes them all
+            every13, every46 = self._measure(qpos, qvel)
+            x13, x46 = every13[act], every46[act]
+        else:
+            x13, x46 = self._measure(qpos[act], qvel[act])
         self._true = (x13, x46)
         rows = self._ref_rows(act)
         # take: a gather along one axis, half the time of indexing with the array here
@@ -266,6 +281,15 @@ class BatchEpisode:
                     x13[noisy] += self._n13[k, rows]
                     x46[noisy] += self._n46[k, rows]
         self._seen = x46
+        if self._estimate is not None:
+            arrivals = self._sensing.read(k, every13, every46)
+            try:
+                x13_hat, x46_hat, _ = self._estimate.rows(self.t[k], arrivals, self._commanded)
+            except Exception as exc:  # the copies run alone, each run telling its own failure
+                raise ControllerFailure(self.t[k], [], f"the estimators' batch raised {type(exc).__name__}: "
+                                        f"{exc}") from exc
+            self.est_e13[:, k], self.est_e46[:, k] = x13_hat - every13, x46_hat - every46
+            x13, x46 = x13_hat[act], x46_hat[act]
         return self.t[k], x13, x46, ref
 
     def plain(self) -> bool:
@@ -277,8 +301,8 @@ class BatchEpisode:
                 and len(self._ref_fields) == 3 and self._machine_free())
 
     def _machine_free(self) -> bool:
-        """No actuator stage and no velocity limit (the C bookkeeping has neither)."""
-        return self._stage is None and self._velocity_limits is None
+        """No actuator stage, velocity limit or estimator (the C bookkeeping has none)."""
+        return self._stage is None and self._velocity_limits is None and self._estimate is None
 
     def _rows(self):
         """The active copies as an index: a slice while every copy runs (cheaper), else an array."""
@@ -311,6 +335,8 @@ class BatchEpisode:
         star, v = out.x46_star, out.lyapunov
         flat = self._flat
         self.u[rec, k] = u
+        if self._estimate is not None:
+            self._commanded[rec] = u
         self.e13[rec, k] = x13[:, flat] - self._p[ok]
         if star is not None:
             self.e46[rec, k] = self._seen[ok][:, flat] - star[ok]
@@ -541,6 +567,8 @@ class BatchEpisode:
             estimates={name: v[s] for name, v in self.estimates[i].items()} if kept else {},
             u_limits=plant.input_limits(), input_bias=self.bias[i].copy() if self._biased[i] else None,
             compute=self.compute.of(i, int(self.samples[i])),
+            est_e13=None if self._sensors is None else self.est_e13[i, s],
+            est_e46=None if self._sensors is None else self.est_e46[i, s],
         )
 
     def sync_plants(self) -> None:
@@ -556,21 +584,25 @@ class BatchEpisode:
 def simulate_batch(plants: list[MujocoPlant], controllers: list, references: list[Reference], t: np.ndarray,
                    rate: float, initial_states, noises: list[Noise | None] | None = None, delay: int = 0,
                    labels=None, input_biases=None, nthread: int = 1, keep_states: bool = False,
-                   counts: dict | None = None, actuators=None, velocity_limits=None) -> list[Run]:
+                   counts: dict | None = None, actuators=None, velocity_limits=None, sensors=None,
+                   estimators=None, seeds=None) -> list[Run]:
     """Run ``controllers[i]`` on ``plants[i]`` along ``references[i]`` (sampled at ``t``) for
     every copy i at once; the :class:`~flatloops.runner.sim.Run` of each, bitwise equal to
     :func:`~flatloops.runner.sim.simulate`'s (module docstring). All controllers are of one class.
     ``counts``, if given, gets how many instants the law ran ``vectorised`` and ``alone``
-    (copy by copy). ``actuators``, ``velocity_limits``: the machine's, one for every copy (as for
-    :class:`~flatloops.runner.sim.Episode`)."""
+    (copy by copy). ``actuators``, ``velocity_limits``, ``sensors``: the machine's, one for every
+    copy (as for :class:`~flatloops.runner.sim.Episode`); ``estimators``: each copy's (of one
+    class, batched by its :meth:`~flatloops.estimators.Estimator.batch`), or None (truth);
+    ``seeds``: each copy's seed of the readings."""
     with noting_interrupts():  # the user's Ctrl-C, told from a controller's own raise
         return _simulate_batch(plants, controllers, references, t, rate, initial_states, noises, delay,
-                               labels, input_biases, nthread, keep_states, counts, actuators, velocity_limits)
+                               labels, input_biases, nthread, keep_states, counts, actuators, velocity_limits,
+                               sensors, estimators, seeds)
 
 
 def _simulate_batch(plants, controllers, references, t, rate, initial_states, noises, delay, labels,
                     input_biases, nthread, keep_states, counts, actuators=None,
-                    velocity_limits=None) -> list[Run]:
+                    velocity_limits=None, sensors=None, estimators=None, seeds=None) -> list[Run]:
     copies = len(plants)
     noises = noises or [None] * copies
     labels = labels or [getattr(c, "name", "") or type(c).__name__ for c in controllers]
@@ -578,7 +610,8 @@ def _simulate_batch(plants, controllers, references, t, rate, initial_states, no
     n = len(references[0].p[0])
     episode = BatchEpisode(plants, references, t, rate, n, initial_states, noises, delay, labels,
                            input_biases, nthread, keep_states, actuators=actuators,
-                           velocity_limits=velocity_limits)
+                           velocity_limits=velocity_limits, sensors=sensors, estimators=estimators,
+                           seeds=seeds)
     law = _vectorised(controllers, episode.active, keep_states)
     log = episode.compute
     ticket = WATCH.current  # the batch's limits (flatloops.runner.watch)

@@ -75,13 +75,13 @@ def run_rows(cases: list[dict], duration: float | None, arguments: Arguments,
                 alike.append(c.reference)
             key = (started.system.name, type(started.law), len(c.t), float(c.t[-1]), c.rate, c.delay,
                    c.plant.max_physics_dt, state_shape(c.plant.model), started.label, c.actuators,
-                   c.velocity_limits)
+                   c.velocity_limits, c.sensors, started.estimator_label, type(started.estimator))
             groups[key].append((i, started, time.perf_counter() - begun))
     for members in groups.values():
         plants = [s.case.plant for _, s, _ in members]
         runs = None
         begun = time.perf_counter()
-        if len(members) >= min_copies and batchable(plants):
+        if len(members) >= min_copies and batchable(plants) and _columns_estimators(members):
             try:
                 with WATCH.running(copies=len(members)):  # each copy's limit, added up
                     runs = _simulate(members, threads, record_dir is not None)
@@ -101,6 +101,13 @@ def run_rows(cases: list[dict], duration: float | None, arguments: Arguments,
     return rows
 
 
+def _columns_estimators(members) -> bool:
+    """Whether the members' estimators (if any) take a batch's copies at once (the built-ins do;
+    a user's estimator runs alone, each copy its own run)."""
+    estimator = members[0][1].estimator
+    return estimator is None or bool(type(estimator).__dict__.get("columns", False))
+
+
 def _simulate(members, threads: int, keep_states: bool):
     return simulate_started([s for _, s, _ in members], threads, keep_states)
 
@@ -116,7 +123,10 @@ def simulate_started(started: list, threads: int = 1, keep_states: bool = False,
                           first.t, first.rate, [c.trajectory.initial_state() for c in cases],
                           [c.noise for c in cases], first.delay, [s.label for s in started],
                           [c.input_bias for c in cases], nthread=threads, keep_states=keep_states,
-                          counts=counts, actuators=first.actuators, velocity_limits=first.velocity_limits)
+                          counts=counts, actuators=first.actuators, velocity_limits=first.velocity_limits,
+                          sensors=first.sensors,
+                          estimators=None if started[0].estimator is None else [s.estimator for s in started],
+                          seeds=[c.seed for c in cases])
 
 
 def _alone(case: dict, duration, arguments: Arguments, record_dir) -> dict:
