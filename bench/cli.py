@@ -497,6 +497,9 @@ def _build_parser() -> tuple[_Parser, Registry]:
     suite.add_argument("--scenarios", type=options.scenario_list, default=SCENARIOS.keys(), metavar="A,B+C",
                        help="comma-separated scenarios, '+' composes (e.g. nominal,mismatch+noise; "
                             f"default: {','.join(SCENARIOS.keys())})")
+    suite.add_argument("--estimators", type=options.estimator_list, default=None, metavar="A,B",
+                       help="for the scenarios with sensing, a matrix axis of estimators (default: every "
+                            "built-in one each system supports; docs/sensing.md)")
     suite.add_argument("--trajs", type=options.trajectory_range, default=list(range(1, 9)), metavar="RANGE",
                        help="trajectories, e.g. 1-8, 3 or 1,3,5-6 (default: 1-8)")
     suite.add_argument("--seeds", type=options.whole("--seeds", 1), default=3, metavar="N",

@@ -118,7 +118,8 @@ def run_suite(args: argparse.Namespace) -> int:
         system = SYSTEMS.get(name)
         check_timing(system.duration if args.duration is None else args.duration, settings["rate"], system.n)
     check_parameters(specs, args.systems, args.param)
-    cases = matrix(args.systems, specs, args.scenarios, args.trajs, args.seeds, args.param)
+    cases = matrix(args.systems, specs, args.scenarios, args.trajs, args.seeds, args.param,
+                   getattr(args, "estimators", None))
     if not cases:
         raise InvalidParameter("the matrix is empty; give at least one system, controller, scenario "
                                "and trajectory")
@@ -145,6 +146,8 @@ def board_text(rows: list[dict], specs=(), params: dict | None = None) -> str:
         if own:
             values = ", ".join(f"{k} = {v}" if isinstance(v, str) else f"{k} = {v:g}" for k, v in own.items())
             given += f"Controller parameters: {values} ({spec.label}).\n\n"
+    rows = [dict(r, scenario=f"{r['scenario']} [{r['estimator']}]") if "estimator" in r else r
+            for r in rows]  # under sensing each estimator its own column and section
     compute = compute_table(rows)
     compute = f"#### compute time per control step\n\n{compute}\n" if compute else ""
     return ("# flatloops leaderboard\n\n" + given + "#### median rms e13 relative to flatness "

@@ -29,6 +29,11 @@ CI_MATRIX = {"arm": (3, 10.0), "auv": (3, 20.0), "ur5": (3, 10.0), "panda": (3, 
              "flexarm": (3, 10.0), "flexarm-stiff": (3, 10.0), "rov": (2, 16.0)}
 
 
+#: scenarios the CI matrix does not take yet: under ``sensing`` its cases would run the default
+#: estimator, truth, and equal the nominal ones; thresholds for the estimators are still to measure
+NOT_IN_CI = ("sensing",)
+
+
 def ci_cases() -> list[dict]:
     """The cases of the CI matrix, as suite cases (with their duration)."""
     from flatloops.controllers import CONTROLLERS, resolve
@@ -38,7 +43,8 @@ def ci_cases() -> list[dict]:
              "seed": 0, "duration": duration}
             for system, (traj, duration) in CI_MATRIX.items()
             for scenario in SCENARIOS.keys() for controller in CONTROLLERS.keys()
-            if resolve(controller).supports(system) and SCENARIOS.get(scenario).applies(system)]
+            if resolve(controller).supports(system) and SCENARIOS.get(scenario).applies(system)
+            and scenario not in NOT_IN_CI]
 
 
 def _entry(system: str, trajectory: int, controller: str, scenarios, duration: float | None) -> dict:

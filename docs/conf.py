@@ -84,13 +84,15 @@ import pkgutil  # noqa: E402
 import flatloops  # noqa: E402
 
 PUBLIC_PACKAGES = ("flatloops.controllers", "flatloops.models", "flatloops.plants", "flatloops.trajectories",
-                   "flatloops.runner", "flatloops.method", "flatloops.envs")
+                   "flatloops.runner", "flatloops.method", "flatloops.envs", "flatloops.estimators",
+                   "flatloops.sensing")
 PUBLIC_MODULES = ("flatloops.systems", "flatloops.scenarios", "flatloops.testing", "flatloops.errors")
 #: the private modules' pages, by the part of the package they document
 GROUPS = {"base": "Top-level modules", "runner": "flatloops.runner", "controllers": "flatloops.controllers",
           "models": "flatloops.models", "plants": "flatloops.plants",
           "trajectories": "flatloops.trajectories", "envs": "flatloops.envs", "method": "flatloops.method",
-          "parameters": "flatloops.parameters", "native": "flatloops.native", "util": "flatloops.util"}
+          "parameters": "flatloops.parameters", "native": "flatloops.native", "util": "flatloops.util",
+          "estimators": "flatloops.estimators", "sensing": "flatloops.sensing"}
 
 
 def _public_names() -> dict[str, str]:

@@ -355,7 +355,14 @@ SCENARIOS.register("actuators", Scenario(
     "velocity limits stop the run", _actuators()))
 SCENARIOS.register("real", Scenario(
     "real", "friction + actuators + noise: the closest the suite comes to the machine", _real()))
+def _random(sensors) -> bool:
+    """Whether readings of ``sensors`` depend on the seed (noise, bias or dropouts; encoders'
+    quantization alone does not)."""
+    return any(any(sensor.noise) or sensor.dropout or sensor.bias or hasattr(sensor, "range_error")
+               for sensor in sensors)
+
+
 SCENARIOS.register("sensing", Scenario(
     "sensing", "what each machine measures: encoders | IMU, DVL, depth, acoustic fix; the controller gets "
     "an estimator's estimate",
-    {name: Conditions(sensors=sensors, random=True) for name, sensors in SENSORS.items()}))
+    {name: Conditions(sensors=sensors, random=_random(sensors)) for name, sensors in SENSORS.items()}))

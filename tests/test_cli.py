@@ -400,7 +400,7 @@ BAD_INPUT = [
      "or module:attribute of your own"),
     (["arm", "--traj", "3", "--scenario", "nominal+wind"],
      "bench: error: argument --scenario: unknown scenario 'wind'; known: nominal, mismatch, noise, "
-     "disturbance, saturation, bias, slow, failure, friction, actuators, real"),
+     "disturbance, saturation, bias, slow, failure, friction, actuators, real, sensing"),
     (["arm", "--traj", "3", "--seed", "-1"],
      "bench: error: argument --seed: -1 is not allowed; --seed takes 0 or more"),
     (["auv", "--traj", "2", "--k2", "1,2"],

@@ -84,7 +84,7 @@ BAD = [
      "or module:attribute of your own"),
     (["--scenarios", "nominal,wind"],
      "argument --scenarios: unknown scenario 'wind'; known: nominal, mismatch, noise, disturbance, "
-     "saturation, bias, slow, failure, friction, actuators, real"),
+     "saturation, bias, slow, failure, friction, actuators, real, sensing"),
     (["--controllers", ","],
      "argument --controllers: no controller given; known: flatness, backstepping, ctc, pd, "
      "flatness-i, flatness-dob, smc, adaptive, rigid-ctc, composite, flat-ff-pd, mpc, learned, "

@@ -39,10 +39,11 @@ Metrics are of the truth, always: the tracking errors are the plant's true state
 adds the estimation error (``est_rms_e13``, ``est_rms_e46``) and names its estimator. ``truth``
 (the default) hands the controller the true state and reads no sensor.
 
-Like controllers, an estimator is given by a built-in name (:data:`ESTIMATORS`), an entry point of
+Like controllers, an estimator is given by a built-in name (``flatloops.estimators.ESTIMATORS``),
+an entry point of
 the group ``flatloops.estimators``, ``module:attribute`` or the class itself; it declares
 ``systems`` and ``parameters`` (``--estimator-param NAME=VALUE``). Batches call a class whose
-:meth:`Estimator.rows` is written over a copies axis once for all copies (the built-ins:
+``rows`` is written over a copies axis once for all copies (the built-ins:
 ``columns = True``), any other copy by copy.
 """
 
@@ -100,7 +101,7 @@ class Estimator:
         description: one line for listings.
         systems: names of the systems it supports (None: every system).
         parameters: what ``--estimator-param`` may set (:class:`~flatloops.controllers.Parameter`).
-        columns: whether :meth:`rows` takes every copy of a batch at once (read from the class's
+        columns: whether ``rows`` takes every copy of a batch at once (read from the class's
             own body only).
     """
 

@@ -21,13 +21,17 @@ from flatloops.systems import SYSTEMS
 from flatloops.util.io import finite_or_none
 
 
-def matrix(systems, controllers, scenarios, trajectories, seeds: int, params=None) -> list[dict]:
+def matrix(systems, controllers, scenarios, trajectories, seeds: int, params=None,
+           estimators=None) -> list[dict]:
     """Every case; a random scenario gets seeds 0..seeds-1, the others seed 0.
 
     ``controllers`` are labels (strings) or :class:`~flatloops.controllers.ControllerSpec`; a
     controller that declares the systems it supports gets cases on those only. ``params``:
     controller parameters by name;
     each case gets (as ``params``) those its controller declares (specs only).
+    ``estimators``: names of estimators, a matrix axis for the scenarios with sensing (each case
+    then names its ``estimator``; one the system does not support is left out); default: every
+    built-in one the system supports. Scenarios without sensing have no estimator axis.
     """
     params = params or {}
     cases = []
@@ -43,12 +47,27 @@ def matrix(systems, controllers, scenarios, trajectories, seeds: int, params=Non
                         continue
                     own = controller.own_parameters(params)
                     named = controller.case_fields()
-                for trajectory in trajectories:
-                    for seed in range(seeds if random else 1):
-                        case = {"system": system, **named, "scenario": scenario,
-                                "trajectory": trajectory, "seed": seed}
-                        cases.append(dict(case, params=own) if own else case)
+                for estimator in _estimators(scenario, system, estimators):
+                    for trajectory in trajectories:
+                        for seed in range(seeds if random else 1):
+                            case = {"system": system, **named, "scenario": scenario,
+                                    "trajectory": trajectory, "seed": seed}
+                            if estimator is not None:
+                                case["estimator"] = estimator
+                            cases.append(dict(case, params=own) if own else case)
     return cases
+
+
+def _estimators(scenario: str, system: str, names) -> list:
+    """The estimators of ``scenario`` on ``system``: [None] without sensing, else ``names`` (default
+    every built-in) that support it."""
+    from flatloops.estimators import built_in_for, resolve_estimator
+
+    if case_conditions({"scenario": scenario, "system": system}).sensors is None:
+        return [None]
+    if names is None:
+        return built_in_for(system)
+    return [name for name in names if resolve_estimator(name).supports(system)]
 
 
 def run_row(case: dict, duration: float | None = None, record_dir: str | Path | None = None,
@@ -73,7 +92,8 @@ def case_arguments(case: dict, duration: float | None = None, controller=None) -
     return {"system": case["system"], "trajectory": case["trajectory"], "duration": duration,
             "controller": case_source(case) if controller is None else controller,
             "scenarios": tuple(case["scenario"].split("+")), "seed": case["seed"],
-            "params": case.get("params"), **given}
+            "params": case.get("params"), "estimator": case.get("estimator"),
+            "estimator_params": case.get("estimator_params"), **given}
 
 
 def case_conditions(case: dict):

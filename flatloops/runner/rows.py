@@ -1,7 +1,8 @@
 """The row: what one finished case leaves in a results file.
 
 A *case* is ``{"system", "controller", "scenario", "trajectory", "seed"}`` (``scenario`` joins
-composed scenarios with ``+``; ``controller`` is the label of the controller, e.g. ``flatness``
+composed scenarios with ``+``; a case under ``sensing`` adds its ``estimator``;
+``controller`` is the label of the controller, e.g. ``flatness``
 or ``mypkg.ctrl:MyController``; a sweep's case adds its ``point``). A *row* is the case plus
 ``status`` (``ok``, ``diverged``, ``failed``: the controller raised, ``stopped``: the machine
 stopped it at a velocity limit, ``timeout``: past its wall-time limit, ``interrupted``,
@@ -32,6 +33,8 @@ def case_key(case: dict) -> str:
     """``system/controller/scenario/trajectory/seed``: a case's identity in a results file (a
     sweep case adds its point, ``.../k1=5,payload_mass=0.1``)."""
     key = f"{case['system']}/{case['controller']}/{case['scenario']}/{case['trajectory']}/{case['seed']}"
+    if "estimator" in case:  # under sensing (no other case names one: their keys are as before)
+        key += f"/estimator={case['estimator']}"
     if "point" in case:
         key += "/" + point_key(case["point"])
     return key

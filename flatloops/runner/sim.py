@@ -445,7 +445,7 @@ def simulate(
         actuators, velocity_limits: the machine's actuators and velocity limits (as for
             :class:`~flatloops.runner.sim.Episode`), or None.
         sensors, estimator, seed: the sensors and the estimator between the plant and the
-            controller, and the seed of the readings (as for :class:`Episode`).
+            controller, and the seed of the readings (as for :class:`~flatloops.runner.sim.Episode`).
 
     ``Run.x13``, ``Run.x46`` and ``Run.e13`` are the true state and error; ``x46_star``,
     ``e46``, ``u`` and ``lyapunov`` are what the controller computed from its measurement

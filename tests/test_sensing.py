@@ -1,0 +1,204 @@
+"""The sensing scenario and the estimators: readings at their documented times, noise and
+quantization within their statistics, the joint Kalman filter's gain against Kalata's closed form,
+metrics of the truth, batches equal to single runs, and ``truth`` leaving the rows unchanged."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from flatloops.errors import InvalidParameter
+from flatloops.estimators import Estimator, resolve_estimator
+from flatloops.estimators.axis_kalman import AxisKalman
+from flatloops.parameters.sensors import ENCODER_RESOLUTION, SENSORS, SOUND_SPEED, Sensor
+from flatloops.runner.case import run_case, start_case
+from flatloops.sensing.stage import SensingStage
+
+PERIOD = 1e-3
+
+
+def _drive(stage: SensingStage, steps: int, x13, x46):
+    """Every arrival of ``stage`` over ``steps`` instants of constant truth: (instant, name, arrivals)."""
+    out = []
+    for k in range(steps + 1):
+        for name, a in stage.read(k, x13, x46).items():
+            if a.arrived.any():
+                out.append((k, name, a))
+    return out
+
+
+def test_every_sensor_reads_at_its_rate_and_arrives_after_its_latency():
+    steps = 3000
+    sensors = SENSORS["rov"]
+    truth13 = np.array([[3.0, 4.0, 1.0, 0.1, -0.1, 0.5]])
+    truth46 = np.array([[0.2, 0.1, 0.0, 0.0, 0.0, 0.05]])
+    arrivals = _drive(SensingStage(sensors, steps, PERIOD, [7]), steps, truth13, truth46)
+    for sensor in sensors:
+        stride = round(1.0 / (sensor.rate * PERIOD))
+        got = [(k, a) for k, name, a in arrivals if name == sensor.name]
+        valid_times = [float(a.time[0]) for _, a in got]
+        # a reading every stride instants, its time of validity exactly k T
+        assert valid_times == [j * stride * PERIOD for j in range(len(got))]
+        if sensor.name == "fix":  # late by the sound's travel time: 5 m horizontal, 10 m down
+            latency = math.sqrt(25 + 100) / SOUND_SPEED
+        else:
+            latency = sensor.latency
+        late = math.ceil(latency / PERIOD - 1e-9)
+        assert [k for k, _ in got] == [round(t / PERIOD) + late for t in valid_times]
+        expected = len(range(0, steps + 1 - late, stride))
+        assert len(got) == expected, sensor.name
+    assert math.ceil(0.19 / PERIOD - 1e-9) == 190  # the DVL's 0.19 s: 190 instants
+
+
+def test_noise_bias_quantization_and_dropouts_have_their_statistics():
+    steps = 200_000
+    sensors = SENSORS["auv"]
+    truth13, truth46 = np.array([[0.0, 0.0, 0.3]]), np.array([[0.1, -0.05, 0.02]])
+    stage = SensingStage(sensors, steps, PERIOD, [3])
+    readings = {s.name: [] for s in sensors}
+    valid = {s.name: [] for s in sensors}
+    for k in range(steps + 1):
+        for name, a in stage.read(k, truth13, truth46).items():
+            if a.arrived[0]:
+                readings[name].append(a.value[0])
+                valid[name].append(a.valid[0])
+    imu = np.array(readings["imu"])
+    n = len(imu)
+    # heading: mean 0.3, std 1 deg, within 4 sigma of the estimates' own spread
+    heading = sensors[0].noise[0]
+    assert abs(imu[:, 0].mean() - 0.3) < 4 * heading / math.sqrt(n)
+    assert abs(imu[:, 0].std() / heading - 1) < 4 / math.sqrt(2 * n)
+    # the gyro: its white noise around the truth plus one constant bias, drawn once
+    gyro = imu[:, 1] - 0.02
+    assert abs(gyro.std() / sensors[0].noise[1] - 1) < 4 / math.sqrt(2 * n)
+    assert abs(gyro.mean()) > 4 * sensors[0].noise[1] / math.sqrt(n)  # a bias is there (seed 3)
+    # the DVL: 5 % dropouts (binomial bound), values quantized to 0.1 mm/s, NaN when invalid
+    flags = np.array(valid["dvl"])
+    p, m = sensors[1].dropout, len(flags)
+    assert abs((~flags).mean() - p) < 4 * math.sqrt(p * (1 - p) / m)
+    dvl = np.array(readings["dvl"])
+    assert np.isnan(dvl[~flags]).all() and np.isfinite(dvl[flags]).all()
+    steps_of = dvl[flags] / sensors[1].resolution
+    assert np.allclose(steps_of, np.round(steps_of), atol=1e-6)
+    # the fix: its radial and cross-range errors (at 0,0 the receiver is overhead: 0 across)
+    fix = np.array(readings["fix"])
+    assert abs(fix[:, 0].std() / (0.002 * 10.0) - 1) < 4 / math.sqrt(2 * len(fix))
+
+
+def test_encoders_are_quantized_to_their_resolution_and_never_noisier():
+    stage = SensingStage(SENSORS["panda"], 10, PERIOD, [0])
+    q = np.linspace(-1, 1, 7)[None]
+    a = stage.read(0, q, np.zeros((1, 7)))["encoders"]
+    assert np.all(np.abs(a.value - q) <= ENCODER_RESOLUTION / 2 + 1e-15)
+    assert np.allclose(a.value / ENCODER_RESOLUTION, np.round(a.value / ENCODER_RESOLUTION), atol=1e-6)
+
+
+def test_the_joint_kalman_gain_converges_to_kalatas_steady_state_gains():
+    """The discrete white-noise acceleration filter read every period: its steady-state gains are
+    alpha and beta / T of Kalata's closed form (Bar-Shalom et al. 2001, eq. 6.5.3-20/21)."""
+    t, sigma_a, sigma_w = 1e-3, 20.0, 1e-4
+    kf = AxisKalman(np.zeros((1, 1)), np.zeros((1, 1)), 1.0, 1.0)
+    for _ in range(20000):
+        kf.predict(t, sigma_a**2)
+        kf.update([0], np.ones(1, bool), np.zeros((1, 1)), sigma_w**2)
+    lam = sigma_a * t * t / sigma_w
+    root = math.sqrt(lam * lam + 8 * lam)
+    alpha = -(lam * lam + 8 * lam - (lam + 4) * root) / 8
+    beta = (lam * lam + 4 * lam - lam * root) / 4
+    assert kf.gain[0][0, 0] == pytest.approx(alpha, rel=1e-9)
+    assert kf.gain[1][0, 0] == pytest.approx(beta / t, rel=1e-9)
+
+
+class _Offset(Estimator):
+    """The encoders plus 0.01 rad on x13 (their difference for x46): an estimator with a constant
+    error."""
+
+    name = "offset-test"
+
+    def __init__(self, setup):
+        super().__init__(setup)
+        self.x13, self.x46 = (np.array(v, float) for v in setup.initial_state)
+        self.x13 = self.x13 + 0.01
+
+    def estimate(self, t, readings, u):
+        for reading in readings["encoders"]:
+            if t > 0:
+                self.x46 = (reading.value + 0.01 - self.x13) / self.setup.control_period
+            self.x13 = reading.value + 0.01
+        return self.x13, self.x46
+
+
+def test_metrics_are_of_the_truth_not_of_the_estimate():
+    """An estimator 0.01 rad off on every angle: flatness tracks the estimate, so the true error
+    is about 0.01 rad (it would read ~0 on the estimate), and the estimation error says so."""
+    result = run_case("arm", 1, duration=6.0, scenarios=("sensing",), estimator=_Offset)
+    m = result.metrics
+    assert result.run.status == "ok"
+    assert m.rms_e13 == pytest.approx(0.01, rel=0.1)
+    assert m.est_rms_e13 == pytest.approx(0.01, rel=0.05)
+    assert result.estimator == "offset-test"
+
+
+@pytest.mark.parametrize(("system", "estimator"), [("arm", "flat-kf"), ("auv", "ekf"), ("ur5", "joint-kf"),
+                                                   ("flexarm", "filtered-difference"), ("auv", "flat-kf")])
+def test_a_batch_of_estimated_runs_equals_its_single_runs_bitwise(system, estimator):
+    from flatloops.runner.batch_rows import simulate_started
+
+    cases = [(1, 0), (2, 1), (3, 2), (3, 5)]
+    started = [start_case(system, tr, duration=2.0, scenarios=("sensing",), estimator=estimator, seed=sd)
+               for tr, sd in cases]
+    try:
+        runs = simulate_started(started)
+    finally:
+        for s in started:
+            s.case.plant.close()
+    for (tr, sd), batched in zip(cases, runs, strict=True):
+        single = run_case(system, tr, duration=2.0, scenarios=("sensing",), estimator=estimator, seed=sd).run
+        for name in ("e13", "e46", "u", "est_e13", "est_e46"):
+            assert np.array_equal(getattr(batched, name), getattr(single, name), equal_nan=True), name
+
+
+def test_truth_leaves_the_rows_as_they_were():
+    from flatloops.runner.evaluation import run_row
+
+    case = {"system": "arm", "controller": "flatness", "scenario": "nominal", "trajectory": 3, "seed": 0}
+    plain = run_row(case, duration=4.0)
+    assert "estimator" not in plain and "est_rms_e13" not in plain["metrics"]
+    sensed = run_row(dict(case, scenario="sensing", estimator="truth"), duration=4.0)
+    assert sensed["metrics"]["est_rms_e13"] == 0.0
+    same = {k: v for k, v in sensed["metrics"].items() if not k.startswith("est_")}
+    assert same == plain["metrics"]
+
+
+def test_an_estimator_without_sensing_or_on_another_system_is_refused():
+    with pytest.raises(InvalidParameter, match="add the sensing scenario"):
+        start_case("arm", 1, estimator="joint-kf")
+    with pytest.raises(InvalidParameter, match="supports auv, rov, not 'arm'"):
+        start_case("arm", 1, scenarios=("sensing",), estimator="ekf")
+    with pytest.raises(InvalidParameter, match="unknown estimator 'nope'"):
+        resolve_estimator("nope")
+
+
+class _Raises(Estimator):
+    name = "raises-test"
+
+    def estimate(self, t, readings, u):
+        if t > 0.5:
+            raise RuntimeError("lost the encoders")
+        return self.setup.initial_state
+
+
+def test_an_estimator_that_raises_ends_its_run_with_the_reason():
+    result = run_case("arm", 1, duration=2.0, scenarios=("sensing",), estimator=_Raises)
+    assert result.run.status == "failed"
+    assert "estimator 'raises-test' raised RuntimeError: lost the encoders" in str(result.run.failure)
+    assert result.run.t[-1] == pytest.approx(0.5)
+
+
+def test_the_sensor_tables_name_a_source_for_every_sensor():
+    for system, sensors in SENSORS.items():
+        for sensor in sensors:
+            assert isinstance(sensor, Sensor) and sensor.source, (system, sensor.name)
+            assert len(sensor.labels) == len(sensor.reads) == len(sensor.noise)
