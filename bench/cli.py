@@ -552,6 +552,9 @@ def _build_parser() -> tuple[_Parser, Registry]:
                        help="seed of the random points (default: 0)")
     sweep.add_argument("--trajs", type=options.trajectory_range, default=[3], metavar="RANGE",
                        help="trajectories, e.g. 1-8 or 1,3 (default: 3)")
+    sweep.add_argument("--estimator", default=None, type=options.estimator_name, metavar="NAME",
+                       help="run every point under the sensing scenario with this estimator (systems it does "
+                            "not support are left out; docs/sensing.md)")
     sweep.add_argument("--seeds", type=options.whole("--seeds", 1), default=1, metavar="N",
                        help="seeds at points with noise (default: 1)")
     sweep.add_argument("--param", type=options.parameter_list, default={}, metavar="NAME=V,...",
@@ -595,6 +598,8 @@ def _build_parser() -> tuple[_Parser, Registry]:
                       help="a tuned name's bounds, 0 < LOW < HIGH (default: its start / 10 to x 10)")
     tune.add_argument("--start", type=options.parameter_list, default={}, metavar="NAME=V,...",
                       help="the starting point (default: the system's gains, the parameters' defaults)")
+    tune.add_argument("--estimator", default=None, type=options.estimator_name, metavar="NAME",
+                      help="the estimator of the scenarios with sensing (default: truth; docs/sensing.md)")
     tune.add_argument("--scenarios", type=options.scenario_list, default=["nominal"], metavar="A,B+C",
                       help="scenarios of the tuning cases (default: nominal)")
     tune.add_argument("--trajs", type=options.trajectory_range, default=[1, 2, 3, 4], metavar="RANGE",

@@ -150,7 +150,8 @@ def run_sweep(args: argparse.Namespace) -> int:
         conditions_of(name, points[0])  # a magnitude that does not apply to a system: refused now
         rates = [p.get("rate", DEFAULT_RATE) for p in points]
         check_timing(system.duration if args.duration is None else args.duration, min(rates), system.n)
-    cases = sweep_cases(args.systems, specs, points, args.trajs, args.seeds, fixed)
+    cases = sweep_cases(args.systems, specs, points, args.trajs, args.seeds, fixed,
+                        getattr(args, "estimator", None))
     if not cases:
         raise InvalidParameter("the sweep is empty: no controller supports the systems given")
     settings = {"duration": args.duration, "rate": DEFAULT_RATE, "k1": None, "k2": None, "match": True,

@@ -165,6 +165,7 @@ def run_tune(args: argparse.Namespace) -> int:
         "bounds": {n: list(b) for n, b in bounds.items()},
         "start": start,
         "scenarios": args.scenarios,
+        **({"estimator": args.estimator} if getattr(args, "estimator", None) else {}),
         "trajs": args.trajs,
         "seeds": args.seeds,
         "objective": args.objective,
@@ -196,7 +197,8 @@ def run_tune(args: argparse.Namespace) -> int:
     def run(points: list[dict], folder: Path, trajs, seeds: range, what: str) -> dict | None:
         cases = [
             c
-            for c in tuning_cases(system.name, spec, points, args.scenarios, trajs, seeds.stop, fixed)
+            for c in tuning_cases(system.name, spec, points, args.scenarios, trajs, seeds.stop, fixed,
+                                  getattr(args, "estimator", None))
             if c["seed"] >= seeds.start
         ]
         matrix = matrices.setdefault(folder, [])

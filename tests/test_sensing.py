@@ -202,3 +202,101 @@ def test_the_sensor_tables_name_a_source_for_every_sensor():
         for sensor in sensors:
             assert isinstance(sensor, Sensor) and sensor.source, (system, sensor.name)
             assert len(sensor.labels) == len(sensor.reads) == len(sensor.noise)
+
+
+def test_evaluate_and_a_sweep_take_an_estimator():
+    from flatloops.runner.evaluation import evaluate
+    from flatloops.runner.sweeps import run_point, sweep_cases
+
+    rows = evaluate("flatness", "auv", trajectories=[3], scenarios="nominal,sensing",
+                    estimator=["truth", "ekf"], duration=16.0)
+    shown = [(r["scenario"], r.get("estimator")) for r in rows]
+    assert shown == [("nominal", None), ("sensing", "truth"), ("sensing", "ekf")]
+    assert rows[2]["metrics"]["est_rms_e13"] > 0 and rows[1]["metrics"]["est_rms_e13"] == 0.0
+    alone = run_case("auv", 3, duration=16.0, scenarios=("sensing",), estimator="ekf").metrics
+    assert rows[2]["metrics"]["rms_e13"] == alone.rms_e13
+    with pytest.raises(InvalidParameter, match="add the sensing scenario"):
+        evaluate("flatness", "auv", trajectories=[3], estimator="ekf")
+    cases = sweep_cases(["auv", "arm"], ["flatness"], [{"k1": 1.0}], [3], 1, estimator="ekf")  # its own k1
+    assert [c["system"] for c in cases] == ["auv"]  # the arm has no ekf: left out
+    row = run_point(cases[0], duration=16.0)
+    assert row["estimator"] == "ekf" and row["metrics"]["rms_e13"] == alone.rms_e13
+
+
+def test_environments_observe_the_estimate_or_the_readings_as_the_benchmark_runs():
+    from flatloops.controllers import resolve
+    from flatloops.envs.tracking import TrackingEnv
+    from flatloops.trajectories.base import Reference
+
+    env = TrackingEnv("auv", 3, "sensing", seed=1, estimator="ekf", duration=16.0)
+    law = resolve("flatness").build(env.controller_setup())
+    obs, info = env.reset()
+    done = False
+    while not done:
+        ref = Reference(obs[6:9], obs[9:12], obs[12:15])
+        out = law.step(info["t"], obs[:3], obs[3:6], ref)
+        obs, _, terminated, truncated, info = env.step(getattr(out, "u", out))
+        done = terminated or truncated
+    alone = run_case("auv", 3, duration=16.0, scenarios=("sensing",), estimator="ekf", seed=1).metrics
+    assert info["metrics"]["rms_e13"] == alone.rms_e13
+    assert info["metrics"]["est_rms_e13"] == alone.est_rms_e13
+    env.close()
+    # the readings themselves: the DVL's first (0.19 s late) is fresh at instant 190, not before
+    env = TrackingEnv("auv", 3, observation="sensors", duration=1.0, seed=2)
+    assert env.scenarios == ("nominal", "sensing")
+    obs, _ = env.reset()
+    dvl = slice(2 + 3, 2 + 3 + 2 + 3)  # imu: 2 values + 3 flags, then the dvl's
+    assert obs[dvl][2] == 0 and obs[dvl][:2].tolist() == [0.0, 0.0]
+    for k in range(1, 191):
+        obs, *_ = env.step(np.zeros(3))
+        assert obs[dvl][2] == (1.0 if k == 190 else 0.0), k
+    assert obs[dvl][4] == pytest.approx(0.19)  # its age: validity at t = 0
+    env.close()
+    with pytest.raises(InvalidParameter, match="observation 'pixels' is not allowed"):
+        TrackingEnv("arm", 3, observation="pixels")
+    with pytest.raises(InvalidParameter, match="the agent observes the readings themselves"):
+        TrackingEnv("arm", 3, observation="sensors", estimator="joint-kf")
+
+
+@pytest.mark.parametrize("kind", [{"scenario": "sensing", "estimator": "ekf"},
+                                  {"scenario": "nominal", "observation": "sensors"}])
+def test_the_vector_environment_equals_its_single_environments_under_sensing(kind):
+    from flatloops.envs.tracking import TrackingEnv
+    from flatloops.envs.vector import TrackingVectorEnv
+
+    options = {k: v for k, v in kind.items() if k != "scenario"}
+    trajs = [1, 2, 3, 3]
+    vec = TrackingVectorEnv(4, "auv", trajectory=trajs, scenario=kind["scenario"], seed=5, duration=2.0,
+                            **options)
+    singles = [TrackingEnv("auv", tr, kind["scenario"], 5 + i, 2.0, **options) for i, tr in enumerate(trajs)]
+    obs, _ = vec.reset()
+    assert np.array_equal(obs, np.stack([env.reset()[0] for env in singles]))
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        actions = rng.normal(size=(4, 3)) * 5
+        obs, rewards, *_ = vec.step(actions)
+        outs = [env.step(actions[i]) for i, env in enumerate(singles)]
+        assert np.array_equal(obs, np.stack([o[0] for o in outs]))
+        assert np.array_equal(rewards, [o[1] for o in outs])
+    vec.close()
+    for env in singles:
+        env.close()
+
+
+def test_the_recording_holds_truth_readings_and_estimate(tmp_path):
+    from test_cli import read_series
+
+    from flatloops.runner.case import record_case
+
+    result = run_case("auv", 3, duration=3.0, scenarios=("sensing",), estimator="ekf", seed=4)
+    path = record_case(result, tmp_path / "auv.rrd")
+    series = read_series(path)
+    run = result.run
+    both = series["/auv/sensing/x1"].reshape(len(run.t), 2)
+    assert np.array_equal(both[:, 0], run.x13[:, 0])
+    assert np.array_equal(both[:, 1], run.x13[:, 0] + run.est_e13[:, 0])
+    dvl = run.readings["dvl"]
+    valid = dvl[:, 2] > 0
+    assert np.array_equal(series["/auv/sensing/readings/dvl/1"][:, 0], dvl[valid, 3])
+    assert np.allclose(series["/auv/sensing/readings/dvl/1@t"], dvl[valid, 1], atol=1e-9)
+    assert np.allclose(dvl[:, 0] - dvl[:, 1], 0.19, atol=1e-9)  # arrival - validity: the latency

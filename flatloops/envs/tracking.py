@@ -30,6 +30,12 @@ tracking error at the instant the action was chosen and its effort, with ``effor
 
 ``info``: ``t`` [s] of the next observation, the true ``x13``, ``x46`` and ``e13`` there, and
 ``status``; on the last step also ``metrics`` (the benchmark's, as a dict) and ``failure``.
+
+What the machine measures (docs/sensing.md): under the ``sensing`` scenario the state in the
+observation is an estimator's estimate from the sensors' readings (``estimator``: a name or class,
+default ``truth``, the true state); ``observation="sensors"`` observes the readings themselves
+instead of any state, a partially observed version of every task (the ``sensing`` scenario is then
+added if absent): ``[readings, p, v, a]`` (:mod:`flatloops.envs.readings`).
 """
 
 from __future__ import annotations
@@ -39,13 +45,18 @@ import numpy as np
 from gymnasium import spaces
 
 from flatloops.controllers import ControlOutput, Setup
+from flatloops.envs.readings import ReadingsObservation
 from flatloops.errors import InvalidParameter
+from flatloops.estimators import resolve_estimator
 from flatloops.method.gains import Gains
 from flatloops.runner.case import DEFAULT_RATE, prepare_case
 from flatloops.runner.metrics import compute_metrics
 from flatloops.runner.sim import TERMINAL, Episode, Noise
 from flatloops.scenarios import parse_scenario
 from flatloops.systems import SYSTEMS
+
+#: what an environment may observe: the state (or its estimate), or the sensors' readings
+OBSERVATIONS = ("state", "sensors")
 
 
 class TrackingEnv(gym.Env):
@@ -64,13 +75,17 @@ class TrackingEnv(gym.Env):
         render_mode: ``"rgb_array"``: :meth:`render` returns the plant drawn by MuJoCo's
             renderer (:class:`~flatloops.runner.render.PlantRenderer`, with the reference
             marked), ``width`` x ``height`` pixels; None: no rendering.
+        estimator: under sensing, what makes the observed state from the readings (a built-in
+            name, ``module:attribute`` or a class; default truth); built fresh each episode.
+        observation: ``"state"`` (the state, or its estimate) or ``"sensors"`` (the readings).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(self, system: str = "arm", trajectory: int = 3, scenario="nominal", seed: int = 0,
                  duration: float | None = None, rate: float = DEFAULT_RATE, effort_weight: float = 1e-6,
-                 render_mode: str | None = None, width: int = 480, height: int = 360):
+                 render_mode: str | None = None, width: int = 480, height: int = 360, estimator=None,
+                 observation: str = "state"):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise InvalidParameter(f"render_mode must be None or one of {self.metadata['render_modes']}, "
                                    f"got {render_mode!r}")
@@ -82,6 +97,21 @@ class TrackingEnv(gym.Env):
             raise InvalidParameter(f"effort_weight must be finite and >= 0, got {effort_weight!r}")
         text = scenario if isinstance(scenario, str) else "+".join(scenario)
         self.scenarios = parse_scenario(text)  # one scenario, composed with '+'
+        if observation not in OBSERVATIONS:
+            raise InvalidParameter(f"observation {observation!r} is not allowed: it must be one of "
+                                   f"{', '.join(OBSERVATIONS)}")
+        self.observation = observation
+        if observation == "sensors" and "sensing" not in self.scenarios:
+            self.scenarios = (*self.scenarios, "sensing")
+        self.estimator = resolve_estimator(estimator)
+        self.estimator.check_system(self.system.name)
+        if observation == "sensors" and not self.estimator.truth:
+            raise InvalidParameter(f"estimator {self.estimator.label!r} with observation='sensors': the "
+                                   "agent observes the readings themselves; give no estimator")
+        if not self.estimator.truth and "sensing" not in self.scenarios:
+            raise InvalidParameter(f"estimator {self.estimator.label!r} needs the sensors' readings: add the "
+                                   "sensing scenario (scenario='sensing', composable)")
+        self._episode_seed = int(seed) if isinstance(seed, (int, np.integer)) else 0
 
         self.case = prepare_case(self.system, trajectory, duration, rate, self.scenarios, int(seed))
         self.seed, self.effort_weight = int(seed), float(effort_weight)
@@ -89,7 +119,12 @@ class TrackingEnv(gym.Env):
         limits = self.case.plant.input_limits()
         self.action_space = spaces.Box(-limits, limits, shape=(len(limits),), dtype=np.float64)
         n_state = len(self.case.trajectory.initial_state()[0])
-        size = 2 * n_state + len(self.case.reference) * n  # state halves, reference and derivatives
+        self.readings = None
+        if observation == "sensors":
+            self.readings = ReadingsObservation(self.case.sensors, 1)
+            size = self.readings.size + len(self.case.reference) * n
+        else:
+            size = 2 * n_state + len(self.case.reference) * n  # state halves, reference and derivatives
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float64)
         self.episode: Episode | None = None
         self._first = True
@@ -112,8 +147,18 @@ class TrackingEnv(gym.Env):
         self.episode = Episode(case.plant, case.reference, case.t, case.rate, self.system.n,
                                case.trajectory.initial_state(), noise, case.delay, label="agent",
                                input_bias=case.input_bias, actuators=case.actuators,
-                               velocity_limits=case.velocity_limits)
+                               velocity_limits=case.velocity_limits, sensors=case.sensors,
+                               estimator=self.build_estimator(), seed=self._episode_seed,
+                               observe_readings=self.readings is not None)
+        if self.readings is not None:
+            self.readings.reset(slice(None))
         return self.episode
+
+    def build_estimator(self):
+        """A fresh estimator for the next episode (None: the state, or the readings, as they are)."""
+        if self.estimator.truth or self.case.sensors is None:
+            return None
+        return self.estimator.build(self.case.estimator_setup(None))
 
     def next_noise(self, seed: int | None = None) -> Noise | None:
         """The measurement noise of the episode a reset with ``seed`` begins (Gymnasium's seeding
@@ -128,6 +173,7 @@ class TrackingEnv(gym.Env):
         else:
             noise_seed = int(self.np_random.integers(2**31))
         self._first = False
+        self._episode_seed = noise_seed  # the sensors' seed too
         return Noise(*self.case.noise_std, seed=noise_seed) if self.case.noise_std else None
 
     def reward(self, e13: np.ndarray, u: np.ndarray) -> float:
@@ -143,9 +189,10 @@ class TrackingEnv(gym.Env):
         u = np.asarray(action, dtype=np.float64)
         going = episode.apply(ControlOutput(u))
         reward = self.reward(episode.e13[k], u)
+        obs = self._observe() if going else self._last
+        going = going and not episode.over  # the estimator may fail at the next instant
         terminated = episode.status in TERMINAL
         truncated = not going and not terminated
-        obs = self._observe() if going else self._last
         info = self._info()
         if not going:
             run = episode.run()
@@ -154,8 +201,16 @@ class TrackingEnv(gym.Env):
         return obs, reward, terminated, truncated, info
 
     def _observe(self) -> np.ndarray:
-        t, x13, x46, ref = self.episode.observe()
-        self._last = np.concatenate([x13, x46, *ref])
+        observed = self.episode.observe()
+        if observed is None:  # the estimator failed: the episode is over
+            if self._last is None:
+                self._last = np.zeros(self.observation_space.shape)
+            return self._last
+        t, x13, x46, ref = observed
+        if self.readings is not None:
+            self._last = np.concatenate([self.readings.update(t, self.episode.arrivals)[0], *ref])
+        else:
+            self._last = np.concatenate([x13, x46, *ref])
         return self._last
 
     def _info(self) -> dict:

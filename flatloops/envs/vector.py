@@ -34,6 +34,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from flatloops.controllers import ControlOutput
+from flatloops.envs.readings import ReadingsObservation
 from flatloops.envs.tracking import TrackingEnv
 from flatloops.errors import InvalidParameter
 from flatloops.method.columns import squared_norm
@@ -67,13 +68,16 @@ class TrackingVectorEnv(VectorEnv):
         nthread: MuJoCo's threads for the batch's physics (1: this thread).
         render_mode, width, height: as the single environment's; :meth:`render` returns one
             frame per copy.
+        estimator, observation: as the single environment's, one for every copy (a built-in
+            estimator batches over the copies; another steps them one by one).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(self, num_envs: int = 1, system: str = "arm", trajectory=3, scenario="nominal", seed=0,
                  duration: float | None = None, rate: float = DEFAULT_RATE, effort_weight: float = 1e-6,
-                 nthread: int = 1, render_mode: str | None = None, width: int = 480, height: int = 360):
+                 nthread: int = 1, render_mode: str | None = None, width: int = 480, height: int = 360,
+                 estimator=None, observation: str = "state"):
         if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
             raise InvalidParameter(f"num_envs must be a whole number >= 1, got {num_envs!r}")
         if not (isinstance(nthread, (int, np.integer)) and nthread >= 1):
@@ -85,7 +89,7 @@ class TrackingVectorEnv(VectorEnv):
         else:
             seeds = _per_copy(seed, num_envs, "seed", ())
         self.envs = [TrackingEnv(system, traj, scen, s, duration, rate, effort_weight, render_mode, width,
-                                 height)
+                                 height, estimator, observation)
                      for traj, scen, s in zip(trajectories, scenarios, seeds, strict=True)]
         self.render_mode = render_mode
         try:
@@ -119,6 +123,11 @@ class TrackingVectorEnv(VectorEnv):
                     f"copy {i} ({scenarios[i]!r}) has other control instants or delay than copy 0 "
                     f"({scenarios[0]!r}): the copies of a vector environment step together, so a scenario "
                     "that sets the rate (slow) must be in all of them or none")
+            if case.sensors != first.sensors:
+                raise InvalidParameter(
+                    f"copy {i} ({scenarios[i]!r}) has other sensors than copy 0 ({scenarios[0]!r}): the "
+                    "copies of a vector environment share one sensor table, so the sensing scenario must be "
+                    "in all of them or none")
             if (case.actuators, case.velocity_limits) != (first.actuators, first.velocity_limits):
                 raise InvalidParameter(
                     f"copy {i} ({scenarios[i]!r}) has other actuators than copy 0 ({scenarios[0]!r}): the "
@@ -187,9 +196,11 @@ class TrackingVectorEnv(VectorEnv):
         by_shape: dict[tuple, list[int]] = {}
         for i in copies:
             by_shape.setdefault(state_shape(self.envs[i].case.plant.model), []).append(i)
+        estimator = self.envs[0].estimator
+        columns = estimator.truth or bool(estimator.factory.__dict__.get("columns", False))
         for members in by_shape.values():
             plants = [self.envs[i].case.plant for i in members]
-            group = (_Batch if batchable(plants) else _OneByOne)(self, members, noises)
+            group = (_Batch if batchable(plants) and columns else _OneByOne)(self, members, noises)
             self._groups.append(group)
             infos = group.observe(self, infos)
         return infos
@@ -270,10 +281,22 @@ class _Batch(_Group):
                                     [noises[i] for i in members], first.delay, ["agent"] * len(members),
                                     [c.input_bias for c in cases], nthread=vec.nthread, keep_states=True,
                                     whole_data=vec.render_mode is not None, actuators=first.actuators,
-                                    velocity_limits=first.velocity_limits)
+                                    velocity_limits=first.velocity_limits, sensors=first.sensors,
+                                    estimators=self._estimators(vec, members),
+                                    seeds=[vec.envs[i]._episode_seed for i in members],
+                                    observe_readings=vec.envs[members[0]].readings is not None)
+        self.readings = None
+        if vec.envs[members[0]].readings is not None:
+            self.readings = ReadingsObservation(first.sensors, len(members))
         self._flat = slice(0, vec.system.n)
         self._effort_weight = vec.envs[members[0]].effort_weight  # one for every copy (the constructor's)
         self._every = bool(np.array_equal(self.members, np.arange(vec.num_envs)))  # the group of all copies
+
+    @staticmethod
+    def _estimators(vec: TrackingVectorEnv, members) -> list | None:
+        """Each copy's estimator for this episode (None: truth, or the readings observed)."""
+        built = [vec.envs[i].build_estimator() for i in members]
+        return None if built[0] is None else built
 
     def _rewards(self, e13: np.ndarray, u: np.ndarray) -> np.ndarray:
         """:meth:`TrackingEnv.reward <flatloops.envs.tracking.TrackingEnv.reward>` of every row of
@@ -292,7 +315,11 @@ class _Batch(_Group):
         t, x13, x46, ref = episode.observe()
         true13, true46 = episode._true
         rows = self.members[episode.active]
-        vec._obs[rows] = np.concatenate([x13, x46, *ref], axis=1)
+        if self.readings is not None:
+            seen = self.readings.update(t, episode.arrivals, episode.active)
+            vec._obs[rows] = np.concatenate([seen, *ref], axis=1)
+        else:
+            vec._obs[rows] = np.concatenate([x13, x46, *ref], axis=1)
         values = {"t": np.full(len(rows), float(t)), "x13": true13, "x46": true46,
                   "e13": true13[:, self._flat] - ref[0], "status": np.full(len(rows), "ok", dtype=object)}
         if not infos and self._every and len(rows) == vec.num_envs:  # every copy, in order: what

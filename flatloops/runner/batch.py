@@ -142,7 +142,7 @@ class BatchEpisode:
     def __init__(self, plants: list[MujocoPlant], references: list[Reference], t: np.ndarray, rate: float,
                  n: int, initial_states, noises, delay: int, labels, input_biases, nthread: int = 1,
                  keep_states: bool = False, whole_data: bool = False, actuators=None, velocity_limits=None,
-                 sensors=None, estimators=None, seeds=None):
+                 sensors=None, estimators=None, seeds=None, observe_readings: bool = False):
         copies = len(plants)
         if not (isinstance(delay, int) and delay >= 0):
             raise InvalidParameter(f"delay must be a whole number of samples >= 0, got {delay!r}")
@@ -192,13 +192,17 @@ class BatchEpisode:
         self._stage = None if actuators is None else actuators.stage(copies, m, 1.0 / rate)
         self._velocity_limits = None if velocity_limits is None else np.array(velocity_limits, float)
         # the sensors and the estimators (a columns batch over every copy, ended ones included)
-        self._sensors, self._estimate = sensors, None
-        if sensors is not None:
+        self._sensors, self._estimate, self._sensing = sensors, None, None
+        self.arrivals = None  #: every copy's readings of the instant last observed (observe_readings)
+        if sensors is not None and not (observe_readings and estimators is None):
             self.est_e13, self.est_e46 = (np.zeros((copies, self.steps + 1, n_state)) for _ in range(2))
-        if sensors is not None and estimators is not None:
+        elif sensors is not None:
+            self._sensors = None  # the readings go to whoever observes; no estimate to measure
+        if sensors is not None and (estimators is not None or observe_readings):
             from flatloops.sensing.stage import SensingStage
 
             self._sensing = SensingStage(sensors, self.steps, 1.0 / rate, seeds or [0] * copies)
+        if sensors is not None and estimators is not None:
             self._estimate = type(estimators[0]).batch(estimators)
             self._commanded = np.zeros((copies, m))
         # histories, copies first (each copy's rows contiguous: its Run holds views of them)
@@ -258,7 +262,7 @@ class BatchEpisode:
             else:
                 for part in self._parts:
                     qpos[part.index], qvel[part.index] = part.qpos, part.qvel
-        if self._estimate is not None:  # every copy's truth: the estimator takes them all
+        if self._sensing is not None:  # every copy's truth: the sensors read them all
             every13, every46 = self._measure(qpos, qvel)
             x13, x46 = every13[act], every46[act]
         else:
@@ -281,8 +285,9 @@ class BatchEpisode:
                     x13[noisy] += self._n13[k, rows]
                     x46[noisy] += self._n46[k, rows]
         self._seen = x46
+        if self._sensing is not None:
+            arrivals = self.arrivals = self._sensing.read(k, every13, every46)
         if self._estimate is not None:
-            arrivals = self._sensing.read(k, every13, every46)
             try:
                 x13_hat, x46_hat, _ = self._estimate.rows(self.t[k], arrivals, self._commanded)
             except Exception as exc:  # the copies run alone, each run telling its own failure
@@ -301,8 +306,8 @@ class BatchEpisode:
                 and len(self._ref_fields) == 3 and self._machine_free())
 
     def _machine_free(self) -> bool:
-        """No actuator stage, velocity limit or estimator (the C bookkeeping has none)."""
-        return self._stage is None and self._velocity_limits is None and self._estimate is None
+        """No actuator stage, velocity limit or sensors (the C bookkeeping has none)."""
+        return self._stage is None and self._velocity_limits is None and self._sensing is None
 
     def _rows(self):
         """The active copies as an index: a slice while every copy runs (cheaper), else an array."""

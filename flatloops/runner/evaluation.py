@@ -53,25 +53,34 @@ def matrix(systems, controllers, scenarios, trajectories, seeds: int, params=Non
                             case = {"system": system, **named, "scenario": scenario,
                                     "trajectory": trajectory, "seed": seed}
                             if estimator is not None:
-                                case["estimator"] = estimator
+                                case.update(estimator_fields(estimator))
                             cases.append(dict(case, params=own) if own else case)
     return cases
 
 
 def _estimators(scenario: str, system: str, names) -> list:
-    """The estimators of ``scenario`` on ``system``: [None] without sensing, else ``names`` (default
-    every built-in) that support it."""
+    """The estimators of ``scenario`` on ``system`` (specs): [None] without sensing, else ``names``
+    (names or specs; default every built-in) that support it."""
     from flatloops.estimators import built_in_for, resolve_estimator
 
     if case_conditions({"scenario": scenario, "system": system}).sensors is None:
         return [None]
-    if names is None:
-        return built_in_for(system)
-    return [name for name in names if resolve_estimator(name).supports(system)]
+    specs = [resolve_estimator(name) for name in (built_in_for(system) if names is None else names)]
+    return [spec for spec in specs if spec.supports(system)]
+
+
+def estimator_fields(spec) -> dict:
+    """What a case names of its estimator: ``estimator`` (the label), and ``estimator_source``
+    where the label alone does not resolve it (as
+    :meth:`~flatloops.controllers.ControllerSpec.case_fields`)."""
+    fields = {"estimator": spec.label}
+    if spec.source is not None and spec.source != spec.label:
+        fields["estimator_source"] = spec.source
+    return fields
 
 
 def run_row(case: dict, duration: float | None = None, record_dir: str | Path | None = None,
-            controller=None) -> dict:
+            controller=None, estimator=None) -> dict:
     """Run one case and return its row. ``controller`` (a spec or factory) replaces the one the
     case names, for controllers that are objects rather than importable names.
 
@@ -81,10 +90,10 @@ def run_row(case: dict, duration: float | None = None, record_dir: str | Path | 
     from flatloops.runner.case import run_case
 
     spec = resolve(case_source(case) if controller is None else controller)
-    return row_from(case, lambda: run_case(**case_arguments(case, duration, spec)), record_dir)
+    return row_from(case, lambda: run_case(**case_arguments(case, duration, spec, estimator)), record_dir)
 
 
-def case_arguments(case: dict, duration: float | None = None, controller=None) -> dict:
+def case_arguments(case: dict, duration: float | None = None, controller=None, estimator=None) -> dict:
     """The keyword arguments of :func:`~flatloops.runner.case.run_case` (and ``start_case``) for a
     suite case (with its ``settings``, if any: gains, rate, matching, as :func:`evaluate` gives)."""
     settings = case.get("settings", {})
@@ -92,7 +101,9 @@ def case_arguments(case: dict, duration: float | None = None, controller=None) -
     return {"system": case["system"], "trajectory": case["trajectory"], "duration": duration,
             "controller": case_source(case) if controller is None else controller,
             "scenarios": tuple(case["scenario"].split("+")), "seed": case["seed"],
-            "params": case.get("params"), "estimator": case.get("estimator"),
+            "params": case.get("params"),
+            "estimator": case.get("estimator_source", case.get("estimator")) if estimator is None
+            or "estimator" not in case else estimator,
             "estimator_params": case.get("estimator_params"), **given}
 
 
@@ -114,7 +125,8 @@ def run_rows(cases: list[dict], duration: float | None = None,
 def evaluate(controller, system: str = "arm", trajectories=None, scenarios=("nominal",), seeds: int = 1,
              duration: float | None = None, params: dict | None = None, k1=None, k2=None, k_more=None,
              rate: float | None = None, match: bool = True, jobs: int = 1,
-             timeout: float | None = None) -> list[dict]:
+             timeout: float | None = None, estimator=None,
+             estimator_params: dict | None = None) -> list[dict]:
     """Run ``controller`` the way ``python -m bench suite`` does and return the rows.
 
     Takes what a single run takes (``python -m bench SYSTEM --traj N ...``), and refuses what
@@ -145,15 +157,22 @@ def evaluate(controller, system: str = "arm", trajectories=None, scenarios=("nom
             timeout they run in this process.
         timeout: wall seconds per run (None: no limit); a run past it gets the status
             ``timeout`` and the samples until then.
+        estimator: for the scenarios with sensing, the estimator (a name, ``module:attribute``,
+            the class; default ``truth``); a list of them is a matrix axis. Refused when no
+            scenario has sensing (it would read nothing) or on a system it does not support.
+        estimator_params: the estimator's own parameters by name.
 
     Returns:
         One row per case (see the module docstring), in the suite's order; rows run with other
         gains, rate or matching than the defaults carry them as ``settings``.
     """
     from flatloops.controllers.loading import check_parameters
+    from flatloops.estimators import resolve_estimator
 
     spec = resolve(controller)
     systems = [system] if isinstance(system, str) else list(system)
+    given_estimators = None if estimator is None else [
+        resolve_estimator(e) for e in (estimator if isinstance(estimator, (list, tuple)) else [estimator])]
     if isinstance(scenarios, str):
         scenarios = parse_scenario_list(scenarios)
     else:
@@ -186,11 +205,21 @@ def evaluate(controller, system: str = "arm", trajectories=None, scenarios=("nom
                                        f"controls at {conditions.rate:g} Hz; drop one of them")
             run_rate = conditions.rate or (DEFAULT_RATE if rate is None else rate)
             check_timing(sys_.duration if duration is None else duration, run_rate, sys_.n)
-        cases = matrix([name], [spec], scenarios, numbers, seeds)
+        if given_estimators is not None:
+            if not any(compose(tuple(sc.split("+")), name).sensors for sc in scenarios):
+                raise InvalidParameter(f"estimator {given_estimators[0].label!r} needs the sensors' "
+                                       "readings: add the sensing scenario (scenarios='sensing', composable)")
+            for est in given_estimators:
+                est.check_system(name)
+        cases = matrix([name], [spec], scenarios, numbers, seeds, estimators=given_estimators)
+        if estimator_params:
+            cases = [dict(c, estimator_params=dict(estimator_params)) if "estimator" in c else c
+                     for c in cases]
         plan += [dict(case, params=params) if params else case for case in cases]
     if settings:
         plan = [dict(case, settings=settings) for case in plan]
-    return _run_evaluation(plan, duration, spec, jobs, timeout)
+    overrides = {e.label: e for e in given_estimators or ()}
+    return _run_evaluation(plan, duration, spec, jobs, timeout, overrides)
 
 
 def _plain(settings: dict) -> dict:
@@ -219,26 +248,29 @@ def _check_gains(system, settings: dict) -> None:
                                                            system.more_gains, strict=True)])
 
 
-def _evaluation_task(cases: list[dict], duration, spec) -> list[dict]:
-    from functools import partial
-
+def _evaluation_task(cases: list[dict], duration, spec, estimators=None) -> list[dict]:
     from flatloops.runner import batch_rows
 
-    return batch_rows.run_rows(cases, duration, partial(case_arguments, controller=spec))
+    def arguments(case, duration):
+        return case_arguments(case, duration, spec, (estimators or {}).get(case.get("estimator")))
+
+    return batch_rows.run_rows(cases, duration, arguments)
 
 
-def _run_evaluation(cases: list[dict], duration, spec, jobs: int, timeout: float | None) -> list[dict]:
-    """The rows of ``cases`` in the suite's batches, on ``jobs`` processes, in order."""
+def _run_evaluation(cases: list[dict], duration, spec, jobs: int, timeout: float | None,
+                    estimators: dict | None = None) -> list[dict]:
+    """The rows of ``cases`` in the suite's batches, on ``jobs`` processes, in order
+    (``estimators``: the estimator specs given as objects, by label)."""
     from flatloops.runner.batch_rows import plan
 
     tasks = plan(cases, duration, case_conditions)
     if jobs == 1 and timeout is None:
-        rows = [row for task in tasks for row in _evaluation_task(task, duration, spec)]
+        rows = [row for task in tasks for row in _evaluation_task(task, duration, spec, estimators)]
     else:
         from flatloops.runner.pool import run_tasks
 
         rows = []
-        run_tasks(tasks, _evaluation_task, (duration, spec), min(jobs, len(tasks)),
+        run_tasks(tasks, _evaluation_task, (duration, spec, estimators), min(jobs, len(tasks)),
                   lambda _, task_rows: rows.extend(task_rows), timeout)
     order = {case_key(case): i for i, case in enumerate(cases)}
     return sorted(rows, key=lambda row: order[case_key(row)])

@@ -12,6 +12,9 @@ milliseconds per run. Entity paths, for system ``S`` with ``n`` axes:
 - ``S/estimates/NAME/i``: entry i of each estimate the controller reports (``ControlOutput.
   estimates``: ``input_disturbance``, ``parameters``), beside the truth where there is one (the
   ``bias`` scenario's input disturbance, the plant's inertial parameters);
+- ``S/sensing/x{i}`` (under ``sensing``): the true state beside the estimate the controller
+  received, i = 1..2n; ``S/sensing/readings/NAME/j``: entry j of sensor NAME's valid readings at
+  their times of validity (the ``sensing`` tab);
 - ``S/scene`` (3D) and ``S/plane`` (seen from above, y up): the plant drawn over time (at most
   :data:`SCENE_HZ` frames per second) with the measured and desired paths of its tool (arm) or
   centre (AUV, ROV), as the paper's Figs. 11-18 b; the ROV's with an arrow per thruster
@@ -44,6 +47,8 @@ APP_ID = "flatloops"
 SCENE_HZ = 50.0  #: the rate of the 3D scene in a recording [Hz]
 MEASURED = [31, 119, 180]  # blue, as the paper's figures
 SETPOINT = [214, 39, 40]  # red
+ESTIMATE = [44, 160, 44]  # green
+READING = [127, 127, 127]  # grey
 
 
 class Scene(NamedTuple):
@@ -61,8 +66,9 @@ class Scene(NamedTuple):
     down: bool = False  #: whether the world's z axis points down (NED: the ROV)
 
 
-def blueprint(system: str, n: int, n_inputs: int | None = None) -> rrb.Blueprint:
-    """The layout of the paper's figures: states against setpoints; inputs and V; the plant."""
+def blueprint(system: str, n: int, n_inputs: int | None = None, sensing: bool = False) -> rrb.Blueprint:
+    """The layout of the paper's figures: states against setpoints; inputs and V; the plant
+    (``sensing``: a tab of truth, readings and estimate)."""
     states = rrb.Grid(
         *[rrb.TimeSeriesView(origin=f"/{system}/state/x{i}", name=f"x{i}") for i in range(1, 2 * n + 1)],
         grid_columns=2,
@@ -80,6 +86,8 @@ def blueprint(system: str, n: int, n_inputs: int | None = None) -> rrb.Blueprint
         rrb.Spatial3DView(origin=f"/{system}/scene", name=f"{system} 3D"),
         rrb.TimeSeriesView(origin=f"/{system}/error", name="errors"),
         rrb.TextDocumentView(origin=f"/{system}/summary", name="summary"),
+        *([rrb.TimeSeriesView(origin=f"/{system}/sensing", name="truth, readings, estimate")]
+          if sensing else []),
     )
     return rrb.Blueprint(
         rrb.Horizontal(states, rrb.Vertical(inputs, scene, row_shares=[1, 1]), column_shares=[3, 2]),
@@ -145,12 +153,37 @@ def log_run(rec: rr.RecordingStream, system: str, run: Run, labels: dict[str, tu
             else:
                 _series(rec, f"{system}/estimates/{name}/{i + 1}", times, values[:, i : i + 1],
                         [f"{name}[{i + 1}] estimate"], [MEASURED])
+    if run.est_e13 is not None and len(run.x13) == len(run.est_e13):
+        _log_sensing(rec, system, run, labels, times)
     if scene is not None:
         _log_scene(rec, system, scene)
     made = f"Made with {describe(provenance())}.\n"  # every recording says what made it
     summary = f"{summary.rstrip()}\n\n{made}" if summary else made
     rec.log(f"{system}/summary", rr.TextDocument(summary, media_type=rr.MediaType.MARKDOWN), static=True)
     rec.log(f"{system}/provenance", rr.TextDocument(json.dumps(provenance())), static=True)
+
+
+def _log_sensing(rec: rr.RecordingStream, system: str, run: Run, labels: dict, times) -> None:
+    """The true state beside the estimate, and every sensor's valid readings at their times of
+    validity (``S/sensing``)."""
+    n = run.x13.shape[1]
+    halves = ((0, run.x13, run.est_e13, labels["x13"]), (n, run.x46, run.est_e46, labels["x46"]))
+    for half, true, error, names in halves:
+        for i in range(n):
+            _series(rec, f"{system}/sensing/x{half + i + 1}", times,
+                    np.column_stack([true[:, i], true[:, i] + error[:, i]]),
+                    [f"{names[i]} true", f"{names[i]} estimate"], [MEASURED, ESTIMATE])
+    reading_labels = run.info.get("reading_labels", {})
+    for name, rows in (run.readings or {}).items():
+        valid = rows[:, 2] > 0
+        if not valid.any():
+            continue
+        at = _time_column(rows[valid, 1])
+        names = reading_labels.get(name, ())
+        for j in range(rows.shape[1] - 3):
+            label = names[j] if j < len(names) else f"{j + 1}"
+            _series(rec, f"{system}/sensing/readings/{name}/{j + 1}", at, rows[valid, 3 + j : 4 + j],
+                    [f"{name}: {label}"], [READING])
 
 
 def _log_scene(rec: rr.RecordingStream, system: str, scene: Scene) -> None:
@@ -195,7 +228,8 @@ def write_recording(path: str | Path, system: str, run: Run, labels: dict[str, t
     with deferred_interrupt():
         rec = rr.RecordingStream(APP_ID, recording_id=recording_id or str(uuid.uuid4()))
         try:
-            rec.save(tmp, default_blueprint=blueprint(system, run.x13.shape[1], run.u.shape[1]))
+            rec.save(tmp, default_blueprint=blueprint(system, run.x13.shape[1], run.u.shape[1],
+                                                      run.est_e13 is not None))
             log_run(rec, system, run, labels, scene, summary, truth)
             rec.disconnect()
             os.replace(tmp, path)

@@ -185,12 +185,16 @@ class Episode:
             estimator built for this run (:mod:`flatloops.estimators`): the controller then
             receives the estimate from the readings, not the state; None: the state.
         seed: the seed of the sensors' randoms.
+        observe_readings: with sensors and no estimator, read the sensors anyway: each instant's
+            readings are :attr:`arrivals` after :meth:`observe` (an environment's
+            ``observation="sensors"``), while the controller's arguments stay the state.
     """
 
     def __init__(self, plant: MujocoPlant, reference: Reference, t: np.ndarray, rate: float, n: int,
                  initial_state: tuple[np.ndarray, np.ndarray], noise: Noise | None = None, delay: int = 0,
                  label: str = "controller", input_bias: np.ndarray | None = None, actuators=None,
-                 velocity_limits=None, sensors=None, estimator=None, seed: int = 0):
+                 velocity_limits=None, sensors=None, estimator=None, seed: int = 0,
+                 observe_readings: bool = False):
         if not (isinstance(delay, int) and delay >= 0):
             raise InvalidParameter(f"delay must be a whole number of samples >= 0, got {delay!r}")
         if len(reference.p) != len(t):
@@ -235,17 +239,22 @@ class Episode:
         self.timed = False  #: whether any step was timed (:meth:`run` then gives the times)
         self._sensing = self._estimate = None
         self._sensors = None if sensors is None else {s.name: len(s.reads) for s in sensors}
-        if sensors is not None and estimator is None:  # truth: the estimate is the state
-            self.est_e13, self.est_e46 = (np.zeros((size, n_state)) for _ in range(2))
-        if estimator is not None:
+        self.arrivals = None  #: the readings of the instant last observed, by sensor (observe_readings)
+        if sensors is not None and estimator is None and not observe_readings:  # truth: the estimate
+            self.est_e13, self.est_e46 = (np.zeros((size, n_state)) for _ in range(2))  # is the state
+        if sensors is not None and (estimator is not None or observe_readings):
             from flatloops.sensing.stage import SensingStage
 
             self._sensing = SensingStage(sensors, self.steps, 1.0 / rate, [seed])
+        if observe_readings and estimator is None:
+            self._sensors = None  # the readings go to whoever observes; no estimate to measure
+        if estimator is not None:
             self._estimate = type(estimator).batch([estimator])
             self._estimator_label = getattr(estimator, "name", "") or type(estimator).__name__
             self.est_e13, self.est_e46 = (np.full((size, n_state), np.nan) for _ in range(2))
             self._commanded = np.zeros((1, m))
             self.readings: dict[str, list] = {s.name: [] for s in sensors}
+            self._reading_labels = {s.name: s.labels for s in sensors}
 
     def observe(self) -> tuple[float, np.ndarray, np.ndarray, Reference]:
         """What the controller is given at the current instant: ``(t, x13, x46, ref)``,
@@ -261,6 +270,8 @@ class Episode:
         if self._n13 is not None:
             xk, dxk = xk + self._n13[k], dxk + self._n46[k]
         self._seen = dxk
+        if self._estimate is None and self._sensing is not None:
+            self.arrivals = self._sensing.read(k, xk[None], dxk[None])
         if self._estimate is not None:
             estimated = self._estimated(k, xk, dxk)
             if estimated is None:
@@ -272,7 +283,7 @@ class Episode:
         """The estimator's ``(x13, x46)`` at instant k from the readings of the true state
         ``(x13, x46)`` (None: it raised or returned no estimate, and the episode is over)."""
         t = self.t[k]
-        arrivals = self._sensing.read(k, x13[None], x46[None])
+        arrivals = self.arrivals = self._sensing.read(k, x13[None], x46[None])
         for name, a in arrivals.items():
             if a.arrived[0]:
                 self.readings[name].append((t, a.time[0], float(a.valid[0]), *a.value[0]))
@@ -401,6 +412,7 @@ class Episode:
             e46=self.e46[s], lyapunov=self.lyapunov[s], rate=self.rate, substeps=self.substeps,
             physics_dt=self.plant.timestep, integrator=self.plant.integrator, status=self.status,
             failure=self.failure, estimates={name: v[s] for name, v in self.estimates.items()},
+            info={"reading_labels": self._reading_labels} if self._estimate is not None else {},
             u_limits=self.plant.input_limits(), input_bias=self.input_bias,
             compute=self.compute.single(self.k) if self.timed else None,
             est_e13=None if self._sensors is None else self.est_e13[s],

@@ -168,25 +168,34 @@ def random_points(ranges: dict[str, tuple[float, float]], samples: int, seed: in
     return points
 
 
-def sweep_cases(systems, controllers, points, trajectories, seeds: int, params=None) -> list[dict]:
-    """Every (system, controller, point, trajectory, seed); seeds where the point has noise.
-    ``params``: controller parameters held fixed; each case gets (as ``params``) those its
-    controller declares."""
+def sweep_cases(systems, controllers, points, trajectories, seeds: int, params=None,
+                estimator=None) -> list[dict]:
+    """Every (system, controller, point, trajectory, seed); seeds where the point has noise (or
+    the sensors' readings do). ``params``: controller parameters held fixed; each case gets (as
+    ``params``) those its controller declares. ``estimator``: the points run under the ``sensing``
+    scenario with this estimator (a name; systems it does not support are left out)."""
     from flatloops.controllers import resolve
+    from flatloops.estimators import resolve_estimator
+    from flatloops.scenarios import is_random
 
+    est = None if estimator is None else resolve_estimator(estimator)
     cases = []
     for system in systems:
+        if est is not None and not est.supports(system):
+            continue
         for controller in controllers:
             spec = resolve(controller)
             if not spec.supports(system):
                 continue
             own = spec.own_parameters(params or {})
             for point in points:
-                noisy = point.get("noise", 0) > 0
+                noisy = point.get("noise", 0) > 0 or (est is not None and is_random("sensing", system))
                 for trajectory in trajectories:
                     for seed in range(seeds if noisy else 1):
                         case = {"system": system, **spec.case_fields(), "scenario": "sweep",
                                 "trajectory": trajectory, "seed": seed, "point": dict(point)}
+                        if est is not None:
+                            case["estimator"] = est.label
                         cases.append(dict(case, params=own) if own else case)
     return cases
 
@@ -226,12 +235,17 @@ def point_arguments(case: dict, duration: float | None = None) -> dict:
     return {"system": system, "trajectory": case["trajectory"], "duration": duration, "k1": point.get("k1"),
             "k2": point.get("k2"), "controller": case_source(case), "seed": case["seed"],
             "k_more": more if any(m is not None for m in more) else None,
-            "conditions": conditions_of(system.name, point), "params": parameters_of(case) or None}
+            "conditions": point_conditions(case), "params": parameters_of(case) or None,
+            "estimator": case.get("estimator_source", case.get("estimator"))}
 
 
 def point_conditions(case: dict) -> Conditions:
-    """The :class:`~flatloops.scenarios.Conditions` of a sweep case (for planning batches)."""
-    return conditions_of(case["system"], case["point"])
+    """The :class:`~flatloops.scenarios.Conditions` of a sweep case (for planning batches): its
+    magnitudes', under the sensing scenario when the case names an estimator."""
+    conditions = conditions_of(case["system"], case["point"])
+    if "estimator" in case:
+        conditions = SCENARIOS.get("sensing").conditions(case["system"]).merge(conditions)
+    return conditions
 
 
 def run_points(cases: list[dict], duration: float | None = None,

@@ -30,11 +30,13 @@ OBJECTIVES = ("median", "cvar")
 
 
 def tuning_cases(
-    system: str, spec, points: list[dict], scenarios, trajectories, seeds: int, fixed: dict | None = None
+    system: str, spec, points: list[dict], scenarios, trajectories, seeds: int, fixed: dict | None = None,
+    estimator=None,
 ) -> list[dict]:
     """Every (point, scenario, trajectory, seed) of ``spec`` (a ControllerSpec) on ``system``;
     a random scenario gets seeds 0..seeds-1, the others seed 0. ``fixed``: controller parameters
-    held fixed (as ``params``)."""
+    held fixed (as ``params``). ``estimator``: the estimator of the scenarios with sensing (a
+    name; default truth)."""
     own = spec.own_parameters(fixed or {})
     cases = []
     for point in points:
@@ -49,6 +51,8 @@ def tuning_cases(
                         "seed": seed,
                         "point": dict(point),
                     }
+                    if estimator is not None and compose(tuple(scenario.split("+")), system).sensors:
+                        case["estimator"] = estimator
                     cases.append(dict(case, params=own) if own else case)
     return cases
 
@@ -58,7 +62,9 @@ def tuning_arguments(case: dict, duration: float | None = None) -> dict:
     sweep point's (:func:`~flatloops.runner.sweeps.point_arguments`: its gains and parameters)
     under the case's named scenarios (a tuning point has no scenario magnitudes)."""
     scenarios = tuple(case["scenario"].split("+"))
-    return dict(point_arguments(case, duration), scenarios=scenarios, conditions=None)
+    plain = {k: v for k, v in case.items() if k != "estimator"}  # its sensors are the scenario's
+    return dict(point_arguments(plain, duration), scenarios=scenarios, conditions=None,
+                estimator=case.get("estimator"))
 
 
 def tuning_conditions(case: dict):
