@@ -460,6 +460,14 @@ def _check_controller_command(args: argparse.Namespace) -> int:
     return 0 if report.ok else EXIT_CHECK_FAILED
 
 
+def _check_estimator_command(args: argparse.Namespace) -> int:
+    from flatloops.testing import check_estimator
+
+    report = check_estimator(args.spec, args.systems)
+    print(report)
+    return 0 if report.ok else EXIT_CHECK_FAILED
+
+
 def _table_command(args: argparse.Namespace) -> int:
     from bench.table import main as table_main
 
@@ -729,6 +737,16 @@ def _build_parser() -> tuple[_Parser, Registry]:
     check.add_argument("--systems", type=options.system_list, default=None, metavar="A,B",
                        help="systems to check (default: those it declares, or all)")
     commands.register("check-controller", _check_controller_command)
+    check = sub.add_parser("check-estimator", help="conformance check of an estimator of your own",
+                           description="Run a short sensing case twice on each system the estimator "
+                                       "declares, with flatness: shapes, finiteness, the covariance, "
+                                       "determinism, that it never changes the plant, and batches equal "
+                                       "to single runs. Exit 1 when a check fails.")
+    check.add_argument("spec", type=options.estimator_name, metavar="ESTIMATOR",
+                       help="an estimator name or module:attribute")
+    check.add_argument("--systems", type=options.system_list, default=None, metavar="A,B",
+                       help="systems to check (default: those it declares, or all)")
+    commands.register("check-estimator", _check_estimator_command)
     thresholds = sub.add_parser(
         "check-thresholds", help="every case with CI thresholds, checked: what a user's CI runs",
         description="Run every case that bench/thresholds.json holds thresholds for (each trajectory's "
@@ -812,6 +830,7 @@ def _main(argv: list[str]) -> int:
             print(f"{'table':<6} Markdown table of the nominal metrics of every trajectory")
             print("convergence  each system's nominal error at its physics step, half and a quarter of it")
             print("check-controller  conformance check of a controller of your own")
+            print("check-estimator   conformance check of an estimator of your own")
             print("check-thresholds  every case with CI thresholds, checked (what a user's CI runs)")
             print()
             print("controllers:")

@@ -1,5 +1,6 @@
 """A conformance check for controller authors: ``flatloops.testing.check_controller(MyController)``
-or ``python -m bench check-controller mypkg.ctrl:MyController``.
+or ``python -m bench check-controller mypkg.ctrl:MyController``; and its twin for estimators,
+:func:`check_estimator` (``python -m bench check-estimator mypkg.est:MyEstimator``).
 
 On each system the controller declares (every system when it declares none) it runs a short
 case twice (trajectory 3, the noise scenario, seed 0) and checks that:
@@ -41,13 +42,14 @@ class CheckReport:
     label: str
     systems: list[str] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
+    kind: str = "controller"  #: what was checked: a controller or an estimator
 
     @property
     def ok(self) -> bool:
         return not self.problems
 
     def __str__(self) -> str:
-        head = f"controller {self.label!r} on {', '.join(self.systems)}: "
+        head = f"{self.kind} {self.label!r} on {', '.join(self.systems)}: "
         if self.ok:
             return head + "all checks passed"
         return head + f"{len(self.problems)} problem(s)\n" + "\n".join(f"  - {p}" for p in self.problems)
@@ -164,4 +166,152 @@ def _batched_problems(spec, system, duration: float) -> list[str]:
                 return [f"{system.name}: the batched path ({how}) and single runs differ: copy {seed} (seed "
                         f"{seed}) {name} first differs at step {first}; a columns = True step must be "
                         "elementwise over the copies axis"]
+    return []
+
+
+# -- the estimator's twin --------------------------------------------------------------------
+
+ESTIMATOR_SCENARIO, ESTIMATOR_DURATION = "sensing", 1.0  #: long enough for a DVL reading and a fix
+
+
+class _Checked:
+    """An estimator under check: each call's output checked (shape, finite, covariance) and the
+    plant compared before and after it; the first problem kept."""
+
+    columns = False
+
+    def __init__(self, estimator, plant, n13: int, where: str):
+        self.estimator, self.plant, self.n13, self.where = estimator, plant, n13, where
+        self.name = getattr(estimator, "name", "") or type(estimator).__name__
+        self.problem: str | None = None
+        self.outputs: list[np.ndarray] = []
+
+    @classmethod
+    def batch(cls, estimators):
+        from flatloops.estimators import LoopedEstimators
+
+        return LoopedEstimators(estimators)
+
+    @property
+    def setup(self):
+        return self.estimator.setup
+
+    def estimate(self, t, readings, u):
+        from flatloops.estimators.base import as_estimate
+
+        before = _plant_snapshot(self.plant)
+        out = self.estimator.estimate(t, readings, u)
+        if any(not np.array_equal(a, b, equal_nan=True) for a, b in zip(before, _plant_snapshot(self.plant),
+                                                                          strict=True)):
+            self._note(f"estimate changed the plant's MuJoCo data or model at t = {t:.4f} s")
+        try:
+            est = as_estimate(out, self.n13)
+        except ValueError as exc:
+            self._note(f"estimate {exc} at t = {t:.4f} s")
+            raise
+        if not (np.all(np.isfinite(est.x13)) and np.all(np.isfinite(est.x46))):
+            self._note(f"the estimate is not finite at t = {t:.4f} s")
+        cov = est.covariance
+        size = 2 * self.n13
+        if cov is not None:
+            if cov.shape != (size, size):
+                self._note(f"the covariance has shape {cov.shape}, needs ({size}, {size}), at t = {t:.4f} s")
+            elif not np.allclose(cov, cov.T, rtol=1e-9, atol=1e-15):
+                self._note(f"the covariance is not symmetric at t = {t:.4f} s")
+            elif np.linalg.eigvalsh(cov).min() < -1e-12 * max(1.0, np.abs(cov).max()):
+                self._note(f"the covariance is not positive semi-definite at t = {t:.4f} s")
+        self.outputs.append(np.concatenate([est.x13, est.x46]))
+        return est
+
+    def _note(self, problem: str) -> None:
+        if self.problem is None:
+            self.problem = f"{self.where}: {problem}"
+
+
+def _estimated_run(spec, system, duration: float) -> tuple[list[np.ndarray], list[str]]:
+    """One checked run of estimator ``spec`` with flatness: every estimate and the problems found."""
+    from flatloops.controllers import resolve as resolve_controller
+
+    case = prepare_case(system, CHECK_TRAJECTORY, duration, scenarios=(ESTIMATOR_SCENARIO,), seed=0)
+    where = system.name
+    with case.plant as plant:
+        law = resolve_controller("flatness").build(case.setup(system.default_gains()))
+        try:
+            estimator = spec.build(case.estimator_setup(law))
+        except InvalidParameter as exc:
+            return [], [f"{where}: {exc}"]
+        n13 = len(case.trajectory.initial_state()[0])
+        checked = _Checked(estimator, plant, n13, where)
+        episode = Episode(plant, case.reference, case.t, case.rate, system.n, case.trajectory.initial_state(),
+                          None, case.delay, "flatness", sensors=case.sensors, estimator=checked, seed=0)
+        while True:
+            observed = episode.observe()
+            if observed is None or checked.problem is not None:
+                break
+            if not episode.apply(law.step(*observed)):
+                break
+    problems = [checked.problem] if checked.problem else []
+    if not problems and episode.failure is not None:
+        problems.append(f"{where}: the short run failed: {episode.failure}")
+    return checked.outputs, problems
+
+
+def check_estimator(estimator, systems=None, duration: float = ESTIMATOR_DURATION) -> CheckReport:
+    """Check ``estimator`` (a spec, a name or a class) as :func:`check_controller` checks a
+    controller: on each system it declares (default: those, or all) a short ``sensing`` run of
+    trajectory 3 with flatness, twice: it builds from an
+    :class:`~flatloops.estimators.EstimatorSetup`, returns finite ``(x13, x46)`` of the state's
+    shapes (a covariance, if any, of shape (2 n, 2 n), symmetric, positive semi-definite), never
+    changes the plant, is deterministic, and batched (``columns = True``) gives bitwise the
+    estimates of single runs."""
+    from flatloops.estimators import resolve_estimator
+
+    spec = resolve_estimator(estimator)
+    names = list(systems) if systems is not None else list(spec.systems or SYSTEMS.keys())
+    report = CheckReport(spec.label, names, kind="estimator")
+    if spec.truth:
+        return report  # nothing to check: the runner hands over the state
+    for name in names:
+        spec.check_system(name)
+        system = SYSTEMS.get(name)
+        first, problems = _estimated_run(spec, system, duration)
+        report.problems += problems
+        if problems:
+            continue
+        second, problems = _estimated_run(spec, system, duration)
+        report.problems += problems
+        differ = [k for k, (a, b) in enumerate(zip(first, second, strict=True)) if not np.array_equal(a, b)]
+        if not problems and differ:
+            report.problems.append(f"{name}: not deterministic: two runs with seed 0 differ first at instant "
+                                   f"{differ[0]}")
+        if not report.problems and spec.factory.__dict__.get("columns", False):
+            report.problems += _batched_estimates(spec, system, duration)
+    return report
+
+
+def _batched_estimates(spec, system, duration: float) -> list[str]:
+    """The batched estimates against single runs, copy by copy (trajectories 1-4, seeds 0-3:
+    copies that differ, so that an estimator mixing them is caught)."""
+    from flatloops.runner.batch_rows import simulate_started
+    from flatloops.runner.case import run_case, start_case
+
+    cases = [(1 + i, i) for i in range(BATCH_COPIES)]
+    started = [start_case(system, traj, duration, scenarios=(ESTIMATOR_SCENARIO,), seed=seed, estimator=spec)
+               for traj, seed in cases]
+    try:
+        runs = simulate_started(started)
+    except Exception as exc:
+        return [f"{system.name}: the batched path failed: {type(exc).__name__}: {exc}"]
+    finally:
+        for s in started:
+            s.case.plant.close()
+    for i, ((traj, seed), run) in enumerate(zip(cases, runs, strict=True)):
+        single = run_case(system, traj, duration, scenarios=(ESTIMATOR_SCENARIO,), seed=seed,
+                          estimator=spec).run
+        for name in ("est_e13", "est_e46", "u"):
+            a, b = getattr(run, name), getattr(single, name)
+            if a.shape != b.shape or not np.array_equal(a, b, equal_nan=True):
+                return [f"{system.name}: the batched estimates and single runs differ: copy {i} (trajectory "
+                        f"{traj}, seed {seed}) {name}; a columns = True estimator must be elementwise over "
+                        "the copies axis"]
     return []

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from flatloops.errors import InvalidParameter
-from flatloops.estimators import Estimator, resolve_estimator
+from flatloops.estimators import ColumnsEstimator, Estimator, resolve_estimator
 from flatloops.estimators.axis_kalman import AxisKalman
 from flatloops.parameters.sensors import ENCODER_RESOLUTION, SENSORS, SOUND_SPEED, Sensor
 from flatloops.runner.case import run_case, start_case
@@ -300,3 +300,48 @@ def test_the_recording_holds_truth_readings_and_estimate(tmp_path):
     assert np.array_equal(series["/auv/sensing/readings/dvl/1"][:, 0], dvl[valid, 3])
     assert np.allclose(series["/auv/sensing/readings/dvl/1@t"], dvl[valid, 1], atol=1e-9)
     assert np.allclose(dvl[:, 0] - dvl[:, 1], 0.19, atol=1e-9)  # arrival - validity: the latency
+
+
+class _Unsteady(Estimator):
+    name = "unsteady-test"
+
+    def estimate(self, t, readings, u):
+        x13, x46 = self.setup.initial_state
+        return x13 + np.random.default_rng().normal(size=x13.shape) * 1e-9, x46
+
+
+class _Short(Estimator):
+    name = "short-test"
+
+    def estimate(self, t, readings, u):
+        x13, x46 = self.setup.initial_state
+        return x13[:-1], x46
+
+
+class _Crowd(ColumnsEstimator):
+    """A columns estimator that is not elementwise: it mixes the copies."""
+
+    name = "crowd-test"
+    columns = True
+
+    def start(self, x13, x46):
+        self.x13, self.x46 = x13.copy(), x46.copy()
+
+    def rows(self, t, arrivals, u):
+        a = arrivals["encoders"]
+        if a.arrived.any():
+            self.x13 = np.where(a.arrived[:, None], a.value, self.x13)
+        return self.x13 + 1e-6 * self.x13.mean(axis=0), self.x46.copy(), None
+
+
+@pytest.mark.parametrize(("estimator", "problem"), [
+    ("truth", None), ("joint-kf", None), (_Unsteady, "not deterministic"),
+    (_Short, "returned x13 of shape (2,)"), (_Crowd, "the batched estimates and single runs differ")])
+def test_check_estimator_finds_what_is_wrong(estimator, problem):
+    from flatloops.testing import check_estimator
+
+    report = check_estimator(estimator, ["arm"], duration=0.3)
+    if problem is None:
+        assert report.ok, report
+    else:
+        assert not report.ok and problem in str(report), report
