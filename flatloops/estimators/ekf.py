@@ -14,7 +14,9 @@ rates plus their biases), angles' innovations taken in (-pi, pi], the readings' 
 noise's plus their quantization's, the acoustic fix's covariance its range and bearing errors at
 the estimated position; Joseph's form for P. A late reading (the DVL's 0.19 s) is compared with the
 estimate at its time of validity (:class:`~flatloops.estimators.axis_kalman.History`), the
-correction applied now with the current gain. Invalid readings (the DVL's dropouts) are skipped.
+correction applied now with the current gain, the reading's variance increased by the process
+noise of the time since (:math:`R + \Delta t\, H Q H^T`: what it says of the state now is that
+much less certain). Invalid readings (the DVL's dropouts) are skipped.
 """
 
 from __future__ import annotations
@@ -79,6 +81,12 @@ class VehicleEKF(ColumnsEstimator):
             self.angles[sensor.name] = np.array(sensor.wrap, int)
         self.history = History(history_length(self.sensors.values(), self.period), (c, nx))
         self.eye = np.eye(nx)
+        #: the instants whose readings may arrive late, each with its covariance P_s and the product
+        #: M of the filter's steps since (Larsen's method, :meth:`late_update`)
+        self.waiting: dict[int, list] = {}
+        late = [sensor.period_steps(self.period) for sensor in self.sensors.values()
+                if sensor.latency > 0 or isinstance(sensor, AcousticFix)]
+        self.late_stride = int(np.gcd.reduce(late)) if late else 0
 
     # -- the model ---------------------------------------------------------------------------
     def dynamics(self, s: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -103,14 +111,66 @@ class VehicleEKF(ColumnsEstimator):
         a = self.eye + self.period * jacobian
         self.s = self.s + self.period * values[:, 0]
         self.P = a @ self.P @ a.transpose(0, 2, 1) + self.period * self.Q
+        for tracker in self.waiting.values():
+            tracker[1] = a @ tracker[1]
 
     def update(self, name: str, arrivals, k: int) -> None:
-        """Fuse sensor ``name``'s readings that arrived at instant ``k``."""
+        """Fuse sensor ``name``'s readings that arrived at instant ``k`` (late ones by
+        :meth:`late_update`)."""
         use = arrivals.arrived & arrivals.valid
         if not use.any():
             return
+        now = use & (arrivals.step == k)
+        for step in sorted(set(arrivals.step[use & ~now].tolist())):
+            self.late_update(name, arrivals, use & (arrivals.step == step), step)
+        if not now.any():
+            return
+        h, r, innovation = self._innovation(name, arrivals, now, self.s)
+        ph = self.P @ h.T  # (c, nx, d)
+        s = h @ ph + r
+        gain = np.linalg.solve(s, ph.transpose(0, 2, 1)).transpose(0, 2, 1)  # P H^T S^-1
+        state = self.s + (gain @ innovation[:, :, None])[:, :, 0]
+        ikh = self.eye - gain @ h
+        cov = ikh @ self.P @ ikh.transpose(0, 2, 1) + gain @ r @ gain.transpose(0, 2, 1)
+        self.s = np.where(now[:, None], state, self.s)
+        self.P = np.where(now[:, None, None], cov, self.P)
+        for tracker in self.waiting.values():
+            tracker[1] = np.where(now[:, None, None], ikh @ tracker[1], tracker[1])
+
+    def late_update(self, name: str, arrivals, use: np.ndarray, step: int) -> None:
+        """Fuse the readings of copies ``use`` valid at instant ``step``, before now: Larsen's
+        method (T. D. Larsen et al., "Incorporation of time delayed measurements in a discrete-time
+        Kalman filter", IEEE CDC 1998). The innovation is against the estimate of ``step``, its
+        covariance :math:`S = H P_s H^T + R` with that instant's covariance, the gain
+        :math:`K = M P_s H^T S^{-1}` with M the product of every :math:`(I - K_j H_j) A_j` since,
+        and :math:`P \\leftarrow P - K S K^T`; the instant's own estimate and :math:`P_s` take it
+        too (another late reading of that instant is then fused after it, in sequence: exact; of
+        another instant, with the M it had: an approximation that the sensor tables never
+        need, the DVL's readings arriving before the next one is taken)."""
+        tracker = self.waiting.get(step)
+        if tracker is None:  # older than the filter remembers: skipped
+            return
+        p_s, m = tracker
+        ref = self.history.at(np.full(len(use), step), -1, self.s)
+        h, r, innovation = self._innovation(name, arrivals, use, ref)
+        ph = p_s @ h.T
+        s = h @ ph + r
+        past_gain = np.linalg.solve(s, ph.transpose(0, 2, 1)).transpose(0, 2, 1)  # P_s H^T S^-1
+        gain = m @ past_gain
+        state = self.s + (gain @ innovation[:, :, None])[:, :, 0]
+        cov = self.P - gain @ s @ gain.transpose(0, 2, 1)
+        cov = 0.5 * (cov + cov.transpose(0, 2, 1))
+        self.s = np.where(use[:, None], state, self.s)
+        self.P = np.where(use[:, None, None], cov, self.P)
+        # the estimate and covariance of that instant take the reading too, for another sensor's
+        # reading of the same instant still on its way (the DVL's and the fix's of one second)
+        past = ref + (past_gain @ innovation[:, :, None])[:, :, 0]
+        self.history.values[step % self.history.length] = np.where(use[:, None], past, ref)
+        tracker[0] = np.where(use[:, None, None], p_s - past_gain @ s @ past_gain.transpose(0, 2, 1), p_s)
+
+    def _innovation(self, name: str, arrivals, use: np.ndarray, ref: np.ndarray):
+        """``(H, R, y - H ref)`` of sensor ``name``'s readings against the states ``ref`` (rows)."""
         h, sensor = self.H[name], self.sensors[name]
-        ref = self.history.at(arrivals.step, k, self.s)
         predicted = ref @ h.T
         innovation = np.where(use[:, None], arrivals.value, predicted) - predicted
         wrap = self.angles[name]
@@ -120,14 +180,7 @@ class VehicleEKF(ColumnsEstimator):
             r = sensor.covariance(ref[:, sensor.reads[0]], ref[:, sensor.reads[1]])
         else:
             r = np.broadcast_to(self.R[name], (len(use), *self.R[name].shape))
-        ph = self.P @ h.T  # (c, nx, d)
-        s = h @ ph + r
-        gain = np.linalg.solve(s, ph.transpose(0, 2, 1)).transpose(0, 2, 1)  # P H^T S^-1
-        state = self.s + (gain @ innovation[:, :, None])[:, :, 0]
-        ikh = self.eye - gain @ h
-        cov = ikh @ self.P @ ikh.transpose(0, 2, 1) + gain @ r @ gain.transpose(0, 2, 1)
-        self.s = np.where(use[:, None], state, self.s)
-        self.P = np.where(use[:, None, None], cov, self.P)
+        return h, r, innovation
 
     def rows(self, t, arrivals, u):
         k = self.step_of(t)
@@ -136,5 +189,9 @@ class VehicleEKF(ColumnsEstimator):
         for name in self.sensors:
             self.update(name, arrivals[name], k)
         self.history.put(k, self.s)
+        for old in [s for s in self.waiting if k - s >= self.history.length - 1]:
+            del self.waiting[old]  # no reading of it can arrive any more
+        if k % self.late_stride == 0 and self.late_stride:  # a late sensor reads now: follow it
+            self.waiting[k] = [self.P.copy(), np.broadcast_to(self.eye, self.P.shape).copy()]
         n = self.n
         return self.s[:, :n].copy(), self.s[:, n:2 * n].copy(), self.P[:, :2 * n, :2 * n].copy()
