@@ -6,7 +6,8 @@ IMU reads). Prediction, every control instant, through the gaps between readings
 :math:`s_{k+1} = s_k + T\,F(s_k, u_k)` with :math:`F = (R(x_{13})\,x_{46},\; f(x) + g(x)\,u,\;
 0)` from the nominal model (:meth:`~flatloops.models.base.TriangularModel.last_rate`, the thrusts
 through the thrust matrix on the ROV), :math:`P \leftarrow A P A^T + Q T`, A = I + T dF/ds by
-central differences (one vectorised call of the model for every copy and direction), Q diagonal:
+central differences of the unforced part (the input's term does not depend on the state on either
+vehicle; one vectorised call of the model for every copy and direction), Q diagonal:
 ``process_noise`` times the densities of :data:`DENSITIES`.
 
 Update, for each reading as it arrives: linear in s (each sensor reads entries of s, the IMU's
@@ -97,19 +98,29 @@ class VehicleEKF(ColumnsEstimator):
         rate46 = self.model.last_rate(x13, x46, np.ascontiguousarray(u.T))
         return np.concatenate([rate13.T, rate46.T, np.zeros((len(s), self.nx - 2 * n))], axis=1)
 
+    def unforced(self, s: np.ndarray) -> np.ndarray:
+        """:math:`(R(x_{13}) x_{46}, f(x))` for states ``s`` (rows): F without the input's term,
+        which on both vehicles does not depend on the state (g is the constant inverse inertia,
+        the thrust matrix fixed), so that the Jacobian is this one's."""
+        n = self.n
+        x13, x46 = np.ascontiguousarray(s[:, :n].T), np.ascontiguousarray(s[:, n:2 * n].T)
+        return np.concatenate([self.model.stage1.rate(x13, x46).T, self.model.drift(x13, x46).T], axis=1)
+
     def predict(self, u: np.ndarray) -> None:
         """One control period ahead under the inputs ``u`` (rows), every copy."""
         c, nx = self.s.shape
-        step = 1e-6 * np.maximum(1.0, np.abs(self.s))  # (c, nx)
-        probes = np.repeat(self.s[:, None, :], 2 * nx + 1, axis=1)  # (c, 2 nx + 1, nx)
-        j = np.arange(nx)
-        probes[:, 1 + j, j] += step
-        probes[:, 1 + nx + j, j] -= step
-        values = self.dynamics(probes.reshape(-1, nx), np.repeat(u, 2 * nx + 1, axis=0))
-        values = values.reshape(c, 2 * nx + 1, nx)
-        jacobian = ((values[:, 1:1 + nx] - values[:, 1 + nx:]) / (2.0 * step[:, :, None])).transpose(0, 2, 1)
+        n2 = 2 * self.n  # the biases enter nothing but the readings: their columns of A are I's
+        step = 1e-6 * np.maximum(1.0, np.abs(self.s[:, :n2]))  # (c, 2n)
+        probes = np.repeat(self.s[:, None, :], 2 * n2, axis=1)  # (c, 4n, nx)
+        j = np.arange(n2)
+        probes[:, j, j] += step
+        probes[:, n2 + j, j] -= step
+        values = self.unforced(probes.reshape(-1, nx)).reshape(c, 2 * n2, n2)
+        jacobian = np.zeros((c, nx, nx))
+        difference = (values[:, :n2] - values[:, n2:]) / (2.0 * step[:, :, None])
+        jacobian[:, :n2, :n2] = difference.transpose(0, 2, 1)
         a = self.eye + self.period * jacobian
-        self.s = self.s + self.period * values[:, 0]
+        self.s = self.s + self.period * self.dynamics(self.s, u)
         self.P = a @ self.P @ a.transpose(0, 2, 1) + self.period * self.Q
         for tracker in self.waiting.values():
             tracker[1] = a @ tracker[1]

@@ -72,8 +72,10 @@ class FlatKalman(ColumnsEstimator):
     def flat_acceleration(self, u: np.ndarray) -> np.ndarray:
         """:math:`v = \\ddot y` from the model at the estimate, under the inputs ``u`` (rows)."""
         x13, x46 = self.state()
-        nu_dot = self.model.last_rate(np.ascontiguousarray(x13.T), np.ascontiguousarray(x46.T),
-                                      np.ascontiguousarray(u.T)).T
+        columns = np.ascontiguousarray(x13.T), np.ascontiguousarray(x46.T), np.ascontiguousarray(u.T)
+        # Pinocchio's forward dynamics in one call for every copy, where the model has it
+        forward = getattr(self.model, "forward_dynamics_columns", self.model.last_rate)
+        nu_dot = forward(*columns).T
         if not self.vehicle:
             return nu_dot
         c, s = np.cos(x13[:, 2]), np.sin(x13[:, 2])

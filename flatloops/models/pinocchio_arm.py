@@ -111,6 +111,14 @@ class PinocchioArm(TriangularModel):
             return per_copy(partial(pin.aba, self.pin_model, self.pin_data), x13, x46, u)
         return pin.aba(self.pin_model, self.pin_data, x13, x46, u).copy()
 
+    def forward_dynamics_columns(self, x13, x46, u):
+        r""":math:`\ddot q = M^{-1}(u - C\dot q - G)` for columns (n, copies) in one call,
+        ``pinocchio.abaInParallel`` on one thread: each column the same whatever the others (not
+        bitwise :meth:`last_rate`'s ``pinocchio.aba``, within 1e-11: for callers that use it in
+        single runs and batches alike, as the estimators do)."""
+        return pin.abaInParallel(1, self._pool(), np.asfortranarray(x13), np.asfortranarray(x46),
+                                 np.asfortranarray(u)).reshape(x13.shape)
+
     def same_as(self, other) -> bool:
         return type(other) is type(self) and other.source == self.source
 
