@@ -571,6 +571,9 @@ def main(args: argparse.Namespace, systems_of: Callable[[str, list[str]], list[s
     from bench.perf_real import print_real_loop
 
     print_real_loop(systems, args.repeat)
+    from bench.perf_sensing import print_sensing
+
+    print_sensing(systems, args.repeat)
     if args.envs:
         from bench.perf_envs import print_envs
 
