@@ -122,7 +122,7 @@ class Conditions:
             None if sensors else other.noise_std or self.noise_std,  # the readings carry their own
             other.rate or self.rate,
             max(self.delay, other.delay),
-            self.random or other.random,
+            _random(sensors) if sensors else self.random or other.random,  # noise's seed: gone with it
             other.input_bias or self.input_bias,
             other.actuators or self.actuators,
             other.velocity_limits or self.velocity_limits,
@@ -302,8 +302,9 @@ def applies(scenario: str, system: str) -> bool:
 
 
 def is_random(scenario: str, system: str) -> bool:
-    """Whether ``scenario`` (names joined by ``+``) depends on the seed on ``system``."""
-    return any(SCENARIOS.get(s).conditions(system).random for s in scenario.split("+"))
+    """Whether ``scenario`` (names joined by ``+``) depends on the seed on ``system`` (composed:
+    under sensing the noise scenario's seed is gone with its noise)."""
+    return compose(tuple(scenario.split("+")), system).random
 
 
 def compose(names: tuple[str, ...] | list[str], system: str) -> Conditions:

@@ -18,8 +18,9 @@ closed form of the alpha-beta filter (tested).
 
 A reading that arrives late (its time of validity :math:`t_v` before now) is compared with the
 estimate the filter gave at :math:`t_v` (:class:`History`) and the correction is applied now
-with the current gain: the innovation is the right one, the gain an approximation (exact when the
-covariance is steady) that spares replaying the instants since.
+with the current gain, a rate reading's variance grown by the rate's random walk since: the
+innovation is the right one, the gain an approximation that spares replaying the instants since
+(the vehicles' EKF does it exactly, by Larsen's method).
 """
 
 from __future__ import annotations
@@ -57,6 +58,7 @@ class AxisKalman:
         self.p22 = np.broadcast_to(np.asarray(var_rate, float), shape).copy()
         self.history = History(history, (shape[0], 2, shape[1])) if history > 1 else None
         self.gain = (np.zeros(shape), np.zeros(shape))  #: the last position update's gains (k1, k2)
+        self.q_step = np.zeros(shape)
 
     def predict(self, period: float, q, v: np.ndarray | None = None) -> None:
         """One instant ahead: period T [s], acceleration variance ``q`` per axis, known
@@ -68,6 +70,7 @@ class AxisKalman:
             self.z1 = self.z1 + t * self.z2 + (0.5 * t * t) * v
             self.z2 = self.z2 + t * v
         q = np.asarray(q, float)
+        self.q_step = q * (t * t)  # the rate's variance added per instant
         p11, p12, p22 = self.p11, self.p12, self.p22
         self.p11 = p11 + 2.0 * t * p12 + t * t * p22 + q * (0.25 * t**4)
         self.p12 = p12 + t * p22 + q * (0.5 * t**3)
@@ -88,13 +91,18 @@ class AxisKalman:
         return past[:, 1 if rate else 0][:, axes]
 
     def update(self, axes, use: np.ndarray, y: np.ndarray, r, rate: bool = False,
-               reference: np.ndarray | None = None, wrap: bool = False) -> None:
+               reference: np.ndarray | None = None, wrap: bool = False,
+               late: np.ndarray | None = None) -> None:
         """Update ``axes`` of the copies where ``use`` (copies,) with readings ``y`` (copies,
         len(axes)) of the position (``rate`` False) or of the rate, variance ``r``; ``reference``:
         what ``y`` is compared with (default: the current estimate); ``wrap``: angles, the
-        innovation taken in (-pi, pi]."""
+        innovation taken in (-pi, pi]; ``late``: instants since each reading's time of validity
+        (copies,): a rate reading's variance grows by the rate's random walk since, ``late`` q T^2
+        (what it says of now is that much less certain)."""
         axes = np.atleast_1d(axes)
         p11, p12, p22 = self.p11[:, axes], self.p12[:, axes], self.p22[:, axes]
+        if late is not None and rate:  # the rate's random walk since its time of validity
+            r = r + late[:, None] * self.q_step
         ref = (self.z2 if rate else self.z1)[:, axes] if reference is None else reference
         innovation = np.where(use[:, None], y, ref) - ref
         if wrap:

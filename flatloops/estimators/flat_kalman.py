@@ -121,7 +121,8 @@ class FlatKalman(ColumnsEstimator):
             body = np.where(use[:, None], dvl.value, 0.0)
             world = np.stack([c * body[:, 0] - s * body[:, 1], s * body[:, 0] + c * body[:, 1]], axis=1)
             ref = kf.reference([0, 1], dvl.step, k, True)
-            kf.update([0, 1], use, world, self.r["dvl"], rate=True, reference=ref)
+            kf.update([0, 1], use, world, self.r["dvl"], rate=True, reference=ref,
+                      late=np.where(use, k - dvl.step, 0))
         fix = arrivals["fix"]
         use = fix.arrived & fix.valid
         if use.any():
