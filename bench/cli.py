@@ -290,7 +290,7 @@ def _run(args: argparse.Namespace, system: System) -> int:
     if args.check:  # fail before the run when this case has no thresholds
         from bench.thresholds import thresholds_for
 
-        thresholds_for(system.name, number, label, args.scenario, duration)
+        thresholds_for(system.name, number, label, args.scenario, duration, args.estimator)
     rate_used = scenario_rate or rate
     spec.check_system(system.name)
     _check_estimator(args, system)
@@ -371,7 +371,8 @@ def _run(args: argparse.Namespace, system: System) -> int:
     if args.check:
         from bench.thresholds import violations
 
-        failed = violations(result.metrics, system.name, number, label, args.scenario, duration)
+        failed = violations(result.metrics, system.name, number, label, args.scenario, duration,
+                            args.estimator)
         for line in failed:
             print(f"check FAILED: {line}", file=sys.stderr)
         if failed:
@@ -680,6 +681,9 @@ def _build_parser() -> tuple[_Parser, Registry]:
     plot.add_argument("--real-loop", action="store_true",
                       help="draw the real loop's models instead (docs/real-loop.md): real-friction.png, "
                            "real-t200.png and real-lag.png in the folder of --out")
+    plot.add_argument("--sensing", action="store_true",
+                      help="draw what the controller measures instead (docs/sensing.md): sensing-auv.png, "
+                           "sensing-rov.png and sensing-panda.png in the folder of --out")
     commands.register("plot", _plot_command)
     perf = sub.add_parser("perf", help="measure the cost of each part of a control step",
                           description="Cost per control step of mj_step, Pinocchio, the controller, "

@@ -5,6 +5,8 @@ matplotlib).
   and perturbed (:data:`PANELS`), each controller run here (``--controllers``, any built-in,
   entry-point or ``module:attribute`` controller; default :data:`DEFAULT_CONTROLLERS`).
 - ``--real-loop``: the models of the real loop (:mod:`bench.plot_real`).
+- ``--sensing``: truth, readings and estimate per vehicle, the Panda's velocity estimates
+  (:mod:`bench.plot_sensing`).
 - ``--results DIR``: the rows of a suite or sweep already run (``DIR/results.jsonl``): the
   median rms e13 of every controller in every scenario, one panel per system, whatever the
   controllers are (their labels as the rows give them).
@@ -128,8 +130,13 @@ def _save(fig, plt, path: Path) -> Path:
 
 def main(args: argparse.Namespace) -> int:
     ensure_writable(args.out, "--out")  # before the 20 s of runs
-    if getattr(args, "real_loop", False):
-        from bench.plot_real import figures
+    if getattr(args, "real_loop", False) or getattr(args, "sensing", False):
+        if args.real_loop and args.sensing:
+            raise InvalidParameter("--real-loop and --sensing draw different pages' figures: give one")
+        if args.sensing:
+            from bench.plot_sensing import figures
+        else:
+            from bench.plot_real import figures
 
         for path in figures(args.out.parent):
             print(f"figure: {path}")

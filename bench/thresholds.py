@@ -29,25 +29,40 @@ CI_MATRIX = {"arm": (3, 10.0), "auv": (3, 20.0), "ur5": (3, 10.0), "panda": (3, 
              "flexarm": (3, 10.0), "flexarm-stiff": (3, 10.0), "rov": (2, 16.0)}
 
 
-#: scenarios the CI matrix does not take yet: under ``sensing`` its cases would run the default
-#: estimator, truth, and equal the nominal ones; thresholds for the estimators are still to measure
-NOT_IN_CI = ("sensing",)
-
-
 def ci_cases() -> list[dict]:
-    """The cases of the CI matrix, as suite cases (with their duration)."""
+    """The cases of the CI matrix, as suite cases (with their duration): under ``sensing`` one
+    per built-in estimator but truth (whose runs are the nominal ones), keyed
+    ``controller/sensing/estimator`` in the file."""
     from flatloops.controllers import CONTROLLERS, resolve
+    from flatloops.estimators import built_in_for
     from flatloops.scenarios import SCENARIOS
 
-    return [{"system": system, "controller": controller, "scenario": scenario, "trajectory": traj,
-             "seed": 0, "duration": duration}
-            for system, (traj, duration) in CI_MATRIX.items()
-            for scenario in SCENARIOS.keys() for controller in CONTROLLERS.keys()
-            if resolve(controller).supports(system) and SCENARIOS.get(scenario).applies(system)
-            and scenario not in NOT_IN_CI]
+    out = []
+    for system, (traj, duration) in CI_MATRIX.items():
+        for scenario in SCENARIOS.keys():
+            if not SCENARIOS.get(scenario).applies(system):
+                continue
+            sensing = SCENARIOS.get(scenario).conditions(system).sensors is not None
+            estimators = [e for e in built_in_for(system) if e != "truth"] if sensing else [None]
+            for controller in CONTROLLERS.keys():
+                if not resolve(controller).supports(system):
+                    continue
+                for estimator in estimators:
+                    case = {"system": system, "controller": controller, "scenario": scenario,
+                            "trajectory": traj, "seed": 0, "duration": duration}
+                    out.append(case if estimator is None else dict(case, estimator=estimator))
+    return out
 
 
-def _entry(system: str, trajectory: int, controller: str, scenarios, duration: float | None) -> dict:
+def ci_key(controller: str, scenario: str, estimator: str | None = None) -> str:
+    """A CI-matrix case's key in the thresholds file: ``controller/scenario``, under sensing with
+    ``/estimator``."""
+    key = f"{controller}/{scenario}"
+    return key if estimator in (None, "truth") else f"{key}/{estimator}"
+
+
+def _entry(system: str, trajectory: int, controller: str, scenarios, duration: float | None,
+           estimator: str | None = None) -> dict:
     """The thresholds file's entry for one case (see :func:`thresholds_for`)."""
     table = load_thresholds()
     scenario = "+".join(scenarios)
@@ -56,31 +71,34 @@ def _entry(system: str, trajectory: int, controller: str, scenarios, duration: f
     else:
         ci = table["ci_matrix"].get(system, {})
         matches = ci.get("trajectory") == trajectory and duration in (None, ci.get("duration"))
-        entry = ci.get("cases", {}).get(f"{controller}/{scenario}") if matches else None
+        entry = ci.get("cases", {}).get(ci_key(controller, scenario, estimator)) if matches else None
     if entry is None:
+        shown = f", estimator {estimator}" if estimator not in (None, "truth") else ""
         raise UnknownName(f"no CI thresholds for {system} trajectory {trajectory}, {controller}, "
-                          f"{scenario}" + (f", {duration:g} s" if duration else ""))
+                          f"{scenario}{shown}" + (f", {duration:g} s" if duration else ""))
     return entry
 
 
 def thresholds_for(system: str, trajectory: int, controller: str = "flatness",
-                   scenarios=("nominal",), duration: float | None = None) -> dict[str, tuple[float, float]]:
+                   scenarios=("nominal",), duration: float | None = None,
+                   estimator: str | None = None) -> dict[str, tuple[float, float]]:
     """Limits for one case: ``{metric: (lower, upper)}`` (lower is 0 where none is set).
 
     The nominal flatness case of every trajectory at the system's default duration has an
     entry; any controller and scenario has one on the CI matrix's trajectory and duration. A
     case measured to diverge (an entry with ``"status": "diverged"``) has no metric limits: it
-    must go on diverging (see :func:`expected_status`).
+    must go on diverging (see :func:`expected_status`). ``estimator``: under sensing, the
+    estimator's name (truth: none; the CI matrix has each built-in one).
     """
-    entry = _entry(system, trajectory, controller, scenarios, duration)
+    entry = _entry(system, trajectory, controller, scenarios, duration, estimator)
     return {name: (entry[name].get("lower", 0.0), entry[name]["limit"]) for name in CHECKED if name in entry}
 
 
 def expected_status(system: str, trajectory: int, controller: str = "flatness", scenarios=("nominal",),
-                    duration: float | None = None) -> str:
+                    duration: float | None = None, estimator: str | None = None) -> str:
     """The status the case was measured with: ``ok``, or ``diverged`` for a case where that is
     the finding (the elastic arm at 100 Hz, say)."""
-    return _entry(system, trajectory, controller, scenarios, duration).get("status", "ok")
+    return _entry(system, trajectory, controller, scenarios, duration, estimator).get("status", "ok")
 
 
 def _default(system: str) -> float:
@@ -90,13 +108,14 @@ def _default(system: str) -> float:
 
 
 def violations(metrics: Metrics, system: str, trajectory: int, controller: str = "flatness",
-               scenarios=("nominal",), duration: float | None = None) -> list[str]:
+               scenarios=("nominal",), duration: float | None = None,
+               estimator: str | None = None) -> list[str]:
     """One line per metric outside its limits, or a status other than the measured one (empty
     when the case passes). ``duration``: the run's requested length [s] (default: the time it
     reached, which is shorter for a run that failed)."""
     out = []
     duration = metrics.duration if duration is None else duration
-    limits = thresholds_for(system, trajectory, controller, scenarios, duration)
+    limits = thresholds_for(system, trajectory, controller, scenarios, duration, estimator)
     for name, (lower, upper) in limits.items():
         value = getattr(metrics, name)
         if value is None and name == "settling_time" and metrics.settled is False:
@@ -111,7 +130,7 @@ def violations(metrics: Metrics, system: str, trajectory: int, controller: str =
         elif value < lower:
             out.append(f"{system} trajectory {trajectory}: {name} = {value:.6g} is below {lower:.6g} "
                        "(faster than the gains allow: the control law changed)")
-    expected = expected_status(system, trajectory, controller, scenarios, duration)
+    expected = expected_status(system, trajectory, controller, scenarios, duration, estimator)
     if metrics.status != expected:
         out.append(f"{system} trajectory {trajectory}: run {metrics.status}, measured {expected}")
     return out
@@ -178,15 +197,17 @@ def row_violations(case: dict, row: dict) -> list[str]:
     run that could not start, timed out or crashed, a metric outside its limits, a status other
     than the one measured."""
     scenarios = tuple(case["scenario"].split("+"))
-    what = f"{case['system']} trajectory {case['trajectory']}, {case['controller']}, {case['scenario']}"
+    shown = f" [{case['estimator']}]" if "estimator" in case else ""
+    what = (f"{case['system']} trajectory {case['trajectory']}, {case['controller']}, "
+            f"{case['scenario']}{shown}")
     if row["metrics"] is None:
         return [f"{what}: run {row['status']}: {row['failure']}"]
     metrics = dict(row["metrics"])
     if metrics.get("peak_u") is not None:
         metrics["peak_u"] = tuple(metrics["peak_u"])
     lines = violations(Metrics(**metrics), case["system"], case["trajectory"], case["controller"], scenarios,
-                       case["duration"])
-    return [f"{line} ({case['controller']}, {case['scenario']})" for line in lines]
+                       case["duration"], case.get("estimator"))
+    return [f"{line} ({case['controller']}, {case['scenario']}{shown})" for line in lines]
 
 
 def main(args) -> int:
