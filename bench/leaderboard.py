@@ -59,15 +59,16 @@ def made_with(rows: list[dict]) -> str:
 def leaderboard(rows: list[dict]) -> str:
     """Markdown tables, one per (system, scenario), rows ordered by the median error, after the
     line that says what made the rows (:func:`made_with`)."""
-    groups: dict[tuple[str, str], dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
-    for row in rows:
-        groups[(row["system"], row["scenario"])][row["controller"]].append(row)
+    groups: dict[tuple[str, str, str | None], dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
+    for row in rows:  # under sensing, each estimator a table of its own
+        groups[(row["system"], row["scenario"], row.get("estimator"))][row["controller"]].append(row)
     out = []
     extra = any(_EXTRA[0] in (row["metrics"] or {}) for row in rows)  # rows of a recent suite
     timed = any(row.get("compute") for row in rows)  # rows that carry compute times
-    for system in sorted({s for s, _ in groups}):
-        scenarios = [sc for (sy, sc) in groups if sy == system]
-        for scenario in sorted(set(scenarios), key=lambda s: list(SCENARIOS.keys()).index(s.split("+")[0])):
+    for system in sorted({key[0] for key in groups}):
+        mine = [(sc, est) for (sy, sc, est) in groups if sy == system]
+        order = sorted(set(mine), key=lambda k: (_scenario_order(k[0]), _estimator_order(k[1])))
+        for scenario, estimator in order:
             random = is_random(scenario, system)
             head = "| controller | median rms e13 | spread (IQR) | worst max e13 | median effort | failures |"
             rule = "|---|---|---|---|---|---|"
@@ -81,7 +82,8 @@ def leaderboard(rows: list[dict]) -> str:
                 head += " step [us] median (p99) | real time |"
                 rule += "---|---|"
             table = []
-            for controller, runs in groups[(system, scenario)].items():
+            group = groups[(system, scenario, estimator)]
+            for controller, runs in group.items():
                 ok = [r for r in runs if r["status"] == "ok"]
                 steady = [r for r in ok if r["metrics"]["rms_e13"] is not None]  # a steady part
                 rms = np.array([r["metrics"]["rms_e13"] for r in steady])
@@ -101,14 +103,75 @@ def leaderboard(rows: list[dict]) -> str:
                 if timed:
                     line += compute_cells(runs)
                 table.append((median, line))
-            n_traj = len({r["trajectory"] for runs in groups[(system, scenario)].values() for r in runs})
-            n_seed = len({r["seed"] for runs in groups[(system, scenario)].values() for r in runs})
+            n_traj = len({r["trajectory"] for runs in group.values() for r in runs})
+            n_seed = len({r["seed"] for runs in group.values() for r in runs})
             trajs = f"{n_traj} trajectories" if n_traj > 1 else "1 trajectory"
             seeds = f" x {n_seed} seeds" if n_seed > 1 else " x 1 seed"
-            out.append(f"#### {system}, {scenario} ({trajs}" + (f"{seeds})" if random else ")") + "\n")
+            shown = scenario if estimator is None else f"{scenario}, estimator {estimator}"
+            out.append(f"#### {system}, {shown} ({trajs}" + (f"{seeds})" if random else ")") + "\n")
             out.append("\n".join([head, rule] + [line for _, line in sorted(table)]) + "\n")
     note = TIMING_NOTE if timed else ""
     return made_with(rows) + note + "\n" + "\n".join(out)
+
+
+def _scenario_order(scenario: str) -> tuple[int, str]:
+    """A (composed) scenario's place: its first part's in the registry, then by name."""
+    names = list(SCENARIOS.keys())
+    first = scenario.split("+")[0]
+    return (names.index(first) if first in names else len(names), scenario)
+
+
+def _estimator_order(estimator: str | None) -> tuple[int, str]:
+    """Built-in estimators in the registry's order (truth first), then the others by name."""
+    from flatloops.estimators import ESTIMATORS
+
+    names = list(ESTIMATORS.keys())
+    if estimator is None:
+        return (-1, "")
+    return (names.index(estimator), "") if estimator in names else (len(names), estimator)
+
+
+def sensing_table(rows: list[dict], scenario: str = "sensing") -> str:
+    """Markdown: per system and controller, the median ``rms_e13`` of the runs of ``scenario``
+    (one with sensing) with each estimator, truth first: what each law is worth with what the
+    machine measures; ``div`` where more than half diverged, blank where not run."""
+    groups: dict[tuple[str, str, str], list[dict]] = defaultdict(list)
+    for row in rows:
+        if row["scenario"] == scenario and "estimator" in row:
+            groups[(row["system"], row["controller"], row["estimator"])].append(row)
+    estimators = sorted({k[2] for k in groups}, key=_estimator_order)
+    lines = ["| system | controller | " + " | ".join(estimators) + " |",
+             "|---|---|" + "---|" * len(estimators)]
+    for system in sorted({k[0] for k in groups}):
+        for controller in sorted({k[1] for k in groups if k[0] == system}, key=_registry_order):
+            cells = []
+            for estimator in estimators:
+                runs = groups.get((system, controller, estimator))
+                if not runs:
+                    cells.append("")
+                    continue
+                ok = [r["metrics"]["rms_e13"] for r in runs
+                      if r["status"] == "ok" and r["metrics"]["rms_e13"] is not None]
+                cells.append(_fmt(float(np.median(ok))) if 2 * len(ok) >= len(runs) else "div")
+            lines.append(f"| {system} | {controller} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def estimation_table(rows: list[dict]) -> str:
+    """Markdown: per system, scenario with sensing and estimator, the median estimation error
+    (``est_rms_e13``, ``est_rms_e46``) over every law's runs that reached a steady part, and how
+    many of those runs the medians are of."""
+    groups: dict[tuple[str, str, str], list[dict]] = defaultdict(list)
+    for row in rows:
+        if "estimator" in row and row["estimator"] != "truth" and row["metrics"] is not None:
+            groups[(row["system"], row["scenario"], row["estimator"])].append(row)
+    lines = ["| system | scenario | estimator | median est rms e13 | median est rms e46 | runs |",
+             "|---|---|---|---|---|---|"]
+    for key in sorted(groups, key=lambda k: (k[0], _scenario_order(k[1]), _estimator_order(k[2]))):
+        runs = [r for r in groups[key] if r["metrics"].get("est_rms_e13") is not None]
+        cells = [_fmt(_median(runs, name)) for name in ("est_rms_e13", "est_rms_e46")]
+        lines.append(f"| {key[0]} | {key[1]} | {key[2]} | {cells[0]} | {cells[1]} | {len(runs)} |")
+    return "\n".join(lines) + "\n"
 
 
 #: what the compute columns mean, under the "Made with" line of a leaderboard that has them

@@ -23,7 +23,14 @@ from pathlib import Path
 
 from bench.executors import DEFAULT_TIMEOUT, EXECUTORS, each
 from bench.exit_codes import EXIT_RUN_FAILED
-from bench.leaderboard import compute_table, leaderboard, ratio_table
+from bench.leaderboard import (
+    _scenario_order,
+    compute_table,
+    estimation_table,
+    leaderboard,
+    ratio_table,
+    sensing_table,
+)
 from flatloops.controllers import CONTROLLERS, resolve
 from flatloops.controllers.loading import check_parameters
 from flatloops.errors import InvalidParameter
@@ -146,12 +153,15 @@ def board_text(rows: list[dict], specs=(), params: dict | None = None) -> str:
         if own:
             values = ", ".join(f"{k} = {v}" if isinstance(v, str) else f"{k} = {v:g}" for k, v in own.items())
             given += f"Controller parameters: {values} ({spec.label}).\n\n"
-    rows = [dict(r, scenario=f"{r['scenario']} [{r['estimator']}]") if "estimator" in r else r
-            for r in rows]  # under sensing each estimator its own column and section
     compute = compute_table(rows)
     compute = f"#### compute time per control step\n\n{compute}\n" if compute else ""
+    sensed = sorted({r["scenario"] for r in rows if "estimator" in r}, key=_scenario_order)
+    sensing = "".join(f"#### {scenario}: median rms e13 with each estimator\n\n"
+                      f"{sensing_table(rows, scenario)}\n" for scenario in sensed)
+    if sensed:
+        sensing += f"#### the estimators' errors\n\n{estimation_table(rows)}\n"
     return ("# flatloops leaderboard\n\n" + given + "#### median rms e13 relative to flatness "
-            "(below 1: better)\n\n" + ratio_table(rows) + "\n" + compute + leaderboard(rows))
+            "(below 1: better)\n\n" + ratio_table(rows) + "\n" + sensing + compute + leaderboard(rows))
 
 
 def execute(out: Path, cases: list[dict], settings: dict, args: argparse.Namespace, work,

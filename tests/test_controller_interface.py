@@ -359,3 +359,22 @@ def test_resolve_labels_a_factory_by_its_name_or_its_qualified_name():
     assert ControlOutput(np.zeros(3)).lyapunov is None
     assert resolve(factory).label.endswith(":test_resolve_labels_a_factory_by_its_name_or_its_qualified_name."
                                            "<locals>.factory")
+
+
+def test_outside_estimator_runs_by_its_entry_point_and_passes_its_conformance_check(example_site, tmp_path):
+    env = _env(example_site)
+    run = subprocess.run([sys.executable, "-m", "bench", "arm", "--traj", "3", "--duration", "4",
+                          "--scenario", "sensing", "--estimator", "alpha-beta", "--no-record"], cwd=tmp_path,
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert "estimator alpha-beta" in run.stdout
+    written = tmp_path / "runs" / "arm-traj3-flatness-sensing-d4s-est-alpha-beta.json"
+    metrics = json.loads(written.read_text())
+    assert metrics["settings"]["estimator"] == "alpha-beta" and metrics["metrics"]["est_rms_e46"] > 0
+    bad = subprocess.run([sys.executable, "-m", "bench", "arm", "--traj", "3", "--scenario", "sensing",
+                          "--estimator", "alpha-beta", "--estimator-param", "alpha=2", "--no-record"],
+                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "parameter alpha = 2 is not allowed: it must be in (0, 1]" in bad.stderr
+    check = subprocess.run([sys.executable, "-m", "bench", "check-estimator", "alpha-beta", "--systems",
+                            "arm"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert check.returncode == 0 and "all checks passed" in check.stdout, check.stdout + check.stderr

@@ -143,19 +143,22 @@ def test_cvar_and_leaderboard_on_known_rows():
 
 
 def test_ci_matrix_covers_every_controller_and_scenario():
-    seen = {(c["system"], c["controller"], c["scenario"]) for c in ci_cases()}
+    seen = {(c["system"], c["controller"], c["scenario"], c.get("estimator")) for c in ci_cases()}
     # rigid systems x their controllers (ur5, panda 9; the arm 10: learned; the AUV 9: learned, no
     # adaptive) x 7 scenarios, then the elastic ones (5 of their own and 2 robust ones; no mpc), then
     # the ROV (7 laws, no mpc, adaptive or learned, x 8 scenarios: its thruster failure too); then
     # the real loop: friction, actuators, real on the arms (the rigid three, the elastic two), and
-    # actuators, real on the vehicles (no joints: no friction)
+    # actuators, real on the vehicles (no joints: no friction); then sensing with each built-in
+    # estimator but truth: three on the rigid arms, two on the elastic ones and the AUV, one on the ROV
     assert len(seen) == ((10 + 9 + 9 + 9) * 7 + 2 * 7 * 7 + 7 * 8
-                         + (10 + 9 + 9) * 3 + 2 * 7 * 3 + (9 + 7) * 2)
+                         + (10 + 9 + 9) * 3 + 2 * 7 * 3 + (9 + 7) * 2
+                         + (10 + 9 + 9) * 3 + 2 * 7 * 2 + 9 * 2 + 7 * 1)
 
 
 def test_every_ci_case_has_thresholds():
     for case in ci_cases():
-        key = (case["system"], case["trajectory"], case["controller"], (case["scenario"],), case["duration"])
+        key = (case["system"], case["trajectory"], case["controller"], (case["scenario"],), case["duration"],
+               case.get("estimator"))
         if expected_status(*key) == "diverged":  # measured so: it must go on diverging
             assert thresholds_for(*key) == {}
         else:
