@@ -850,6 +850,20 @@ def _main(argv: list[str]) -> int:
             print("scenarios (compose with +, e.g. mismatch+noise):")
             for name, scenario in SCENARIOS.items():
                 print(f"  {name:<13} {scenario.description}")
+            from flatloops.estimators import ESTIMATORS
+            from flatloops.estimators.loading import entry_point_estimators
+
+            print("estimators (under --scenario sensing: --estimator NAME):")
+            for name, entry in ESTIMATORS.items():
+                systems = f" ({', '.join(entry.systems)})" if entry.systems else ""
+                print(f"  {name:<20} {entry.description}{systems}")
+                for key, param in getattr(entry, "parameters", {}).items():
+                    unit = f" [{param.unit}]" if param.unit else ""
+                    print(f"  {'':<20}   --estimator-param {key}=...{unit}: {param.description}")
+            for name, target in entry_point_estimators().items():
+                if name not in ESTIMATORS:
+                    print(f"  {name:<20} installed: {target.value}")
+            print(f"  {'module:attr':<20} an estimator of your own (see docs/sensing.md)")
             return 0
         return commands.get(args.command)(args)
     except FlatloopsError as exc:

@@ -18,12 +18,20 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from bench.leaderboard import compute_table, headline_table, leaderboard, ratio_table  # noqa: E402
+from bench.leaderboard import (  # noqa: E402
+    compute_table,
+    estimation_table,
+    headline_table,
+    leaderboard,
+    ratio_table,
+    sensing_table,
+)
 from bench.learn import training_table  # noqa: E402
 from bench.suite import board_text, read_rows  # noqa: E402
 
 SUITES = {name: REPO / "results" / name for name in ("suite", "suite-robots", "suite-flex", "suite-mpc",
-                                                      "suite-rov", "suite-learned", "suite-real")}
+                                                      "suite-rov", "suite-learned", "suite-real",
+                                                      "suite-sensing")}
 
 
 def _rows(*names: str) -> list[dict]:
@@ -58,6 +66,9 @@ BLOCKS = {
     "leaderboard:real": lambda: leaderboard(_rows("suite-real")),
     "ratios:real": lambda: ratio_table(_rows("suite-real")),
     "compute:real": lambda: compute_table(_rows("suite-real")),
+    "sensing:laws": lambda: sensing_table(_rows("suite-sensing"), "sensing"),
+    "sensing:laws-real": lambda: sensing_table(_rows("suite-sensing"), "sensing+real"),
+    "sensing:errors": lambda: estimation_table(_rows("suite-sensing")),
     "headline": lambda: headline_table(_rows("suite", "suite-robots", "suite-flex", "suite-rov",
                                              "suite-real")),
 }

@@ -98,3 +98,27 @@ def test_the_flat_kalman_filter_follows_the_arm_better_than_the_model_free_ones(
     errors = {name: run_case("arm", 3, duration=6.0, scenarios=("sensing",), estimator=name).metrics
               .est_rms_e46 for name in ("filtered-difference", "joint-kf", "flat-kf")}
     assert errors["flat-kf"] < 0.2 * min(errors["filtered-difference"], errors["joint-kf"]), errors
+
+
+def test_the_joint_kalman_filters_gain_converges_to_the_riccati_steady_state():
+    """``joint-kf`` on the arm's 1 kHz encoders: after a few seconds of readings its gains are the
+    steady-state gains of the discrete Riccati equation of its model, Kalata's closed form of the
+    alpha-beta filter (Bar-Shalom et al. 2001, sec. 6.5.3) for its acceleration and reading variances."""
+    from flatloops.estimators import JointKalman
+    from flatloops.parameters.sensors import ENCODER_RESOLUTION
+
+    period = 1e-3
+    sys_ = SYSTEMS.get("arm")
+    sensors = MappingProxyType({s.name: s for s in SENSORS["arm"]})
+    x0 = (np.zeros(3), np.zeros(3))
+    kf = JointKalman(EstimatorSetup(system_info(sys_, 1 / period), sys_.make_model(), sensors, period, x0))
+    stage = SensingStage(SENSORS["arm"], 4000, period, [0])
+    for k in range(4001):
+        kf.rows(k * period, stage.read(k, np.full((1, 3), 0.3), np.zeros((1, 3))), np.zeros((1, 3)))
+    sigma_a, sigma_w = kf.param("accel_std"), ENCODER_RESOLUTION / math.sqrt(12)
+    lam = sigma_a * period**2 / sigma_w
+    root = math.sqrt(lam * lam + 8 * lam)
+    alpha = -(lam * lam + 8 * lam - (lam + 4) * root) / 8
+    beta = (lam * lam + 4 * lam - lam * root) / 4
+    assert np.allclose(kf.kf.gain[0], alpha, rtol=1e-9)
+    assert np.allclose(kf.kf.gain[1], beta / period, rtol=1e-9)
