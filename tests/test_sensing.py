@@ -345,3 +345,17 @@ def test_check_estimator_finds_what_is_wrong(estimator, problem):
         assert report.ok, report
     else:
         assert not report.ok and problem in str(report), report
+
+
+def test_tuning_cases_run_their_sensing_scenarios_with_the_estimator():
+    from flatloops.controllers import resolve
+    from flatloops.runner.tuning import tuning_arguments, tuning_cases
+
+    cases = tuning_cases("arm", resolve("flatness"), [{"k1": 4.0}], ["nominal", "sensing"], [3], 1, None,
+                         "flat-kf")
+    assert [c.get("estimator") for c in cases] == [None, "flat-kf"]
+    arguments = tuning_arguments(cases[1], 4.0)
+    assert arguments["estimator"] == "flat-kf" and arguments["scenarios"] == ("sensing",)
+    tuned = run_case(**arguments).metrics
+    alone = run_case("arm", 3, duration=4.0, k1=4.0, scenarios=("sensing",), estimator="flat-kf").metrics
+    assert tuned.est_rms_e46 == alone.est_rms_e46 > 0 and tuned.rms_e13 == alone.rms_e13 > 0
