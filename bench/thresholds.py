@@ -63,8 +63,11 @@ def ci_key(controller: str, scenario: str, estimator: str | None = None) -> str:
 
 def _entry(system: str, trajectory: int, controller: str, scenarios, duration: float | None,
            estimator: str | None = None) -> dict:
-    """The thresholds file's entry for one case (see :func:`thresholds_for`)."""
+    """The thresholds file's entry for one case (see :func:`thresholds_for`); under sensing with
+    truth, the case's runs are those without sensing, and so are its limits."""
     table = load_thresholds()
+    if estimator in (None, "truth") and "sensing" in scenarios:
+        scenarios = tuple(s for s in scenarios if s != "sensing") or ("nominal",)
     scenario = "+".join(scenarios)
     if (controller, scenario) == ("flatness", "nominal") and duration in (None, _default(system)):
         entry = table["systems"].get(system, {}).get(str(trajectory))
