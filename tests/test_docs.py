@@ -266,6 +266,9 @@ def test_every_documented_command_line_is_one_the_command_line_takes(page, comma
     (tmp_path / "mypkg" / "__init__.py").touch()
     (tmp_path / "mypkg" / "ctrl.py").write_text(
         "from flatloops.controllers import PD\n\n\nclass MyController(PD):\n    name = 'mine'\n")
+    (tmp_path / "mypkg" / "est.py").write_text(
+        "from flatloops.estimators import JointKalman\n\n\nclass LastEncoder(JointKalman):\n"
+        "    name = 'last-encoder'\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.chdir(tmp_path)
     words = shlex.split(command)
