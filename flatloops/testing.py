@@ -121,19 +121,24 @@ def check_controller(controller, systems=None, duration: float = CHECK_DURATION)
     for name in names:
         spec.check_system(name)
         system = SYSTEMS.get(name)
-        first, problems = _run(spec, system, duration)
-        report.problems += problems
-        if problems:
-            continue
-        second, problems = _run(spec, system, duration)
-        report.problems += problems
-        differ = [k for k, (a, b) in enumerate(zip(first, second, strict=True)) if not np.array_equal(a, b)]
-        if not problems and differ:
-            report.problems.append(f"{name}: not deterministic: two runs with seed 0 differ first at step "
-                                   f"{differ[0]}")
+        report.problems += _twice(_run, spec, system, duration, "step")
         if not report.problems:
             report.problems += _batched_problems(spec, system, duration)
     return report
+
+
+def _twice(run, spec, system, duration: float, unit: str) -> list[str]:
+    """The problems of ``run(spec, system, duration)`` (its outputs, its problems), run twice:
+    its own, then whether the two runs' outputs differ (the first ``unit`` where they do)."""
+    first, problems = run(spec, system, duration)
+    if problems:
+        return problems
+    second, problems = run(spec, system, duration)
+    differ = [k for k, (a, b) in enumerate(zip(first, second, strict=True)) if not np.array_equal(a, b)]
+    if not problems and differ:
+        problems.append(f"{system.name}: not deterministic: two runs with seed 0 differ first at {unit} "
+                        f"{differ[0]}")
+    return problems
 
 
 def _batched_problems(spec, system, duration: float) -> list[str]:
@@ -274,16 +279,7 @@ def check_estimator(estimator, systems=None, duration: float = ESTIMATOR_DURATIO
     for name in names:
         spec.check_system(name)
         system = SYSTEMS.get(name)
-        first, problems = _estimated_run(spec, system, duration)
-        report.problems += problems
-        if problems:
-            continue
-        second, problems = _estimated_run(spec, system, duration)
-        report.problems += problems
-        differ = [k for k, (a, b) in enumerate(zip(first, second, strict=True)) if not np.array_equal(a, b)]
-        if not problems and differ:
-            report.problems.append(f"{name}: not deterministic: two runs with seed 0 differ first at instant "
-                                   f"{differ[0]}")
+        report.problems += _twice(_estimated_run, spec, system, duration, "instant")
         if not report.problems and spec.factory.__dict__.get("columns", False):
             report.problems += _batched_estimates(spec, system, duration)
     return report

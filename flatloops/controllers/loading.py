@@ -226,18 +226,27 @@ def import_attribute(text: str, kind: str = "controller"):
     return obj
 
 
-def _spec_of(obj, label: str | None, shown: str, source: str | None = None) -> ControllerSpec:
+def factory_label(obj, label: str | None, shown: str, kind: str, registry: Registry, method: str) -> str:
+    """The label of factory ``obj`` (a ``kind``, "controller" or "estimator", given as ``shown``),
+    checked: callable, a class with its ``method`` (e.g. ``step(t, x13, x46, ref)``), and not named
+    as a built-in of ``registry`` it is not (its rows would join the built-in's); ``label``: the
+    one it is known by, else its own name or ``module:qualname``."""
+    article = "an" if kind[0] in "aeiou" else "a"
     if not callable(obj):
-        raise InvalidParameter(f"controller {shown!r} is a {type(obj).__name__}, not a controller; give a "
-                               "Controller subclass or a factory(setup)")
-    if isinstance(obj, type) and not callable(getattr(obj, "step", None)):
-        raise InvalidParameter(f"controller {shown!r} is the class {obj.__name__}, which has no "
-                               "step(t, x13, x46, ref) method")
+        raise InvalidParameter(f"{kind} {shown!r} is a {type(obj).__name__}, not {article} {kind}; give "
+                               f"{article} {kind.capitalize()} subclass or a factory(setup)")
+    if isinstance(obj, type) and not callable(getattr(obj, method.split("(")[0], None)):
+        raise InvalidParameter(f"{kind} {shown!r} is the class {obj.__name__}, which has no {method} method")
     if label is None:
         label = own_name(obj) or f"{obj.__module__}:{obj.__qualname__}"
-        if label in CONTROLLERS and CONTROLLERS.get(label) is not obj:
-            raise InvalidParameter(f"controller {shown!r} is named {label!r}, the name of a built-in "
-                                   "controller; give it another name (its rows would join the built-in's)")
+        if label in registry and registry.get(label) is not obj:
+            raise InvalidParameter(f"{kind} {shown!r} is named {label!r}, the name of a built-in {kind}; "
+                                   "give it another name (its rows would join the built-in's)")
+    return label
+
+
+def _spec_of(obj, label: str | None, shown: str, source: str | None = None) -> ControllerSpec:
+    label = factory_label(obj, label, shown, "controller", CONTROLLERS, "step(t, x13, x46, ref)")
     systems = getattr(obj, "systems", None)
     return ControllerSpec(label, obj, getattr(obj, "description", "") or "", None if systems is None
                           else tuple(systems), source)

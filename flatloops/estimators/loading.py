@@ -15,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 
-from flatloops.controllers.loading import import_attribute, own_name
+from flatloops.controllers.loading import factory_label, import_attribute
 from flatloops.errors import InvalidParameter
 from flatloops.registry import Registry
 from flatloops.util.interrupts import noting_interrupts, users_interrupt
@@ -114,17 +114,7 @@ def resolve_estimator(spec) -> EstimatorSpec:
 
 
 def _spec_of(obj, label, shown: str, source: str | None = None) -> EstimatorSpec:
-    if not callable(obj):
-        raise InvalidParameter(f"estimator {shown!r} is a {type(obj).__name__}, not an estimator; give an "
-                               "Estimator subclass or a factory(setup)")
-    if isinstance(obj, type) and not callable(getattr(obj, "estimate", None)):
-        raise InvalidParameter(f"estimator {shown!r} is the class {obj.__name__}, which has no "
-                               "estimate(t, readings, u) method")
-    if label is None:
-        label = own_name(obj) or f"{obj.__module__}:{obj.__qualname__}"
-        if label in ESTIMATORS and ESTIMATORS.get(label) is not obj:
-            raise InvalidParameter(f"estimator {shown!r} is named {label!r}, the name of a built-in "
-                                   "estimator; give it another name")
+    label = factory_label(obj, label, shown, "estimator", ESTIMATORS, "estimate(t, readings, u)")
     systems = getattr(obj, "systems", None)
     return EstimatorSpec(label, obj, getattr(obj, "description", "") or "",
                          None if systems is None else tuple(systems), source)
