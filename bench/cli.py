@@ -461,6 +461,21 @@ def _check_controller_command(args: argparse.Namespace) -> int:
     return 0 if report.ok else EXIT_CHECK_FAILED
 
 
+def _list_factories(registry, entry_points: dict, width: int, option: str, systems: bool, own: str) -> None:
+    """``--list``'s lines of the built-ins of ``registry`` (with their parameters, set by
+    ``option``, and, if ``systems``, the systems they support), the installed ones, and yours."""
+    for name, entry in registry.items():
+        supported = f" ({', '.join(entry.systems)})" if systems and getattr(entry, "systems", None) else ""
+        print(f"  {name:<{width}} {entry.description}{supported}")
+        for key, param in getattr(entry, "parameters", {}).items():
+            unit = f" [{param.unit}]" if param.unit else ""
+            print(f"  {'':<{width}}   {option} {key}=...{unit}: {param.description}")
+    for name, target in entry_points.items():
+        if name not in registry:
+            print(f"  {name:<{width}} installed: {target.value}")
+    print(f"  {'module:attr':<{width}} {own}")
+
+
 def _check_estimator_command(args: argparse.Namespace) -> int:
     from flatloops.testing import check_estimator
 
@@ -837,33 +852,18 @@ def _main(argv: list[str]) -> int:
             print("check-estimator   conformance check of an estimator of your own")
             print("check-thresholds  every case with CI thresholds, checked (what a user's CI runs)")
             print()
-            print("controllers:")
-            for name, entry in CONTROLLERS.items():
-                print(f"  {name:<13} {entry.description}")
-                for key, param in getattr(entry, "parameters", {}).items():
-                    unit = f" [{param.unit}]" if param.unit else ""
-                    print(f"  {'':<13}   --param {key}=...{unit}: {param.description}")
-            for name, target in entry_point_controllers().items():
-                if name not in CONTROLLERS:
-                    print(f"  {name:<13} installed: {target.value}")
-            print(f"  {'module:attr':<13} a controller of your own (see docs/own-controller.md)")
-            print("scenarios (compose with +, e.g. mismatch+noise):")
-            for name, scenario in SCENARIOS.items():
-                print(f"  {name:<13} {scenario.description}")
             from flatloops.estimators import ESTIMATORS
             from flatloops.estimators.loading import entry_point_estimators
 
+            print("controllers:")
+            _list_factories(CONTROLLERS, entry_point_controllers(), 13, "--param", False,
+                            "a controller of your own (see docs/own-controller.md)")
+            print("scenarios (compose with +, e.g. mismatch+noise):")
+            for name, scenario in SCENARIOS.items():
+                print(f"  {name:<13} {scenario.description}")
             print("estimators (under --scenario sensing: --estimator NAME):")
-            for name, entry in ESTIMATORS.items():
-                systems = f" ({', '.join(entry.systems)})" if entry.systems else ""
-                print(f"  {name:<20} {entry.description}{systems}")
-                for key, param in getattr(entry, "parameters", {}).items():
-                    unit = f" [{param.unit}]" if param.unit else ""
-                    print(f"  {'':<20}   --estimator-param {key}=...{unit}: {param.description}")
-            for name, target in entry_point_estimators().items():
-                if name not in ESTIMATORS:
-                    print(f"  {name:<20} installed: {target.value}")
-            print(f"  {'module:attr':<20} an estimator of your own (see docs/sensing.md)")
+            _list_factories(ESTIMATORS, entry_point_estimators(), 20, "--estimator-param", True,
+                            "an estimator of your own (see docs/sensing.md)")
             return 0
         return commands.get(args.command)(args)
     except FlatloopsError as exc:

@@ -89,28 +89,35 @@ class ControllerSpec:
 
     def build(self, setup):
         """A fresh controller for one run; its construction failing is a one-line error."""
-        try:
-            with noting_interrupts():  # the user's Ctrl-C, told from the controller's own raise
-                controller = self.factory(setup)
-        except InvalidParameter:
-            raise
-        except BaseException as exc:  # SystemExit, GeneratorExit, its own KeyboardInterrupt too
-            if users_interrupt(exc):
-                raise
-            from flatloops.util import debug
+        return build_factory(self.factory, setup, self.label, "controller", "step(t, x13, x46, ref)")
 
-            debug.show(exc, f"controller {self.label!r} failed to start")
-            raise InvalidParameter(
-                f"controller {self.label!r} failed to start: {type(exc).__name__}: {exc}") from None
-        if not callable(getattr(controller, "step", None)):
-            raise InvalidParameter(f"controller {self.label!r} built a {type(controller).__name__}, "
-                                   "which has no step(t, x13, x46, ref) method")
-        declared = getattr(controller, "parameters", {})
-        unknown = sorted(set(setup.params) - set(declared))
-        if unknown:  # a Controller subclass refuses them itself; any other factory here
-            raise InvalidParameter(f"controller {self.label!r} has no parameter {unknown[0]!r}; "
-                                   f"it takes: {', '.join(declared) or 'none'}")
-        return controller
+
+def build_factory(factory, setup, label: str, kind: str, method: str):
+    """``factory(setup)``, the ``kind`` labelled ``label`` ("controller" or "estimator") for one
+    run: its construction failing is a one-line error, as is an object without its ``method`` or a
+    parameter of ``setup.params`` it does not declare (a subclass of the base class refuses them
+    itself; any other factory here)."""
+    try:
+        with noting_interrupts():  # the user's Ctrl-C, told from the factory's own raise
+            built = factory(setup)
+    except InvalidParameter:
+        raise
+    except BaseException as exc:  # SystemExit, GeneratorExit, its own KeyboardInterrupt too
+        if users_interrupt(exc):
+            raise
+        from flatloops.util import debug
+
+        debug.show(exc, f"{kind} {label!r} failed to start")
+        raise InvalidParameter(f"{kind} {label!r} failed to start: {type(exc).__name__}: {exc}") from None
+    if not callable(getattr(built, method.split("(")[0], None)):
+        raise InvalidParameter(f"{kind} {label!r} built a {type(built).__name__}, which has no {method} "
+                               "method")
+    declared = getattr(built, "parameters", None) or {}
+    unknown = sorted(set(setup.params) - set(declared))
+    if unknown:
+        raise InvalidParameter(f"{kind} {label!r} has no parameter {unknown[0]!r}; "
+                               f"it takes: {', '.join(declared) or 'none'}")
+    return built
 
 
 def declared_parameters(specs: list[ControllerSpec]) -> str:

@@ -15,10 +15,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 
-from flatloops.controllers.loading import factory_label, import_attribute
+from flatloops.controllers.loading import build_factory, factory_label, import_attribute
 from flatloops.errors import InvalidParameter
 from flatloops.registry import Registry
-from flatloops.util.interrupts import noting_interrupts, users_interrupt
 
 #: The built-in estimators: name -> class (called with an :class:`~flatloops.estimators.EstimatorSetup`).
 ESTIMATORS: Registry[str, Callable] = Registry("estimator")
@@ -63,27 +62,7 @@ class EstimatorSpec:
 
     def build(self, setup):
         """A fresh estimator for one run; its construction failing is a one-line error."""
-        try:
-            with noting_interrupts():
-                estimator = self.factory(setup)
-        except InvalidParameter:
-            raise
-        except BaseException as exc:
-            if users_interrupt(exc):
-                raise
-            from flatloops.util import debug
-
-            debug.show(exc, f"estimator {self.label!r} failed to start")
-            raise InvalidParameter(
-                f"estimator {self.label!r} failed to start: {type(exc).__name__}: {exc}") from None
-        if not callable(getattr(estimator, "estimate", None)):
-            raise InvalidParameter(f"estimator {self.label!r} built a {type(estimator).__name__}, which "
-                                   "has no estimate(t, readings, u) method")
-        unknown = sorted(set(setup.params) - set(getattr(estimator, "parameters", {}) or {}))
-        if unknown:
-            raise InvalidParameter(f"estimator {self.label!r} has no parameter {unknown[0]!r}; it takes: "
-                                   f"{', '.join(getattr(estimator, 'parameters', {}) or {}) or 'none'}")
-        return estimator
+        return build_factory(self.factory, setup, self.label, "estimator", "estimate(t, readings, u)")
 
 
 def resolve_estimator(spec) -> EstimatorSpec:
