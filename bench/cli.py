@@ -8,6 +8,7 @@ line on stderr, no traceback); 3 the run itself failed (divergence), with when a
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
 import time
@@ -453,10 +454,11 @@ def _learn_command(args: argparse.Namespace) -> int:
     return run_learn(args)
 
 
-def _check_controller_command(args: argparse.Namespace) -> int:
-    from flatloops.testing import check_controller
+def _conformance_command(function: str, args: argparse.Namespace) -> int:
+    """``check-controller`` and ``check-estimator``: ``flatloops.testing``'s ``function``."""
+    import flatloops.testing
 
-    report = check_controller(args.spec, args.systems)
+    report = getattr(flatloops.testing, function)(args.spec, args.systems)
     print(report)
     return 0 if report.ok else EXIT_CHECK_FAILED
 
@@ -474,14 +476,6 @@ def _list_factories(registry, entry_points: dict, width: int, option: str, syste
         if name not in registry:
             print(f"  {name:<{width}} installed: {target.value}")
     print(f"  {'module:attr':<{width}} {own}")
-
-
-def _check_estimator_command(args: argparse.Namespace) -> int:
-    from flatloops.testing import check_estimator
-
-    report = check_estimator(args.spec, args.systems)
-    print(report)
-    return 0 if report.ok else EXIT_CHECK_FAILED
 
 
 def _table_command(args: argparse.Namespace) -> int:
@@ -747,25 +741,22 @@ def _build_parser() -> tuple[_Parser, Registry]:
     convergence.add_argument("--check", action="store_true",
                              help="exit 1 when a system's default step is not converged")
     commands.register("convergence", _convergence_command)
-    check = sub.add_parser("check-controller", help="conformance check of a controller of your own",
-                           description="Run a short noisy case twice on each system the controller "
-                                       "declares: shapes, finiteness, determinism, and that it never "
-                                       "changes the plant. Exit 1 when a check fails.")
-    check.add_argument("spec", type=options.controller_name, metavar="CONTROLLER",
-                       help="a controller name or module:attribute")
-    check.add_argument("--systems", type=options.system_list, default=None, metavar="A,B",
-                       help="systems to check (default: those it declares, or all)")
-    commands.register("check-controller", _check_controller_command)
-    check = sub.add_parser("check-estimator", help="conformance check of an estimator of your own",
-                           description="Run a short sensing case twice on each system the estimator "
-                                       "declares, with flatness: shapes, finiteness, the covariance, "
-                                       "determinism, that it never changes the plant, and batches equal "
-                                       "to single runs. Exit 1 when a check fails.")
-    check.add_argument("spec", type=options.estimator_name, metavar="ESTIMATOR",
-                       help="an estimator name or module:attribute")
-    check.add_argument("--systems", type=options.system_list, default=None, metavar="A,B",
-                       help="systems to check (default: those it declares, or all)")
-    commands.register("check-estimator", _check_estimator_command)
+    conformance = (
+        ("controller", options.controller_name, "Run a short noisy case twice on each system the controller "
+         "declares: shapes, finiteness, determinism, and that it never changes the plant. Exit 1 when a "
+         "check fails.", "check_controller"),
+        ("estimator", options.estimator_name, "Run a short sensing case twice on each system the estimator "
+         "declares, with flatness: shapes, finiteness, the covariance, determinism, that it never changes "
+         "the plant, and batches equal to single runs. Exit 1 when a check fails.", "check_estimator"))
+    for kind, parse, description, function in conformance:
+        article = "an" if kind[0] in "aeiou" else "a"
+        check = sub.add_parser(f"check-{kind}", help=f"conformance check of {article} {kind} of your own",
+                               description=description)
+        check.add_argument("spec", type=parse, metavar=kind.upper(),
+                           help=f"{article} {kind} name or module:attribute")
+        check.add_argument("--systems", type=options.system_list, default=None, metavar="A,B",
+                           help="systems to check (default: those it declares, or all)")
+        commands.register(f"check-{kind}", functools.partial(_conformance_command, function))
     thresholds = sub.add_parser(
         "check-thresholds", help="every case with CI thresholds, checked: what a user's CI runs",
         description="Run every case that bench/thresholds.json holds thresholds for (each trajectory's "
