@@ -157,6 +157,43 @@ def sensing_table(rows: list[dict], scenario: str = "sensing") -> str:
     return "\n".join(lines) + "\n"
 
 
+def sensing_headline(rows: list[dict], baseline: str = "flatness") -> str:
+    """Markdown, one line per system: ``baseline``'s median ``rms_e13`` under ``sensing`` with
+    ``truth`` and with its best built-in estimator, the same under ``sensing+real``, and the law and
+    estimator that do best there (medians over trajectories and seeds; ``div``: more than half
+    diverged)."""
+    medians: dict[tuple[str, str, str, str], float] = {}
+    groups: dict[tuple[str, str, str, str], list[dict]] = defaultdict(list)
+    for row in rows:
+        if "estimator" in row:
+            groups[(row["system"], row["scenario"], row["controller"], row["estimator"])].append(row)
+    for key, runs in groups.items():
+        ok = [r["metrics"]["rms_e13"] for r in runs
+              if r["status"] == "ok" and r["metrics"]["rms_e13"] is not None]
+        medians[key] = float(np.median(ok)) if 2 * len(ok) >= len(runs) else float("inf")
+
+    def best(system: str, scenario: str, controller: str | None) -> str:
+        found = [(v, k[2], k[3]) for k, v in medians.items() if k[0] == system and k[1] == scenario
+                 and k[3] != "truth" and (controller is None or k[2] == controller)]
+        if not found:
+            return ""
+        value, law, estimator = min(found)
+        shown = "div" if not math.isfinite(value) else _fmt(value)
+        return f"{estimator} {shown}" if controller is not None else f"{law} + {estimator} {shown}"
+
+    def value(key) -> str:
+        v = medians.get(key)
+        return "" if v is None else "div" if not math.isfinite(v) else _fmt(v)
+
+    lines = [f"| system | {baseline}, truth | {baseline}, best estimator | {baseline}, sensing+real, best "
+             "estimator | best under sensing+real |", "|---|---|---|---|---|"]
+    for system in sorted({k[0] for k in groups}, key=lambda s: list(SYSTEMS.keys()).index(s)):
+        lines.append(f"| {system} | {value((system, 'sensing', baseline, 'truth'))} | "
+                     f"{best(system, 'sensing', baseline)} | {best(system, 'sensing+real', baseline)} | "
+                     f"{best(system, 'sensing+real', None)} |")
+    return "\n".join(lines) + "\n"
+
+
 def estimation_table(rows: list[dict]) -> str:
     """Markdown: per system, scenario with sensing and estimator, the median estimation error
     (``est_rms_e13``, ``est_rms_e46``) over every law's runs that reached a steady part, and how

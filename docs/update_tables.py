@@ -24,6 +24,7 @@ from bench.leaderboard import (  # noqa: E402
     headline_table,
     leaderboard,
     ratio_table,
+    sensing_headline,
     sensing_table,
 )
 from bench.learn import training_table  # noqa: E402
@@ -69,6 +70,7 @@ BLOCKS = {
     "sensing:laws": lambda: sensing_table(_rows("suite-sensing"), "sensing"),
     "sensing:laws-real": lambda: sensing_table(_rows("suite-sensing"), "sensing+real"),
     "sensing:errors": lambda: estimation_table(_rows("suite-sensing")),
+    "sensing:headline": lambda: sensing_headline(_rows("suite-sensing")),
     "headline": lambda: headline_table(_rows("suite", "suite-robots", "suite-flex", "suite-rov",
                                              "suite-real")),
 }
