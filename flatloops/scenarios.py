@@ -122,7 +122,7 @@ class Conditions:
             None if sensors else other.noise_std or self.noise_std,  # the readings carry their own
             other.rate or self.rate,
             max(self.delay, other.delay),
-            _random(sensors) if sensors else self.random or other.random,  # noise's seed: gone with it
+            random_sensors(sensors) if sensors else self.random or other.random,  # noise's seed: gone with it
             other.input_bias or self.input_bias,
             other.actuators or self.actuators,
             other.velocity_limits or self.velocity_limits,
@@ -356,14 +356,15 @@ SCENARIOS.register("actuators", Scenario(
     "velocity limits stop the run", _actuators()))
 SCENARIOS.register("real", Scenario(
     "real", "friction + actuators + noise: the closest the suite comes to the machine", _real()))
-def _random(sensors) -> bool:
+def random_sensors(sensors) -> bool:
     """Whether readings of ``sensors`` depend on the seed (noise, bias or dropouts; encoders'
     quantization alone does not)."""
-    return any(any(sensor.noise) or sensor.dropout or sensor.bias or hasattr(sensor, "range_error")
+    return any(any(sensor.noise) or sensor.dropout or any(sensor.bias or ())
+               or getattr(sensor, "range_error", 0) or getattr(sensor, "bearing_error", 0)
                for sensor in sensors)
 
 
 SCENARIOS.register("sensing", Scenario(
     "sensing", "what each machine measures: encoders | IMU, DVL, depth, acoustic fix; the controller gets "
     "an estimator's estimate",
-    {name: Conditions(sensors=sensors, random=_random(sensors)) for name, sensors in SENSORS.items()}))
+    {name: Conditions(sensors=sensors, random=random_sensors(sensors)) for name, sensors in SENSORS.items()}))

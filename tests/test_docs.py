@@ -106,6 +106,7 @@ SUITE_MPC = REPO / "results" / "suite-mpc" / "results.jsonl"
 SUITE_ROV = REPO / "results" / "suite-rov" / "results.jsonl"
 SUITE_LEARNED = REPO / "results" / "suite-learned" / "results.jsonl"
 SUITE_REAL = REPO / "results" / "suite-real" / "results.jsonl"
+SUITE_SENSING = REPO / "results" / "suite-sensing" / "results.jsonl"
 
 
 @pytest.mark.parametrize("marker, results, size", [("leaderboard", SUITE, 1080),
@@ -124,6 +125,22 @@ def test_readme_leaderboard_is_the_suites_leaderboard_of_the_committed_rows(mark
     assert all(row["compute"]["steps"] > 0 for row in rows)  # every row says what it cost
     assert between(marker).strip() == leaderboard(rows).strip()
     assert (results.parent / "leaderboard.md").read_text() == board_text(rows)  # what the suite writes
+
+
+def test_the_sensing_tables_are_those_of_the_committed_rows():
+    """docs/sensing.md's tables and the README's sensing headline, from results/suite-sensing:
+    every system x law x estimator x sensing, sensing+real x trajectory (x 2 seeds on the vehicles)."""
+    from bench.leaderboard import estimation_table, sensing_headline, sensing_table
+    from bench.suite import board_text, read_rows
+
+    rows = read_rows(SUITE_SENSING)
+    assert len(rows) == 3776  # the matrix, complete
+    assert all(row["compute"]["steps"] > 0 for row in rows)
+    assert between("sensing:laws").strip() == sensing_table(rows, "sensing").strip()
+    assert between("sensing:laws-real").strip() == sensing_table(rows, "sensing+real").strip()
+    assert between("sensing:errors").strip() == estimation_table(rows).strip()
+    assert between("sensing:headline").strip() == sensing_headline(rows).strip()
+    assert (SUITE_SENSING.parent / "leaderboard.md").read_text() == board_text(rows)
 
 
 def test_the_learned_pages_training_table_is_that_of_the_committed_policies():
@@ -159,18 +176,21 @@ def test_readme_ratio_and_compute_tables_are_those_of_the_committed_rows(marker,
         assert between("ratios:learned-held-out").strip() == ratio_table(held_out).strip()
 
 
-# seven in the quick command, the other fourteen in .ci/run (pytest -m ci)
+# nine in the quick command, the other fifteen in .ci/run (pytest -m ci)
 IN_CI = ("arm/pd/noise/2/1", "arm/ctc/slow/7/0", "panda/flatness/mismatch/4/0",
          "flexarm-stiff/flat-ff-pd/noise/5/1", "arm/adaptive/mismatch/4/0", "auv/flatness-dob/bias/3/0",
          "ur5/smc/noise/6/2", "flexarm-stiff/flatness-i/disturbance/2/0", "arm/mpc/noise/5/2",
          "auv/learned/noise/3/1", "auv/flatness/actuators/5/0", "rov/smc/real/2/2",
-         "flexarm-stiff/composite/real/4/0", "ur5/adaptive/friction/6/0")
+         "flexarm-stiff/composite/real/4/0", "ur5/adaptive/friction/6/0",
+         "rov/smc/sensing+real/2/1/estimator=ekf")
 
 
 @pytest.mark.parametrize("key", ["arm/flatness/mismatch/3/0", "auv/backstepping/disturbance/5/0",
                                  "ur5/pd/saturation/8/0", "flexarm/flatness/nominal/3/0",
                                  "arm/learned/mismatch/3/0", "arm/flatness-dob/real/3/1",
                                  "panda/flatness/friction/3/0",
+                                 "auv/flatness/sensing/3/1/estimator=ekf",
+                                 "panda/flatness-dob/sensing+real/3/0/estimator=flat-kf",
                                  *(pytest.param(key, marks=pytest.mark.ci) for key in IN_CI)])
 def test_committed_suite_rows_are_current(key):
     """Rerun a few committed rows: the same metrics as the code gives now (to 1e-9 relative, so
@@ -180,11 +200,13 @@ def test_committed_suite_rows_are_current(key):
     from flatloops.runner.rows import case_key
 
     real = key.split("/")[2] in ("friction", "actuators", "real")
-    results = (SUITE_REAL if real else SUITE_MPC if "/mpc/" in key else SUITE_LEARNED if "/learned/" in key
+    results = (SUITE_SENSING if "/estimator=" in key else SUITE_REAL if real
+               else SUITE_MPC if "/mpc/" in key else SUITE_LEARNED if "/learned/" in key
                else SUITE if key.startswith(("arm", "auv"))
                else SUITE_FLEX if key.startswith("flexarm") else SUITE_ROBOTS)
     (row,) = [r for r in read_rows(results) if case_key(r) == key]
-    case = {k: row[k] for k in ("system", "controller", "scenario", "trajectory", "seed")}
+    fields = ("system", "controller", "scenario", "trajectory", "seed", "estimator")
+    case = {k: row[k] for k in fields if k in row}
     fresh = run_row(case, None, None)["metrics"]
     assert fresh.keys() == row["metrics"].keys()
     for name, value in row["metrics"].items():

@@ -359,3 +359,24 @@ def test_tuning_cases_run_their_sensing_scenarios_with_the_estimator():
     tuned = run_case(**arguments).metrics
     alone = run_case("arm", 3, duration=4.0, k1=4.0, scenarios=("sensing",), estimator="flat-kf").metrics
     assert tuned.est_rms_e46 == alone.est_rms_e46 > 0 and tuned.rms_e13 == alone.rms_e13 > 0
+
+
+def test_sweep_magnitudes_of_the_sensors_compose_on_the_table():
+    from flatloops.runner.sweeps import conditions_of
+
+    point = {"dvl_latency": 0.5, "fix_rate": 2.0, "k1": 1.0}
+    sensors = {s.name: s for s in conditions_of("auv", point).sensors}
+    assert sensors["dvl"].latency == 0.5 and sensors["fix"].rate == 2.0 and sensors["dvl"].rate == 5.0
+    quiet = conditions_of("rov", {"sensor_noise": 0.0})
+    assert all(not any(s.noise) and not any(s.bias or ()) for s in quiet.sensors)
+    assert quiet.random  # the DVL's dropouts are still drawn
+    assert not conditions_of("panda", {"sensor_noise": 3.0}).random  # encoders: quantization alone
+    coarse = conditions_of("panda", {"encoder_bits": 12}).sensors[0]
+    assert coarse.resolution == 2 * math.pi / 2**12
+    with pytest.raises(InvalidParameter, match="'dvl_latency' applies to the AUV and the ROV only"):
+        conditions_of("arm", {"dvl_latency": 0.1})
+    # a coarser encoder costs the filtered difference: its velocity error grows with the step
+    fine = run_case("arm", 3, duration=4.0, scenarios=("sensing",), estimator="filtered-difference")
+    rough = run_case("arm", 3, duration=4.0, estimator="filtered-difference",
+                     conditions=conditions_of("arm", {"encoder_bits": 12}))
+    assert rough.metrics.est_rms_e13 > 50 * fine.metrics.est_rms_e13

@@ -126,8 +126,8 @@ BAD = [
     (["--random", "5", "--range", "k1=3:1"], "--range 'k1=3:1' is not NAME=LOW:HIGH with LOW < HIGH"),
     ([], "give either --grid NAME=V1,V2,... (a grid) or --random N"),
     (["--grid", "bandwidth=5,20"], "'bandwidth' cannot be swept; known: k1, k2, k3, k4, payload_mass, "
-     "inertia_scale, current, noise, bias, rate, delay, friction, voltage, thruster_lag, and the "
-     "controllers' parameters (flatness: allocation)"),
+     "inertia_scale, current, noise, bias, rate, delay, friction, voltage, thruster_lag, sensor_noise, "
+     "dvl_latency, dvl_rate, fix_rate, encoder_bits, and the controllers' parameters (flatness: allocation)"),
     (["--controllers", "flatness,flatness-dob", "--grid", "bandwidth=5,20"],
      "parameter 'bandwidth' cannot be swept with 'flatness', which does not declare it"),
     (["--controllers", "flatness-dob", "--grid", "bandwidth=5,1e4"],

@@ -45,8 +45,11 @@ class Magnitude:
 
     unit: str
     description: str
-    conditions: Callable[[str, float], Conditions]
+    conditions: Callable[[str, float], Conditions] | None
     whole: bool = False
+    #: for a magnitude of the sensors: ``(system name, value, sensors) -> sensors``, applied in
+    #: turn to the sensing scenario's table (raises InvalidParameter where it does not apply)
+    sensors: Callable[[str, float, tuple], tuple] | None = None
 
 
 def _manipulator(name: str, system: str) -> int:
@@ -112,6 +115,35 @@ def _thrusters(name: str, system: str, value: float) -> Conditions:
     return Conditions(actuators=model)
 
 
+def _sensor_noise(system: str, value: float, sensors: tuple) -> tuple:
+    from dataclasses import replace
+
+    return tuple(replace(s, noise=tuple(value * v for v in s.noise),
+                         bias=None if s.bias is None else tuple(value * v for v in s.bias),
+                         **({"range_error": value * s.range_error, "bearing_error": value * s.bearing_error}
+                            if hasattr(s, "range_error") else {})) for s in sensors)
+
+
+def _vehicle_sensor(name: str, sensor: str, field: str):
+    """A magnitude setting ``field`` of the vehicles' sensor ``sensor``."""
+    from dataclasses import replace
+
+    def change(system: str, value: float, sensors: tuple) -> tuple:
+        if system not in VEHICLES:
+            raise InvalidParameter(f"magnitude {name!r} applies to the AUV and the ROV only (their {sensor})")
+        return tuple(replace(s, **{field: value}) if s.name == sensor else s for s in sensors)
+
+    return change
+
+
+def _encoder_bits(system: str, value: float, sensors: tuple) -> tuple:
+    from dataclasses import replace
+
+    _manipulator("encoder_bits", system)
+    return tuple(replace(s, resolution=2 * np.pi / 2 ** int(value)) if s.name == "encoders" else s
+                 for s in sensors)
+
+
 MAGNITUDES.register("friction", Magnitude(
     "x", "joint friction in the plant, times the friction scenario's (manipulators)", _friction))
 MAGNITUDES.register("voltage", Magnitude(
@@ -120,6 +152,21 @@ MAGNITUDES.register("voltage", Magnitude(
 MAGNITUDES.register("thruster_lag", Magnitude(
     "s", "the T200 thrust's time constant (AUV, ROV; as the actuators scenario otherwise)",
     lambda s, v: _thrusters("thruster_lag", s, v)))
+MAGNITUDES.register("sensor_noise", Magnitude(
+    "x", "every sensor's noise and bias (the fix's range and bearing errors), times the table's (sensing)",
+    None, sensors=_sensor_noise))
+MAGNITUDES.register("dvl_latency", Magnitude(
+    "s", "the DVL's latency from validity to report (AUV, ROV; 0.19 in the table)", None,
+    sensors=_vehicle_sensor("dvl_latency", "dvl", "latency")))
+MAGNITUDES.register("dvl_rate", Magnitude(
+    "Hz", "the DVL's rate (AUV, ROV; 5 in the table, 2-15 with altitude)", None,
+    sensors=_vehicle_sensor("dvl_rate", "dvl", "rate")))
+MAGNITUDES.register("fix_rate", Magnitude(
+    "Hz", "the acoustic fix's rate (AUV, ROV; 1 in the table)", None,
+    sensors=_vehicle_sensor("fix_rate", "fix", "rate")))
+MAGNITUDES.register("encoder_bits", Magnitude(
+    "bits", "the encoders' resolution, 2 pi / 2^bits rad (manipulators; 19 in the table)", None,
+    sensors=_encoder_bits, whole=True))
 
 
 def check_value(name: str, value: float) -> None:
@@ -201,11 +248,22 @@ def sweep_cases(systems, controllers, points, trajectories, seeds: int, params=N
 
 
 def conditions_of(system: str, point: dict) -> Conditions:
-    """The perturbations of ``point``'s magnitudes on ``system``, composed."""
-    out = Conditions()
+    """The perturbations of ``point``'s magnitudes on ``system``, composed; the sensors'
+    magnitudes each applied in turn to the sensing scenario's table."""
+    from flatloops.scenarios import random_sensors
+
+    out, sensors = Conditions(), None
     for name, value in point.items():
-        if name in MAGNITUDES:
-            out = out.merge(MAGNITUDES.get(name).conditions(system, value))
+        if name not in MAGNITUDES:
+            continue
+        magnitude = MAGNITUDES.get(name)
+        if magnitude.sensors is not None:
+            base = sensors if sensors is not None else SCENARIOS.get("sensing").conditions(system).sensors
+            sensors = magnitude.sensors(system, value, base)
+        else:
+            out = out.merge(magnitude.conditions(system, value))
+    if sensors is not None:
+        out = out.merge(Conditions(sensors=sensors, random=random_sensors(sensors)))
     return out
 
 
