@@ -305,7 +305,8 @@ def test_perf_stops_the_run_to_sample_its_floor_and_leaves_the_stops_out(monkeyp
         return {"arm": 1.0}
 
     monkeypatch.setattr(subprocess, "Popen", popen)
-    matrix = "--systems arm --controllers flatness,ctc --scenarios nominal,slow --trajs 1-2 --duration 3"
+    # long enough for two samples on a fast machine too (8 runs of 3 s took under 1 s of run time)
+    matrix = "--systems arm --controllers flatness,ctc --scenarios nominal,slow --trajs 1-8 --duration 6"
     begun = time.perf_counter()
     figures = measure_suite(2, matrix.split(), sample=sample, every=0.5)
     elapsed = time.perf_counter() - begun
