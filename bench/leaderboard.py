@@ -10,6 +10,12 @@ Rows that carry them (suites run since the robust controllers came) add the medi
 ``bias_e13`` (the steady-state error a constant disturbance leaves), ``tv_u`` (the input's
 total variation per second: chattering) and ``saturated`` (the fraction of inputs at a limit).
 
+The ratio tables (:func:`ratio_table`: a controller's median over flatness's, per scenario) give
+each ratio its 95 % interval, a two-stage bootstrap over the trajectories and their seeds
+(:mod:`flatloops.runner.statistics`, seeded per cell), bold where it excludes 1; the score table
+(:func:`score_table`) gives per system and controller the interquartile mean of flatness's error
+over the controller's case by case, with its interval, the failures and the mean of the worst half.
+
 Rows that carry the controller's compute time (:mod:`flatloops.util.compute_time`) add its median
 wall time per step over the runs, with the worst run's 99th percentile, in microseconds (``*``:
 amortised, the share of one vectorised call for all copies of a batch), and ``real time``:
@@ -25,6 +31,15 @@ from collections import defaultdict
 
 import numpy as np
 
+from flatloops.runner.statistics import (
+    RESAMPLES,
+    Interval,
+    bootstrap,
+    interquartile_mean,
+    median_ratio,
+    paired_bootstrap,
+    seed_of,
+)
 from flatloops.scenarios import SCENARIOS, is_random
 from flatloops.systems import SYSTEMS
 from flatloops.util.compute_time import real_time
@@ -281,9 +296,105 @@ def ratio_table(rows: list[dict], baseline: str = "flatness") -> str:
                 elif not math.isfinite(base):
                     cells.append("ok / div")
                 else:
-                    cells.append(f"{mine / base:.3g}")
+                    key = (system, controller, scenario)
+                    interval = ratio_interval(groups[key], groups[(system, baseline, scenario)], key)
+                    cells.append(_interval_cell(mine / base, interval))
             lines.append(f"| {system} | {controller} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n" + (f"\n{INTERVAL_NOTE}\n" if scenarios else "")
+
+
+#: what a ratio cell's interval means, under a table that has them
+INTERVAL_NOTE = (f"In brackets: the 95 % interval of the ratio, a two-stage bootstrap over the trajectories "
+                 f"and their seeds ({RESAMPLES} resamples, seeded per cell: reproducible to the bit; "
+                 "flatloops.runner.statistics); **bold**: the interval excludes 1, the evidence says the "
+                 "controller differs from the baseline.")
+
+
+def _interval_cell(ratio: float, interval: Interval | None) -> str:
+    """``0.797 [0.71, 0.88]``, bold where the interval excludes 1."""
+    if interval is None or not math.isfinite(interval.low):
+        return f"{ratio:.3g}"
+    text = f"{ratio:.3g} [{_bound(interval.low)}, {_bound(interval.high)}]"
+    return f"**{text}**" if interval.excludes(1.0) else text
+
+
+def _bound(x: float) -> str:
+    """An interval's bound, to three digits, or near 1 to as many as show it is not 1 (1.003,
+    0.99996: three would print 1 and hide that the interval excludes it)."""
+    if abs(x - 1.0) < 1e-9:  # 1 to round-off (a law that equals the baseline)
+        return "1"
+    if abs(x - 1.0) >= 0.005:
+        return f"{x:.3g}"
+    return f"{x:.{max(4, math.ceil(-math.log10(abs(x - 1.0))) + 1)}g}"
+
+
+def ratio_interval(mine: list[dict], base: list[dict], key: tuple) -> Interval | None:
+    """The two-stage bootstrap interval of the ratio of medians of ``mine`` over ``base`` (rows of
+    one system and scenario), paired by trajectory and seed (a run that failed, or has no steady
+    part, left out as the medians leave it); None when they share no case."""
+    def errors(runs: list[dict]) -> dict[tuple, float]:
+        out = {}
+        for r in runs:
+            fine = r["status"] == "ok" and r["metrics"]["rms_e13"] is not None
+            value = r["metrics"]["rms_e13"] if fine else float("nan")
+            out[(r["trajectory"], r["seed"], r.get("estimator"))] = value
+        return out
+
+    a, b = errors(mine), errors(base)
+    shared = sorted(set(a) & set(b), key=lambda c: (c[0], c[1], str(c[2])))
+    if not shared:
+        return None
+    trajectories = sorted({c[0] for c in shared})
+    group_a = [[a[c] for c in shared if c[0] == t] for t in trajectories]
+    group_b = [[b[c] for c in shared if c[0] == t] for t in trajectories]
+    return paired_bootstrap(group_a, group_b, median_ratio, seed=seed_of(*key))
+
+
+#: the statuses a score counts as failures (the run did not finish its reference)
+FAILED = ("diverged", "failed", "timeout", "error", "crashed", "stopped", "interrupted")
+
+
+def score_table(rows: list[dict], baseline: str = "flatness") -> str:
+    """Markdown: per system and controller, over every case it shares with ``baseline`` (all
+    scenarios, trajectories and seeds of the rows): the **score**, the interquartile mean of the
+    per-case ratio baseline's rms e13 / the controller's (higher is better; 1: as the baseline; a
+    run of the controller that failed scores 0; cases where the baseline failed left out), with its
+    two-stage bootstrap interval over the trajectories; the **failure rate** (runs that diverged,
+    failed, timed out, errored, crashed or were stopped); the **worst half**, the mean of the worst
+    half of the per-case ratios the other way up (controller / baseline, safe-control-gym's
+    worst-case mean; ``inf`` where a failure is among them)."""
+    by: dict[tuple[str, str], dict[tuple, dict]] = defaultdict(dict)
+    for row in rows:
+        case = (row["scenario"], row["trajectory"], row["seed"], row.get("estimator"))
+        by[(row["system"], row["controller"])][case] = row
+    lines = ["| system | controller | score (IQM of baseline / it) | failures | worst half (it / baseline) |",
+             "|---|---|---|---|---|"]
+    for system in sorted({k[0] for k in by}):
+        base = by.get((system, baseline), {})
+        for controller in sorted({k[1] for k in by if k[0] == system}, key=_registry_order):
+            mine = by[(system, controller)]
+            failed = sum(r["status"] in FAILED for r in mine.values())
+            shared = sorted((c for c in mine if c in base and _error(base[c]) is not None), key=str)
+            if not shared:
+                lines.append(f"| {system} | {controller} |  | {failed}/{len(mine)} |  |")
+                continue
+            scores = {c: (_error(base[c]) / _error(mine[c]) if _error(mine[c]) else 0.0) for c in shared}
+            trajectories = sorted({c[1] for c in shared})
+            groups = [[scores[c] for c in shared if c[1] == t] for t in trajectories]
+            interval = bootstrap(groups, interquartile_mean, seed=seed_of(system, controller, "score"))
+            worse = np.sort([1.0 / v if v > 0 else np.inf for v in scores.values()])[::-1]
+            worst = float(worse[: max(1, math.ceil(len(worse) / 2))].mean())
+            cell = f"{_fmt(interval.value)} [{_bound(interval.low)}, {_bound(interval.high)}]"
+            shown = "inf" if worst == np.inf else _fmt(worst)
+            lines.append(f"| {system} | {controller} | {cell} | {failed}/{len(mine)} | {shown} |")
     return "\n".join(lines) + "\n"
+
+
+def _error(row: dict) -> float | None:
+    """A row's rms e13 where the run finished with a steady part, else None (0 counts: a
+    baseline of 0 has no ratio)."""
+    value = row["metrics"]["rms_e13"] if row["status"] == "ok" and row["metrics"] else None
+    return value if value else None
 
 
 def compute_table(rows: list[dict]) -> str:

@@ -29,6 +29,7 @@ from bench.leaderboard import (
     estimation_table,
     leaderboard,
     ratio_table,
+    score_table,
     sensing_table,
 )
 from flatloops.controllers import CONTROLLERS, resolve
@@ -160,8 +161,9 @@ def board_text(rows: list[dict], specs=(), params: dict | None = None) -> str:
                       f"{sensing_table(rows, scenario)}\n" for scenario in sensed)
     if sensed:
         sensing += f"#### the estimators' errors\n\n{estimation_table(rows)}\n"
-    return ("# flatloops leaderboard\n\n" + given + "#### median rms e13 relative to flatness "
-            "(below 1: better)\n\n" + ratio_table(rows) + "\n" + sensing + compute + leaderboard(rows))
+    scores = f"#### scores over every case (higher is better)\n\n{score_table(rows)}\n"
+    ratios = f"#### median rms e13 relative to flatness (below 1: better)\n\n{ratio_table(rows)}\n"
+    return "# flatloops leaderboard\n\n" + given + ratios + scores + sensing + compute + leaderboard(rows)
 
 
 def execute(out: Path, cases: list[dict], settings: dict, args: argparse.Namespace, work,

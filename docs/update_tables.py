@@ -24,6 +24,7 @@ from bench.leaderboard import (  # noqa: E402
     headline_table,
     leaderboard,
     ratio_table,
+    score_table,
     sensing_headline,
     sensing_table,
 )
@@ -67,6 +68,7 @@ BLOCKS = {
     "leaderboard:real": lambda: leaderboard(_rows("suite-real")),
     "ratios:real": lambda: ratio_table(_rows("suite-real")),
     "compute:real": lambda: compute_table(_rows("suite-real")),
+    "scores": lambda: score_table(_rows("suite", "suite-robots", "suite-flex", "suite-rov")),
     "sensing:laws": lambda: sensing_table(_rows("suite-sensing"), "sensing"),
     "sensing:laws-real": lambda: sensing_table(_rows("suite-sensing"), "sensing+real"),
     "sensing:errors": lambda: estimation_table(_rows("suite-sensing")),
