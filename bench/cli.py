@@ -690,6 +690,10 @@ def _build_parser() -> tuple[_Parser, Registry]:
     plot.add_argument("--real-loop", action="store_true",
                       help="draw the real loop's models instead (docs/real-loop.md): real-friction.png, "
                            "real-t200.png and real-lag.png in the folder of --out")
+    plot.add_argument("--profiles", action="store_true",
+                      help="draw the performance profiles of a suite's rows instead (--results DIR, default "
+                           "results/suite): per system, the fraction of cases each controller does within "
+                           "tau x flatness's error, against tau")
     plot.add_argument("--sensing", action="store_true",
                       help="draw what the controller measures instead (docs/sensing.md): sensing-auv.png, "
                            "sensing-rov.png and sensing-panda.png in the folder of --out")

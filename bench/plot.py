@@ -7,6 +7,8 @@ matplotlib).
 - ``--real-loop``: the models of the real loop (:mod:`bench.plot_real`).
 - ``--sensing``: truth, readings and estimate per vehicle, the Panda's velocity estimates
   (:mod:`bench.plot_sensing`).
+- ``--profiles``: the performance profiles of a suite's rows (``--results``, default
+  results/suite), one panel per system (:mod:`bench.plot_profiles`).
 - ``--results DIR``: the rows of a suite or sweep already run (``DIR/results.jsonl``): the
   median rms e13 of every controller in every scenario, one panel per system, whatever the
   controllers are (their labels as the rows give them).
@@ -140,6 +142,11 @@ def main(args: argparse.Namespace) -> int:
 
         for path in figures(args.out.parent):
             print(f"figure: {path}")
+        return 0
+    if getattr(args, "profiles", False):
+        from bench.plot_profiles import profiles_figure
+
+        print(f"figure: {profiles_figure(args.results or Path('results') / 'suite', args.out)}")
         return 0
     if args.results is not None:
         if args.controllers is not None or args.duration is not None:
