@@ -454,6 +454,12 @@ def _learn_command(args: argparse.Namespace) -> int:
     return run_learn(args)
 
 
+def _compare_command(args: argparse.Namespace) -> int:
+    from bench.compare import main as compare_main
+
+    return compare_main(args)
+
+
 def _conformance_command(function: str, args: argparse.Namespace) -> int:
     """``check-controller`` and ``check-estimator``: ``flatloops.testing``'s ``function``."""
     import flatloops.testing
@@ -745,6 +751,29 @@ def _build_parser() -> tuple[_Parser, Registry]:
     convergence.add_argument("--check", action="store_true",
                              help="exit 1 when a system's default step is not converged")
     commands.register("convergence", _convergence_command)
+    compare = sub.add_parser("compare", help="a paired comparison of two controllers over the same cases",
+                             description="Compare controller A with B case by case (the same systems, "
+                                         "scenarios, trajectories and seeds): the median of A's rms e13 "
+                                         "over B's with its 95 %% interval, the probability that A beats B "
+                                         "with its interval, a Wilcoxon signed-rank p-value (SciPy), and "
+                                         "which is better where the evidence says so.")
+    compare.add_argument("a", type=options.controller_name, metavar="A", help="a controller")
+    compare.add_argument("b", type=options.controller_name, metavar="B", help="the other")
+    compare.add_argument("--systems", type=options.system_list, default=["arm"], metavar="A,B",
+                         help="systems (default: arm)")
+    compare.add_argument("--scenarios", type=options.scenario_list, default=["nominal"], metavar="A,B+C",
+                         help="scenarios, ',' lists, '+' composes (default: nominal)")
+    compare.add_argument("--results", default=None, type=options.path("--results"), metavar="DIR",
+                         help="compare the rows of a suite already run (its --out folder) instead of running")
+    compare.add_argument("--trajs", type=options.trajectory_range, default=list(range(1, 9)), metavar="RANGE",
+                         help="trajectories when running (default: 1-8)")
+    compare.add_argument("--seeds", type=options.whole("--seeds", 1), default=3, metavar="N",
+                         help="seeds per random scenario when running (default: 3)")
+    compare.add_argument("--duration", type=options.positive("the duration", "[s]"), default=None,
+                         metavar="S", help="simulated time per run [s] when running (default: each system's)")
+    compare.add_argument("--jobs", type=options.whole("--jobs", 1), default=os.cpu_count() or 1, metavar="N",
+                         help="processes when running (default: the cores)")
+    commands.register("compare", _compare_command)
     conformance = (
         ("controller", options.controller_name, "Run a short noisy case twice on each system the controller "
          "declares: shapes, finiteness, determinism, and that it never changes the plant. Exit 1 when a "
@@ -843,6 +872,7 @@ def _main(argv: list[str]) -> int:
             print(f"{'perf':<6} measure the cost per control step")
             print(f"{'table':<6} Markdown table of the nominal metrics of every trajectory")
             print("convergence  each system's nominal error at its physics step, half and a quarter of it")
+            print("compare      a paired comparison of two controllers over the same cases, with intervals")
             print("check-controller  conformance check of a controller of your own")
             print("check-estimator   conformance check of an estimator of your own")
             print("check-thresholds  every case with CI thresholds, checked (what a user's CI runs)")

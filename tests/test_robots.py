@@ -140,7 +140,7 @@ def test_unknown_robot_lists_the_known_ones(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.strip() == ("bench: error: unknown system or command 'ur10'; known: arm, auv, ur5, "
                                    "panda, flexarm, flexarm-stiff, rov, suite, sweep, tune, learn, plot, "
-                                   "perf, table, convergence, check-controller, check-estimator, "
+                                   "perf, table, convergence, compare, check-controller, check-estimator, "
                                    "check-thresholds")
 
 

@@ -274,3 +274,20 @@ def _run_evaluation(cases: list[dict], duration, spec, jobs: int, timeout: float
                   lambda _, task_rows: rows.extend(task_rows), timeout)
     order = {case_key(case): i for i, case in enumerate(cases)}
     return sorted(rows, key=lambda row: order[case_key(row)])
+
+
+def compare(controller, against="flatness", system="arm", trajectories=None, scenarios=("nominal",),
+            seeds: int = 1, duration: float | None = None, jobs: int = 1,
+            timeout: float | None = None) -> dict:
+    """Run ``controller`` and ``against`` (a built-in, say) on the same cases, as :func:`evaluate`
+    runs each (same arguments), and compare them pair by pair per system: ``{system:
+    Comparison}`` (:mod:`flatloops.runner.comparison`: the median of the per-case ratios and the
+    probability of improvement with their intervals, the Wilcoxon test, a verdict)."""
+    from flatloops.runner.comparison import compare_rows
+
+    mine = evaluate(controller, system, trajectories, scenarios, seeds, duration, jobs=jobs, timeout=timeout)
+    theirs = evaluate(against, system, trajectories, scenarios, seeds, duration, jobs=jobs, timeout=timeout)
+    a, b = resolve(controller).label, resolve(against).label
+    systems = list(dict.fromkeys(r["system"] for r in mine))
+    return {s: compare_rows([r for r in mine if r["system"] == s], [r for r in theirs if r["system"] == s],
+                            a, b) for s in systems}
