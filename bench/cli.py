@@ -454,6 +454,12 @@ def _learn_command(args: argparse.Namespace) -> int:
     return run_learn(args)
 
 
+def _claims_command(args: argparse.Namespace) -> int:
+    from bench.claims import main as claims_main
+
+    return claims_main(args)
+
+
 def _compare_command(args: argparse.Namespace) -> int:
     from bench.compare import main as compare_main
 
@@ -774,6 +780,13 @@ def _build_parser() -> tuple[_Parser, Registry]:
     compare.add_argument("--jobs", type=options.whole("--jobs", 1), default=os.cpu_count() or 1, metavar="N",
                          help="processes when running (default: the cores)")
     commands.register("compare", _compare_command)
+    sub.add_parser("claims", help="the paper's claims measured one by one: writes docs/claims.md",
+                            description="Run the experiments that test each claim of the paper (global "
+                                        "asymptotic stability, decoupled rates, V' < 0, every state's "
+                                        "tracking, backstepping's substitution, the gain condition) and "
+                                        "write docs/claims.md with their figures and verdicts (about 3 "
+                                        "minutes).")
+    commands.register("claims", _claims_command)
     conformance = (
         ("controller", options.controller_name, "Run a short noisy case twice on each system the controller "
          "declares: shapes, finiteness, determinism, and that it never changes the plant. Exit 1 when a "
@@ -873,6 +886,7 @@ def _main(argv: list[str]) -> int:
             print(f"{'table':<6} Markdown table of the nominal metrics of every trajectory")
             print("convergence  each system's nominal error at its physics step, half and a quarter of it")
             print("compare      a paired comparison of two controllers over the same cases, with intervals")
+            print("claims       the paper's claims measured one by one (writes docs/claims.md)")
             print("check-controller  conformance check of a controller of your own")
             print("check-estimator   conformance check of an estimator of your own")
             print("check-thresholds  every case with CI thresholds, checked (what a user's CI runs)")

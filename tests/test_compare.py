@@ -7,11 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.stats import wilcoxon
 
 from conftest import run_bench
 from flatloops.errors import InvalidParameter
 from flatloops.runner.comparison import compare_rows
+
+wilcoxon = pytest.importorskip("scipy.stats").wilcoxon  # the analysis and test extras' (not the floors')
 
 
 def _rows(controller: str, errors) -> list[dict]:
