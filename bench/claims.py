@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 
 from bench.leaderboard import ratio_interval
+from flatloops.errors import InvalidParameter
 from flatloops.runner.case import start_case
 from flatloops.runner.metrics import compute_metrics
 from flatloops.runner.sim import simulate
 from flatloops.systems import SYSTEMS
 
-REPO = Path(__file__).resolve().parent.parent
-PAGE = REPO / "docs" / "claims.md"
+PAGE = Path("docs") / "claims.md"  #: the page, in the checkout the command runs in
 SUITES = ("suite", "suite-robots", "suite-flex", "suite-rov")
 STARTS = 16  #: far initial states per system and limits case
 #: where the far starts are drawn: the arm's joints off by up to pi, rates up to 5 rad/s; the AUV
@@ -100,14 +100,23 @@ def decay_rates() -> list[tuple]:
     return out
 
 
-def lyapunov_rows() -> list[tuple]:
-    """From the committed suites' flatness rows: per scenario, the runs whose V is non-increasing
-    until its floor, of those that gave V."""
+def _suite_rows(root: Path, name: str) -> list[dict]:
+    """The committed rows of suite ``name`` in the checkout ``root`` (refused when missing: the
+    page is made in a checkout, where results/ is)."""
     from bench.suite import read_rows
 
+    path = root / "results" / name / "results.jsonl"
+    if not path.exists():
+        raise InvalidParameter(f"claims: no {path}; run python -m bench claims in a checkout of flatloops")
+    return read_rows(path)
+
+
+def lyapunov_rows(root: Path) -> list[tuple]:
+    """From the committed suites' flatness rows: per scenario, the runs whose V is non-increasing
+    until its floor, of those that gave V."""
     counts: dict[str, list[int]] = {}
     for name in SUITES:
-        for row in read_rows(REPO / "results" / name / "results.jsonl"):
+        for row in _suite_rows(root, name):
             metrics = row["metrics"] or {}
             if row["controller"] != "flatness" or metrics.get("V_monotone") is None:
                 continue
@@ -135,16 +144,14 @@ def every_state() -> list[tuple]:
     return out
 
 
-def substitution() -> list[tuple]:
+def substitution(root: Path) -> list[tuple]:
     """From the committed suites: per system and scenario, backstepping's median rms e13 over
     flatness's with its interval."""
     from collections import defaultdict
 
-    from bench.suite import read_rows
-
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for name in SUITES:
-        for row in read_rows(REPO / "results" / name / "results.jsonl"):
+        for row in _suite_rows(root, name):
             if row["controller"] in ("flatness", "backstepping"):
                 groups[(row["system"], row["scenario"], row["controller"])].append(row)
     out = []
@@ -188,8 +195,10 @@ def _g(x) -> str:
     return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.3g}"
 
 
-def page() -> str:
-    """The whole of docs/claims.md."""
+def page(root: Path | None = None) -> str:
+    """The whole of docs/claims.md, from the committed rows of the checkout ``root`` (default: the
+    current folder)."""
+    root = Path.cwd() if root is None else Path(root)
     lines = ["# The paper's claims, measured",
              "",
              "Each claim of the paper (flatness-based control in successive loops, for the 3-link arm and "
@@ -253,7 +262,7 @@ def page() -> str:
               "",
               "| scenario | runs with V non-increasing | of runs |",
               "|---|---|---|"]
-    for scenario, mono, total in lyapunov_rows():
+    for scenario, mono, total in lyapunov_rows(root):
         lines.append(f"| {scenario} | {mono} | {total} |")
     lines += ["", "*Verdict*: **holds under a stated condition**: with the nominal model and 4 k1 k2 > 1 "
               "(the defaults) V falls until the hold's floor; model errors, noise and disturbances make it "
@@ -285,7 +294,7 @@ def page() -> str:
               "",
               "| system | scenarios | ratios | intervals within | div |",
               "|---|---|---|---|---|"]
-    subs = substitution()
+    subs = substitution(root)
     differ = []
     for system in sorted({s for s, _, _, _ in subs}):
         mine = [(sc, r, i) for s, sc, r, i in subs if s == system]
@@ -321,6 +330,8 @@ def page() -> str:
 
 
 def main(args=None) -> int:
-    PAGE.write_text(page())
-    print(f"claims: {PAGE}")
+    root = Path.cwd()
+    text = page(root)
+    (root / PAGE).write_text(text)
+    print(f"claims: {root / PAGE}")
     return 0

@@ -23,5 +23,6 @@ def test_v_is_non_increasing_exactly_where_the_gain_condition_holds():
 
 @pytest.mark.ci  # the experiments take about three minutes: .ci/run
 def test_the_claims_page_is_what_the_experiments_give_now():
-    committed = (Path(__file__).parent.parent / "docs" / "claims.md").read_text()
-    assert claims.page() == committed, "docs/claims.md is stale: python -m bench claims"
+    root = Path(__file__).parent.parent  # the checkout: its committed rows and its page
+    assert claims.page(root) == (root / "docs" / "claims.md").read_text(), \
+        "docs/claims.md is stale: python -m bench claims"
