@@ -380,3 +380,19 @@ def test_sweep_magnitudes_of_the_sensors_compose_on_the_table():
     rough = run_case("arm", 3, duration=4.0, estimator="filtered-difference",
                      conditions=conditions_of("arm", {"encoder_bits": 12}))
     assert rough.metrics.est_rms_e13 > 50 * fine.metrics.est_rms_e13
+
+
+def test_sweep_and_tuning_cases_name_an_outside_estimator_by_what_resolves_it():
+    """An estimator given as module:attribute, labelled by its own name: the case carries both, and
+    what a worker runs is resolved from the source (as the suite's cases do)."""
+    from flatloops.controllers import resolve
+    from flatloops.runner.sweeps import point_arguments, sweep_cases
+    from flatloops.runner.tuning import tuning_arguments, tuning_cases
+
+    (case,) = sweep_cases(["arm"], ["flatness"], [{"k1": 5.0}], [3], 1, estimator="test_sensing:_Offset")
+    assert (case["estimator"], case["estimator_source"]) == ("offset-test", "test_sensing:_Offset")
+    assert point_arguments(case)["estimator"] == "test_sensing:_Offset"
+    (tuned,) = tuning_cases("arm", resolve("flatness"), [{"k1": 5.0}], ["sensing"], [3], 1, None,
+                            "test_sensing:_Offset")
+    assert tuned["estimator"] == "offset-test"
+    assert tuning_arguments(tuned)["estimator"] == "test_sensing:_Offset"

@@ -43,6 +43,14 @@ class EstimatorSpec:
     systems: tuple[str, ...] | None = None
     source: str | None = None
 
+    def case_fields(self) -> dict:
+        """What a case names of it: ``estimator`` (the label), and ``estimator_source`` where the
+        label alone does not resolve it (as :meth:`~flatloops.controllers.ControllerSpec.case_fields`)."""
+        fields = {"estimator": self.label}
+        if self.source is not None and self.source != self.label:
+            fields["estimator_source"] = self.source
+        return fields
+
     @property
     def truth(self) -> bool:
         """Whether it is ``truth``: the runner hands over the true state and reads no sensor."""
@@ -63,6 +71,12 @@ class EstimatorSpec:
     def build(self, setup):
         """A fresh estimator for one run; its construction failing is a one-line error."""
         return build_factory(self.factory, setup, self.label, "estimator", "estimate(t, readings, u)")
+
+
+def estimator_source(case: dict) -> str | None:
+    """What resolves the estimator of a suite or sweep ``case`` (None: it names none), as
+    :func:`~flatloops.controllers.loading.case_source` does the controller."""
+    return case.get("estimator_source", case.get("estimator"))
 
 
 def resolve_estimator(spec) -> EstimatorSpec:

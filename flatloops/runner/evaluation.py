@@ -14,6 +14,7 @@ import numpy as np
 from flatloops.controllers import ControllerSpec, resolve
 from flatloops.controllers.loading import case_source
 from flatloops.errors import InvalidParameter
+from flatloops.estimators.loading import estimator_source
 from flatloops.runner.rows import case_key, row_from
 from flatloops.runner.sim import DEFAULT_RATE, check_timing
 from flatloops.scenarios import applies, compose, is_random, parse_scenario, parse_scenario_list
@@ -53,7 +54,7 @@ def matrix(systems, controllers, scenarios, trajectories, seeds: int, params=Non
                             case = {"system": system, **named, "scenario": scenario,
                                     "trajectory": trajectory, "seed": seed}
                             if estimator is not None:
-                                case.update(estimator_fields(estimator))
+                                case.update(estimator.case_fields())
                             cases.append(dict(case, params=own) if own else case)
     return cases
 
@@ -67,16 +68,6 @@ def _estimators(scenario: str, system: str, names) -> list:
         return [None]
     specs = [resolve_estimator(name) for name in (built_in_for(system) if names is None else names)]
     return [spec for spec in specs if spec.supports(system)]
-
-
-def estimator_fields(spec) -> dict:
-    """What a case names of its estimator: ``estimator`` (the label), and ``estimator_source``
-    where the label alone does not resolve it (as
-    :meth:`~flatloops.controllers.ControllerSpec.case_fields`)."""
-    fields = {"estimator": spec.label}
-    if spec.source is not None and spec.source != spec.label:
-        fields["estimator_source"] = spec.source
-    return fields
 
 
 def run_row(case: dict, duration: float | None = None, record_dir: str | Path | None = None,
@@ -102,8 +93,8 @@ def case_arguments(case: dict, duration: float | None = None, controller=None, e
             "controller": case_source(case) if controller is None else controller,
             "scenarios": tuple(case["scenario"].split("+")), "seed": case["seed"],
             "params": case.get("params"),
-            "estimator": case.get("estimator_source", case.get("estimator")) if estimator is None
-            or "estimator" not in case else estimator,
+            "estimator": (estimator if estimator is not None and "estimator" in case
+                          else estimator_source(case)),
             "estimator_params": case.get("estimator_params"), **given}
 
 

@@ -23,6 +23,7 @@ import numpy as np
 
 from flatloops.controllers.loading import case_source
 from flatloops.errors import InvalidParameter
+from flatloops.estimators.loading import estimator_source
 from flatloops.registry import Registry
 from flatloops.scenarios import SCENARIOS, Conditions
 from flatloops.systems import SYSTEMS
@@ -242,7 +243,7 @@ def sweep_cases(systems, controllers, points, trajectories, seeds: int, params=N
                         case = {"system": system, **spec.case_fields(), "scenario": "sweep",
                                 "trajectory": trajectory, "seed": seed, "point": dict(point)}
                         if est is not None:
-                            case["estimator"] = est.label
+                            case.update(est.case_fields())
                         cases.append(dict(case, params=own) if own else case)
     return cases
 
@@ -294,7 +295,7 @@ def point_arguments(case: dict, duration: float | None = None) -> dict:
             "k2": point.get("k2"), "controller": case_source(case), "seed": case["seed"],
             "k_more": more if any(m is not None for m in more) else None,
             "conditions": point_conditions(case), "params": parameters_of(case) or None,
-            "estimator": case.get("estimator_source", case.get("estimator"))}
+            "estimator": estimator_source(case)}
 
 
 def point_conditions(case: dict) -> Conditions:

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flatloops.estimators.loading import estimator_source, resolve_estimator
 from flatloops.runner.sweeps import point_arguments
 from flatloops.scenarios import compose, is_random
 
@@ -52,7 +53,7 @@ def tuning_cases(
                         "point": dict(point),
                     }
                     if estimator is not None and compose(tuple(scenario.split("+")), system).sensors:
-                        case["estimator"] = estimator
+                        case.update(resolve_estimator(estimator).case_fields())
                     cases.append(dict(case, params=own) if own else case)
     return cases
 
@@ -62,9 +63,9 @@ def tuning_arguments(case: dict, duration: float | None = None) -> dict:
     sweep point's (:func:`~flatloops.runner.sweeps.point_arguments`: its gains and parameters)
     under the case's named scenarios (a tuning point has no scenario magnitudes)."""
     scenarios = tuple(case["scenario"].split("+"))
-    plain = {k: v for k, v in case.items() if k != "estimator"}  # its sensors are the scenario's
-    return dict(point_arguments(plain, duration), scenarios=scenarios, conditions=None,
-                estimator=case.get("estimator"))
+    plain = {k: v for k, v in case.items() if k not in ("estimator", "estimator_source")}  # the scenario's
+    return dict(point_arguments(plain, duration), scenarios=scenarios, conditions=None,  # sensors
+                estimator=estimator_source(case))
 
 
 def tuning_conditions(case: dict):
