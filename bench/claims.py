@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.leaderboard import ratio_interval
+from bench.leaderboard import median_or_div, ratio_interval
 from flatloops.errors import InvalidParameter
 from flatloops.runner.case import start_case
 from flatloops.runner.metrics import compute_metrics
@@ -159,12 +159,12 @@ def substitution(root: Path) -> list[tuple]:
         if controller != "backstepping" or (system, scenario, "flatness") not in groups:
             continue
         base = groups[(system, scenario, "flatness")]
-        ok, okb = _finished(rows), _finished(base)
-        if 2 * len(ok) < len(rows) or 2 * len(okb) < len(base):
+        mine, theirs = median_or_div(rows), median_or_div(base)
+        if not (math.isfinite(mine) and math.isfinite(theirs)):
             out.append((system, scenario, None, None))
             continue
-        out.append((system, scenario, float(np.median(ok) / np.median(okb)),
-                    ratio_interval(rows, base, (system, "backstepping", scenario))))
+        interval = ratio_interval(rows, base, (system, "backstepping", scenario))
+        out.append((system, scenario, mine / theirs, interval))
     return out
 
 
@@ -183,12 +183,6 @@ def gain_condition() -> list[tuple]:
         out.append((k1, k2, 4 * k1 * k2, bool(m.V_monotone), float(m.V_max_rise),
                     float(np.abs(run.e13[-1]).max())))
     return out
-
-
-def _finished(rows: list[dict]) -> list[float]:
-    """The rms e13 of the rows that finished with a steady part."""
-    return [r["metrics"]["rms_e13"] for r in rows
-            if r["status"] == "ok" and r["metrics"]["rms_e13"] is not None]
 
 
 def _g(x) -> str:

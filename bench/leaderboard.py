@@ -60,6 +60,14 @@ def cvar(values: np.ndarray, alpha: float = 0.5) -> float:
 _EXTRA = ("bias_e13", "tv_u", "saturated")
 
 
+def median_or_div(runs: list[dict]) -> float:
+    """The median ``rms_e13`` of the runs that finished with a steady part, or inf where more than
+    half of ``runs`` did not (the tables' ``div``)."""
+    ok = [r["metrics"]["rms_e13"] for r in runs
+          if r["status"] == "ok" and r["metrics"]["rms_e13"] is not None]
+    return float(np.median(ok)) if 2 * len(ok) >= len(runs) else float("inf")
+
+
 def _median(rows: list[dict], key: str) -> float:
     values = [r["metrics"][key] for r in rows if r["metrics"].get(key) is not None]
     return float(np.median(values)) if values else float("nan")
@@ -165,9 +173,8 @@ def sensing_table(rows: list[dict], scenario: str = "sensing") -> str:
                 if not runs:
                     cells.append("")
                     continue
-                ok = [r["metrics"]["rms_e13"] for r in runs
-                      if r["status"] == "ok" and r["metrics"]["rms_e13"] is not None]
-                cells.append(_fmt(float(np.median(ok))) if 2 * len(ok) >= len(runs) else "div")
+                median = median_or_div(runs)
+                cells.append(_fmt(median) if math.isfinite(median) else "div")
             lines.append(f"| {system} | {controller} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -183,9 +190,7 @@ def sensing_headline(rows: list[dict], baseline: str = "flatness") -> str:
         if "estimator" in row:
             groups[(row["system"], row["scenario"], row["controller"], row["estimator"])].append(row)
     for key, runs in groups.items():
-        ok = [r["metrics"]["rms_e13"] for r in runs
-              if r["status"] == "ok" and r["metrics"]["rms_e13"] is not None]
-        medians[key] = float(np.median(ok)) if 2 * len(ok) >= len(runs) else float("inf")
+        medians[key] = median_or_div(runs)
 
     def best(system: str, scenario: str, controller: str | None) -> str:
         found = [(v, k[2], k[3]) for k, v in medians.items() if k[0] == system and k[1] == scenario
@@ -276,9 +281,7 @@ def ratio_table(rows: list[dict], baseline: str = "flatness") -> str:
     for row in rows:
         groups[(row["system"], row["controller"], row["scenario"])].append(row)
     for key, runs in groups.items():
-        ok = [r["metrics"]["rms_e13"] for r in runs
-              if r["status"] == "ok" and r["metrics"]["rms_e13"] is not None]
-        medians[key] = float(np.median(ok)) if 2 * len(ok) >= len(runs) else float("inf")
+        medians[key] = median_or_div(runs)
     scenarios = [s for s in RATIO_SCENARIOS if any(k[2] == s for k in groups)]
     lines = ["| system | controller | " + " | ".join(scenarios) + " |", "|---|---|" + "---|" * len(scenarios)]
     for system in sorted({k[0] for k in groups}):
@@ -450,9 +453,7 @@ def headline_table(rows: list[dict], baseline: str = "flatness") -> str:
         runs[(row["system"], row["controller"], row["scenario"])].append(row)
     medians = {}
     for key, group in runs.items():
-        ok = [r["metrics"]["rms_e13"] for r in group
-              if r["status"] == "ok" and r["metrics"]["rms_e13"] is not None]
-        medians[key] = float(np.median(ok)) if 2 * len(ok) >= len(group) else float("inf")
+        medians[key] = median_or_div(group)
     order = list(SYSTEMS)
     systems = sorted({row["system"] for row in rows},
                      key=lambda s: (order.index(s) if s in order else len(order), s))
