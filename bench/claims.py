@@ -199,7 +199,8 @@ def page(root: Path | None = None) -> str:
              "the "
              "3-DOF AUV) with the experiment that tests it, what it measured and a verdict. Every figure "
              "here is made by `python -m bench claims`, from runs and from the committed suites' rows; "
-             "`tests/test_claims.py` regenerates the page and compares it with this one.",
+             "`tests/test_claims.py` regenerates the page and compares it with this one. The paper's "
+             "figures, reproduced with MuJoCo in the loop, are on [the figures page](figures.md).",
              ""]
     # 1. global asymptotic stability
     lines += ["## Global asymptotic stability (arm and AUV)",

@@ -460,6 +460,12 @@ def _claims_command(args: argparse.Namespace) -> int:
     return claims_main(args)
 
 
+def _figures_command(args: argparse.Namespace) -> int:
+    from bench.figures import main as figures_main
+
+    return figures_main(args)
+
+
 def _compare_command(args: argparse.Namespace) -> int:
     from bench.compare import main as compare_main
 
@@ -787,6 +793,23 @@ def _build_parser() -> tuple[_Parser, Registry]:
                                         "write docs/claims.md with their figures and verdicts (about 3 "
                                         "minutes).")
     commands.register("claims", _claims_command)
+    figures = sub.add_parser("figures", help="the paper's Figs. 3-18 reproduced: PNGs and docs/figures.md "
+                                             "(needs matplotlib)",
+                             description="Run a controller on the 8 trajectories of the arm and of the "
+                                         "AUV and draw each in the paper's layout (its Figs. 3-18): the "
+                                         "states against their setpoints, the inputs, and V (arm) or the "
+                                         "xy path (AUV); write the page that shows them with each "
+                                         "figure's numbers (about 30 s).")
+    figures.add_argument("--controller", type=options.controller_name, default="flatness", metavar="NAME",
+                         help="the controller drawn, built-in, installed or module:attribute (default: "
+                              "flatness, the paper's)")
+    figures.add_argument("--out", type=options.path("--out"), default=Path("results") / "figures",
+                         metavar="DIR", help="folder of the PNGs (default: results/figures)")
+    figures.add_argument("--page", type=options.path("--page"), default=Path("docs") / "figures.md",
+                         metavar="PATH", help="the Markdown page to write (default: docs/figures.md)")
+    figures.add_argument("--duration", type=options.positive("the duration", "[s]"), default=None,
+                         metavar="S", help="simulated time per run [s] (default: each system's)")
+    commands.register("figures", _figures_command)
     conformance = (
         ("controller", options.controller_name, "Run a short noisy case twice on each system the controller "
          "declares: shapes, finiteness, determinism, and that it never changes the plant. Exit 1 when a "
@@ -887,6 +910,7 @@ def _main(argv: list[str]) -> int:
             print("convergence  each system's nominal error at its physics step, half and a quarter of it")
             print("compare      a paired comparison of two controllers over the same cases, with intervals")
             print("claims       the paper's claims measured one by one (writes docs/claims.md)")
+            print("figures      the paper's Figs. 3-18 reproduced (writes docs/figures.md, needs matplotlib)")
             print("check-controller  conformance check of a controller of your own")
             print("check-estimator   conformance check of an estimator of your own")
             print("check-thresholds  every case with CI thresholds, checked (what a user's CI runs)")

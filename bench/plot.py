@@ -118,11 +118,12 @@ def plot_results(folder: Path, path: Path) -> Path:
     return _save(fig, plt, path)
 
 
-def _save(fig, plt, path: Path) -> Path:
+def _save(fig, plt, path: Path, dpi: int = 110) -> Path:
+    """Write ``fig`` to ``path`` as PNG atomically (a temporary file renamed over it) and close it."""
     tmp = temporary_path(path)
     with deferred_interrupt():
         try:
-            fig.savefig(tmp, dpi=110, format="png")
+            fig.savefig(tmp, dpi=dpi, format="png")
             tmp.replace(path)
         finally:
             plt.close(fig)
