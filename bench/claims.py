@@ -25,6 +25,8 @@ SUITES = ("suite", "suite-robots", "suite-flex", "suite-rov")
 STARTS = 16  #: far initial states per system and limits case
 #: where the far starts are drawn: the arm's joints off by up to pi, rates up to 5 rad/s; the AUV
 #: up to 5 m away in x and y, heading reversed (pi +- 0.5 rad), body rates up to 1 m/s, 0.5 rad/s
+#: the estimator of the sensing runs: the one flatness does best with (results/suite-sensing)
+SENSING_ESTIMATOR = {"arm": "flat-kf", "auv": "ekf"}
 FAR = {"arm": (np.pi, 5.0), "auv": ((5.0, 5.0, 0.5), (1.0, 1.0, 0.5))}
 
 
@@ -144,6 +146,36 @@ def every_state() -> list[tuple]:
     return out
 
 
+def every_state_by_scenario() -> list[tuple]:
+    """Flatness on every trajectory of the arm and the AUV under each scenario defined for them
+    (seed 0 of the random ones; under sensing with :data:`SENSING_ESTIMATOR`): (system, scenario,
+    runs, failed runs, the median over the trajectories of each state's rms over the steady part,
+    x1-x6, and the worst)."""
+    from flatloops.runner.case import run_case
+    from flatloops.scenarios import SCENARIOS, applies
+
+    out = []
+    for system in ("arm", "auv"):
+        sys_ = SYSTEMS.get(system)
+        for scenario in SCENARIOS.keys():
+            if not applies(scenario, system):
+                continue
+            per_state, failed = [], 0
+            for traj in range(1, 9):
+                estimator = SENSING_ESTIMATOR[system] if "sensing" in scenario.split("+") else None
+                run = run_case(system, traj, scenarios=(scenario,), estimator=estimator).run
+                if run.status != "ok":
+                    failed += 1
+                    continue
+                steady = run.t >= sys_.steady_after
+                per_state.append(np.sqrt(np.mean(np.hstack([run.e13, run.e46])[steady] ** 2, axis=0)))
+            rms = np.array(per_state).reshape(-1, 2 * sys_.n)
+            median = np.median(rms, axis=0) if len(rms) else np.full(2 * sys_.n, np.nan)
+            worst = rms.max(axis=0) if len(rms) else np.full(2 * sys_.n, np.nan)
+            out.append((system, scenario, 8, failed, median, worst))
+    return out
+
+
 def substitution(root: Path) -> list[tuple]:
     """From the committed suites: per system and scenario, backstepping's median rms e13 over
     flatness's with its interval."""
@@ -187,6 +219,10 @@ def gain_condition() -> list[tuple]:
 
 def _g(x) -> str:
     return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.3g}"
+
+
+def _g2(x: float) -> str:
+    return "n/a" if not math.isfinite(x) else f"{x:.2g}"
 
 
 def page(root: Path | None = None) -> str:
@@ -276,9 +312,32 @@ def page(root: Path | None = None) -> str:
         lines.append(f"| {system} | {traj} | {', '.join(f'{v:.2g}' for v in r13)} | "
                      f"{', '.join(f'{v:.2g}' for v in r46)} |")
     worst13 = max(float(r13.max()) for _, _, r13, _ in states)
-    lines += ["", f"*Verdict*: **holds** with the nominal model: every state within {worst13:.2g} (rad or m) "
-              "of its setpoint, the zero-order hold's error; the other pages measure how far it holds "
-              "under mismatch, noise and the real loop.", ""]
+    lines += ["", "Under each scenario (flatness, trajectories 1-8, seed 0 of the random scenarios): each "
+              "state's rms over the steady part, the median over the trajectories and the worst (under "
+              f"`sensing` with the estimator flatness does best with: {SENSING_ESTIMATOR['arm']} on the arm, "
+              f"{SENSING_ESTIMATOR['auv']} on the AUV); x1-x3 "
+              "in rad (arm) or m, m, rad (AUV), x4-x6 in rad/s or m/s, m/s, rad/s; the figures of the "
+              "nominal runs are on [the figures page](figures.md).",
+              "",
+              "| system | scenario | failed | median rms x1-x6 | worst rms x1-x6 |",
+              "|---|---|---|---|---|"]
+    by_scenario = every_state_by_scenario()
+    for system, scenario, _, failed, median, worst in by_scenario:
+        lines.append(f"| {system} | {scenario} | {failed} | {', '.join(_g2(v) for v in median)} | "
+                     f"{', '.join(_g2(v) for v in worst)} |")
+    precise = {(system, scenario): not failed and bool(np.all(worst[: len(worst) // 2] < 1e-2))
+               for system, scenario, _, failed, _, worst in by_scenario}
+
+    def _names(wanted: bool) -> str:
+        return "; ".join(f"{system}: " + ", ".join(scenario for (s_, scenario), ok in precise.items()
+                                                   if s_ == system and scenario != "nominal" and ok == wanted)
+                         for system in ("arm", "auv"))
+
+    lines += ["", f"*Verdict*: **holds with the nominal model**: every state within {worst13:.2g} (rad or m) "
+              "of its setpoint, the zero-order hold's error. Elsewhere **it holds under a stated "
+              "condition**: x1-x3 stay within 0.01 rad or m (the worst rms over the trajectories, no run "
+              f"failed) under {_names(True)}; not under {_names(False)}, where the plant does what the "
+              "model misses (the other pages measure what the laws that estimate it gain there).", ""]
     # 5. substitution
     lines += ["## Backstepping \"can be completely substituted\" by the flatness law",
               "",
