@@ -67,6 +67,36 @@ def global_stability() -> list[tuple]:
     return out
 
 
+def _step_response(system: str, traj: int, step: float, axes: int, **case) -> tuple[np.ndarray, np.ndarray]:
+    """The first ``axes`` columns of |e13| of a run from a step of ``step`` in the first ``axes``
+    entries of the initial configuration, less the run from the trajectory's own start: (t, the
+    step's response). ``case``: :func:`~flatloops.runner.case.start_case`'s settings."""
+    errors = []
+    for offset in (0.0, step):
+        started = start_case(system, traj, **case)
+        c = started.case
+        x13, x46 = (np.array(v, float) for v in c.trajectory.initial_state())
+        x13[:axes] += offset
+        with c.plant as plant:
+            run = simulate(plant, started.law, c.trajectory, c.duration, c.rate, initial_state=(x13, x46),
+                           reference=c.reference, delay=c.delay)
+        errors.append(run.e13[:, :axes])
+    return run.t, np.abs(errors[1] - errors[0])
+
+
+def _fitted_rates(t: np.ndarray, response: np.ndarray, start: float) -> list[float]:
+    """Per axis of ``response``: the decay rate [1/s] of a line fitted to its log from ``start``
+    [s] until it is a thousandth of its first value."""
+    rates = []
+    for d in response.T:
+        below = np.flatnonzero(d <= 1e-3 * d[0])
+        end = below[0] if len(below) else len(d)
+        window = (t >= start) & (np.arange(len(d)) < end)
+        if window.sum() > 10:
+            rates.append(-np.polyfit(t[window], np.log(d[window]), 1)[0])
+    return rates
+
+
 def decay_rates() -> list[tuple]:
     """Per system and scenario: (system, scenario, k1, the fitted rates' min and max over the
     trajectories and axes). Each trajectory runs twice, from its own start and from a step of the
@@ -80,25 +110,35 @@ def decay_rates() -> list[tuple]:
         for scenario in ("nominal", "slow"):
             rates = []
             for traj in range(1, 9):
-                errors = []
-                for offset in (0.0, step):
-                    started = start_case(system, traj, scenarios=(scenario,))
-                    case = started.case
-                    x13, x46 = (np.array(v, float) for v in case.trajectory.initial_state())
-                    with case.plant as plant:
-                        run = simulate(plant, started.law, case.trajectory, case.duration, case.rate,
-                                       initial_state=(x13 + offset, x46), reference=case.reference,
-                                       delay=case.delay)
-                    errors.append(run.e13)
-                response = np.abs(errors[1] - errors[0])
-                for axis in range(sys_.n):
-                    d = response[:, axis]
-                    below = np.flatnonzero(d <= 1e-3 * d[0])
-                    end = below[0] if len(below) else len(d)
-                    window = (run.t >= 8.0 / (k2 - k1)) & (np.arange(len(d)) < end)
-                    if window.sum() > 10:
-                        rates.append(-np.polyfit(run.t[window], np.log(d[window]), 1)[0])
+                t, response = _step_response(system, traj, step, sys_.n, scenarios=(scenario,))
+                rates += _fitted_rates(t, response, 8.0 / (k2 - k1))
             out.append((system, scenario, k1, min(rates), max(rates)))
+    return out
+
+
+#: the elastic arm's four stage gains [1/s] with the slow one put in each stage in turn
+STAGE_GAINS, SLOW_GAIN = (20.0, 30.0, 60.0, 120.0), 5.0
+
+
+def stage_rates() -> list[tuple]:
+    """The n-stage law on the elastic arm (4 stages): with stage i's gain the slowest
+    (:data:`SLOW_GAIN`, the others :data:`STAGE_GAINS`), the link error's step response must decay
+    at it, whatever the stage (z_1 is driven by z_2, ..., z_n; each z_i' = -K_i z_i + g_i z_(i+1)).
+    Per stage and control rate: (stage, gains, rate [Hz], the fitted rates' min and max over the
+    joints on trajectory 1 (a setpoint), then over trajectories 1-8), a 0.005 rad step of the
+    links, fitted from t = 1 s."""
+    out = []
+    for stage in range(4):
+        gains = [SLOW_GAIN if i == stage else g for i, g in enumerate(STAGE_GAINS)]
+        for rate in (1000.0, 4000.0):
+            rates = {}
+            for traj in range(1, 9):
+                t, response = _step_response("flexarm", traj, 0.005, 3, duration=4.0, rate=rate,
+                                             k1=gains[0], k2=gains[1],
+                                             k_more=((gains[2],) * 3, (gains[3],) * 3))
+                rates[traj] = _fitted_rates(t, response, 1.0)
+            every = [r for values in rates.values() for r in values]
+            out.append((stage + 1, tuple(gains), rate, min(rates[1]), max(rates[1]), min(every), max(every)))
     return out
 
 
@@ -283,6 +323,32 @@ def page(root: Path | None = None) -> str:
               + "**; the closed loop is e1' = -K1 e1 + R e2, e2' = -K2 e2 (the paper drops R e2): e1's slow "
               "mode is k1's once e2's has died. At 100 Hz with a delay the rates move off k1 as the table "
               "shows: the claim is one of continuous time.", ""]
+    lines += ["Per stage, with n = 4 stages (the elastic-joint arm, Spong's model: link angle, link rate, "
+              "rotor angle, rotor rate): each stage's gain in turn made the slowest "
+              f"({SLOW_GAIN:g} /s; the others {', '.join(f'{g:g}' for g in STAGE_GAINS)} in stage order), "
+              "the links' error after a 0.005 rad step fitted from t = 1 s, on trajectory 1 (a setpoint) "
+              "and on trajectories 1-8, at 1 kHz and 4 kHz:",
+              "",
+              "| slowest stage | gains K1-K4 [1/s] | rate [Hz] | fitted on a setpoint [1/s] "
+              "| on trajectories 1-8 [1/s] |",
+              "|---|---|---|---|---|"]
+    staged = stage_rates()
+    for stage, gains, rate, low, high, every_low, every_high in staged:
+        shown = ", ".join(f"{g:g}" for g in gains)
+        lines.append(f"| {stage} | {shown} | {rate:g} | {low:.4g} - {high:.4g} | "
+                     f"{every_low:.4g} - {every_high:.4g} |")
+
+    def _off(rate: float, columns: slice) -> float:
+        return max(abs(v / SLOW_GAIN - 1) for row in staged if row[2] == rate for v in row[columns])
+
+    lines += ["", "*Verdict*: **holds per stage on a setpoint**: whichever stage is the slowest, its gain is "
+              f"the links' rate, within {100 * _off(1000.0, slice(3, 5)):.0f} % at 1 kHz and "
+              f"{100 * _off(4000.0, slice(3, 5)):.0f} % at 4 kHz (the hold's error grows the further down "
+              "the chain the slow stage sits). On moving trajectories the rates spread (within "
+              f"{100 * _off(4000.0, slice(5, 7)):.0f} % at 4 kHz): of the couplings in "
+              "z_i' = -K_i z_i + g_i z_(i+1), which the paper drops, g_2 = M(q)^-1 K varies along the "
+              "motion on this arm, so the links' "
+              "error is no longer one exponential.", ""]
     # 3. V' < 0
     lines += ["## V' < 0 along every run",
               "",
