@@ -114,9 +114,10 @@ def _bad_output(out, n: int, inputs: int) -> str | None:
 
 def check_controller(controller, systems=None, duration: float = CHECK_DURATION) -> CheckReport:
     """Check ``controller`` (a spec, a name or a factory) on ``systems`` (default: those it
-    declares, or all) and return the :class:`CheckReport`."""
+    supports: declares, or all it does not refuse) and return the :class:`CheckReport`."""
     spec = resolve(controller)
-    names = list(systems) if systems is not None else list(spec.systems or SYSTEMS.keys())
+    names = list(systems) if systems is not None else [name for name in spec.systems or SYSTEMS.keys()
+                                                        if spec.supports(name)]
     report = CheckReport(spec.label, names)
     for name in names:
         spec.check_system(name)

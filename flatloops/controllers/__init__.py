@@ -21,7 +21,8 @@ Built in, with ``setup.match`` (the default) every one gets the nominal closed-l
 
 Any other controller is given by a spec that :func:`resolve` turns into a factory: a name
 registered by an installed package under the entry-point group ``flatloops.controllers``, or
-``module:attribute`` (the module imported from the current folder or the environment).
+``module:attribute`` (the module imported from the current folder or the environment), or
+``fmu:PATH.fmu``, a co-simulation FMU of FMI 2.0 or 3.0 (:mod:`~flatloops.controllers.fmu`).
 """
 
 from __future__ import annotations
@@ -33,9 +34,10 @@ from flatloops.controllers.ctc import ComputedTorque
 from flatloops.controllers.disturbance_observer import DisturbanceObserverLoops
 from flatloops.controllers.elastic import Composite, FlatFeedforwardPD, RigidComputedTorque
 from flatloops.controllers.flatness import SuccessiveLoops
+from flatloops.controllers.fmu import fmu_controller
 from flatloops.controllers.integral import IntegralSuccessiveLoops
 from flatloops.controllers.learned import LearnedResidual
-from flatloops.controllers.loading import CONTROLLERS, ENTRY_POINT_GROUP, ControllerSpec, resolve
+from flatloops.controllers.loading import CONTROLLERS, ENTRY_POINT_GROUP, SCHEMES, ControllerSpec, resolve
 from flatloops.controllers.mpc import MPC
 from flatloops.controllers.output import ControlOutput, as_output
 from flatloops.controllers.pd import PD
@@ -47,6 +49,7 @@ for _cls in (SuccessiveLoops, Backstepping, ComputedTorque, PD, IntegralSuccessi
              DisturbanceObserverLoops, SlidingMode, SlotineLi, RigidComputedTorque, Composite,
              FlatFeedforwardPD, MPC, LearnedResidual):
     CONTROLLERS.register(_cls.name, _cls)
+SCHEMES.register("fmu", fmu_controller)
 
 
 def build_controller(spec, setup: Setup):
@@ -58,6 +61,7 @@ def build_controller(spec, setup: Setup):
 __all__ = [
     "CONTROLLERS",
     "ENTRY_POINT_GROUP",
+    "SCHEMES",
     "PD",
     "Backstepping",
     "ComputedTorque",
@@ -78,6 +82,7 @@ __all__ = [
     "SystemInfo",
     "as_output",
     "build_controller",
+    "fmu_controller",
     "matched_gains",
     "resolve",
     "system_info",

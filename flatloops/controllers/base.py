@@ -318,6 +318,14 @@ class Controller:
             raise InvalidParameter(f"controller {self.name or type(self).__name__!r} has no parameter "
                                    f"{unknown[0]!r}; it takes: {allowed}")
 
+    @classmethod
+    def refuse_system(cls, system: str) -> str | None:
+        """Why this controller cannot run on the system named ``system``, in one line, or None
+        (default: None; :attr:`systems` already names the supported ones). Asked before any run;
+        a refused system is skipped by the suite and refused on a single run (an FMU whose inputs
+        and outputs do not fit the system's, :mod:`~flatloops.controllers.fmu`)."""
+        return None
+
     def param(self, name: str) -> float:
         """The value of declared parameter ``name`` for this run (the user's or the default)."""
         return self.parameters[name].value(name, self.setup)

@@ -1,7 +1,8 @@
 """Finding a controller from what a user gives: a built-in name, an installed package's entry
 point, ``module:attribute``, or the factory itself.
 
-Resolution order for a string: the built-in registry :data:`CONTROLLERS`; then ``module:attribute``
+Resolution order for a string: the built-in registry :data:`CONTROLLERS`; then a scheme of
+:data:`SCHEMES` (``fmu:PATH.fmu``, an FMI co-simulation FMU); then ``module:attribute``
 when the string has a colon (the module is imported from the current folder first, then the
 environment); then the entry points of the group ``flatloops.controllers``, which installed
 packages declare in their ``pyproject.toml``:
@@ -33,6 +34,10 @@ from flatloops.util.interrupts import noting_interrupts, users_interrupt
 CONTROLLERS: Registry[str, Callable] = Registry("controller")
 #: the entry-point group under which an installed package registers controllers
 ENTRY_POINT_GROUP = "flatloops.controllers"
+#: Controllers given as ``SCHEME:TARGET`` that are not Python objects: scheme -> a function of the
+#: target that returns the factory (``fmu:PATH.fmu``, :mod:`flatloops.controllers.fmu`). Looked
+#: up before ``module:attribute``, so that a scheme is never read as a module's name.
+SCHEMES: Registry[str, Callable[[str], Callable]] = Registry("controller scheme")
 
 
 @dataclass(frozen=True)
@@ -68,13 +73,21 @@ class ControllerSpec:
         return fields
 
     def check_system(self, system: str) -> None:
-        """Refuse ``system`` when the controller declares it does not support it."""
-        if not self.supports(system):
+        """Refuse ``system`` when the controller declares it does not support it, or its class
+        refuses it (:meth:`~flatloops.controllers.Controller.refuse_system`)."""
+        if self.systems is not None and system not in self.systems:
             raise InvalidParameter(f"controller {self.label!r} supports {', '.join(self.systems)}, "
                                    f"not {system!r}")
+        problem = self._refusal(system)
+        if problem:
+            raise InvalidParameter(problem)
 
     def supports(self, system: str) -> bool:
-        return self.systems is None or system in self.systems
+        return (self.systems is None or system in self.systems) and not self._refusal(system)
+
+    def _refusal(self, system: str) -> str | None:
+        refuse = getattr(self.factory, "refuse_system", None)
+        return refuse(system) if callable(refuse) else None
 
     @property
     def parameters(self) -> dict:
@@ -176,6 +189,9 @@ def _resolve_text(text: str) -> ControllerSpec:
                 f"controller {text!r} is built in and also an entry point of {entry_points[text].value!r}; "
                 "rename the entry point")
         return _spec_of(CONTROLLERS.get(text), text, text, text)
+    scheme, colon, target = text.partition(":")
+    if colon and scheme in SCHEMES:
+        return _spec_of(SCHEMES.get(scheme)(target), text, text, text)
     if ":" in text:
         return _spec_of(import_attribute(text), None, text, text)
     if text in entry_points:

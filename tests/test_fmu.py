@@ -1,0 +1,222 @@
+"""FMU controllers (``--controller fmu:PATH.fmu``): a C controller FMU built here from the example's
+sources against the FMI headers FMPy ships, FMI 2.0 and 3.0, gives the rows of the same law in
+Python, single and in a suite; pass-through and delay FMUs pin the timing convention; FMUs that
+break the variable convention and bad parameters are refused in one line."""
+
+from __future__ import annotations
+
+import gc
+import importlib.util
+import json
+import math
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import run_bench
+from flatloops.controllers import Controller, Parameter, Setup
+from flatloops.errors import InvalidParameter
+from flatloops.runner.evaluation import evaluate
+
+pytest.importorskip("fmpy")
+if shutil.which("cc") is None:
+    pytest.skip("no C compiler (cc)", allow_module_level=True)
+
+REPO = Path(__file__).parent.parent
+_spec = importlib.util.spec_from_file_location("fmu_build", REPO / "examples" / "fmu-controller" / "build.py")
+fmu_build = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(fmu_build)
+
+
+class PythonPD(Controller):
+    """The law of examples/fmu-controller/law.h (LAW_PD), in Python: the FMU's independent twin."""
+
+    name = "python-pd"
+    parameters = {"kp": Parameter("", "", 10.0), "kd": Parameter("", "", 2.0),
+                  "ff": Parameter("", "", 1.0, check=lambda v, s: None if v in (0, 1) else "0 or 1")}
+
+    def step(self, t, x13, x46, ref):
+        n = len(ref.p)
+        u = self.param("kp") * (ref.p - x13[:n]) + self.param("kd") * (ref.v - x46[:n])
+        return u + ref.a if self.param("ff") else u
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("fmus")
+    made = {}
+    for fmi in (2, 3):
+        for law in ("pd", "passthrough", "delay"):
+            made[(law, fmi)] = str(fmu_build.build(folder / f"{law}{fmi}.fmu", fmi, law))
+    made["missing"] = str(fmu_build.build(folder / "missing.fmu", 2, "pd", omit_output=True))
+    made["extra"] = str(fmu_build.build(folder / "extra.fmu", 2, "pd", extra_input="torque_limit"))
+    made["two"] = str(fmu_build.build(folder / "two.fmu", 2, "pd", n=2, entries=2, outputs=2))
+    return made
+
+
+def _same(a: dict, b: dict, rel: float = 1e-12) -> None:
+    """Rows ``a`` and ``b`` agree in status and in every metric to ``rel``."""
+    assert a["status"] == b["status"] == "ok"
+    for key, value in a["metrics"].items():
+        other = b["metrics"][key]
+        if isinstance(value, float) and math.isfinite(value):
+            assert other == pytest.approx(value, rel=rel, abs=1e-300), key
+        elif isinstance(value, list):
+            np.testing.assert_allclose(other, value, rtol=rel, err_msg=key)
+        else:
+            assert other == value, key
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("system", ["arm", "auv"])
+def test_a_c_fmu_gives_the_rows_of_the_same_law_in_python(fmus, fmi, system):
+    params = {"kp": 20.0, "kd": 3.0} if system == "arm" else {"kp": 100.0, "kd": 40.0}
+    mine = evaluate(f"fmu:{fmus[('pd', fmi)]}", system, trajectories=[1, 3], scenarios="nominal,noise",
+                    duration=4.0, params=params)
+    theirs = evaluate(PythonPD, system, trajectories=[1, 3], scenarios="nominal,noise", duration=4.0,
+                      params=params)
+    assert [r["controller"] for r in mine] == [f"fmu:{fmus[('pd', fmi)]}"] * 4
+    for a, b in zip(mine, theirs, strict=True):
+        _same(a, b)
+    assert all(r["compute"]["steps"] == 4001 for r in mine)  # its compute time measured per step
+
+
+def test_an_fmu_in_a_suite_gives_the_same_rows(fmus, tmp_path):
+    path = fmus[("pd", 3)]
+    proc = run_bench("suite", "--systems", "arm", "--controllers", f"fmu:{path}", "--trajs", "1-2",
+                     "--scenarios", "nominal", "--duration", "3", "--param", "ff=0", "--jobs", "2",
+                     "--out", "out", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    rows = [json.loads(line) for line in (tmp_path / "out" / "results.jsonl").read_text().splitlines()]
+    rows = [r for r in rows if r["controller"] == f"fmu:{path}"]
+    theirs = evaluate(PythonPD, "arm", trajectories=[1, 2], duration=3.0, params={"ff": 0})
+    assert len(rows) == 2
+    for a, b in zip(sorted(rows, key=lambda r: r["trajectory"]), theirs, strict=True):
+        _same(a, b)
+
+
+def _steps(controller, k: int, period: float):
+    """Step ``controller`` k times with x13 = (k, 10 k, 100 k): its outputs."""
+    from flatloops.trajectories.base import Reference
+
+    zero = np.zeros(3)
+    return [controller.step(i * period, np.array([i, 10.0 * i, 100.0 * i]), zero, Reference(zero, zero, zero))
+            for i in range(k)]
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_timing_convention_outputs_of_the_instant_then_a_step_over_the_period(fmus, fmi):
+    from flatloops.controllers import resolve
+
+    setup = Setup.of("arm")
+    period = setup.system.control_period
+    passthrough = resolve(f"fmu:{fmus[('passthrough', fmi)]}").build(setup)
+    outputs = _steps(passthrough, 5, period)
+    for i, u in enumerate(outputs):  # direct feedthrough: u(t_k) from the inputs of t_k
+        np.testing.assert_array_equal(u, [i, 10.0 * i, 100.0 * i])
+    delay = resolve(f"fmu:{fmus[('delay', fmi)]}").build(setup)
+    outputs = _steps(delay, 5, period)
+    np.testing.assert_array_equal(outputs[0], [0.0, 0.0, 0.0])  # its state before any step
+    for i, u in enumerate(outputs[1:], start=1):  # a state doStep(t_(k-1), T) set: the instant before
+        np.testing.assert_array_equal(u, [i - 1, 10.0 * (i - 1), 100.0 * (i - 1)])
+    # the FMU refuses a doStep that does not start where the last one ended: t is the instant's
+    from flatloops.trajectories.base import Reference
+
+    zero = np.zeros(3)
+    with pytest.raises(Exception, match="DoStep"):
+        delay.step(7 * period, zero, zero, Reference(zero, zero, zero))
+
+
+def test_instances_are_reused_from_run_to_run(fmus):
+    from flatloops.controllers import fmu as fmu_module
+    from flatloops.controllers import resolve
+
+    spec = resolve(f"fmu:{fmus[('passthrough', 2)]}")
+    folder = spec.factory.interface.folder
+    made = []
+    original = fmu_module._Instance.__init__
+
+    def counting(self, interface):
+        made.append(1)
+        original(self, interface)
+
+    fmu_module._Instance.__init__ = counting
+    try:
+        for _ in range(3):
+            controller = spec.build(Setup.of("arm"))
+            _steps(controller, 3, 0.001)
+            del controller
+            gc.collect()
+        two = [spec.build(Setup.of("arm")) for _ in range(2)]  # two at once: two instances
+        del two
+        gc.collect()
+    finally:
+        fmu_module._Instance.__init__ = original
+    assert len(made) <= 2 and len(fmu_module._IDLE[folder]) >= 2
+    # after a reset the delay's state is the start's again (checked through a new run)
+    delay = resolve(f"fmu:{fmus[('delay', 2)]}")
+    for _ in range(2):
+        out = _steps(delay.build(Setup.of("arm")), 3, 0.001)
+        np.testing.assert_array_equal(out[0], [0.0, 0.0, 0.0])
+        gc.collect()
+
+
+@pytest.mark.parametrize("which, message", [
+    ("missing", "has outputs u[1]..u[2]; this system needs u[1]..u[3]"),
+    ("extra", "has input 'torque_limit'; the inputs are x13[i], x46[i], p[i], v[i], a[i]"),
+    ("two", "has outputs u[1]..u[2]; this system needs u[1]..u[3]"),
+])
+def test_an_fmu_outside_the_convention_is_refused_in_one_line(fmus, tmp_path, which, message):
+    proc = run_bench("arm", "--traj", "1", "--duration", "0.1", "--controller", f"fmu:{fmus[which]}",
+                     cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+    assert message in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize("param, message", [
+    ("gain=3", "has no parameter 'gain'; it takes: kp, kd, ff"),
+    ("ff=0.5", "parameter ff = 0.5 is not allowed: it must be 0 or 1 (the FMU's Boolean)"),
+    ("kp=fast", "parameter kp = 'fast' is not allowed: it must be a number"),
+])
+def test_a_bad_param_is_refused_against_the_model_description(fmus, tmp_path, param, message):
+    proc = run_bench("arm", "--traj", "1", "--duration", "0.1", "--controller", f"fmu:{fmus[('pd', 2)]}",
+                     "--param", param, cwd=tmp_path)
+    assert proc.returncode == 2 and message in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_a_missing_file_and_a_missing_fmpy_are_one_line(fmus, tmp_path):
+    proc = run_bench("arm", "--traj", "1", "--controller", "fmu:nowhere.fmu", cwd=tmp_path)
+    assert proc.returncode == 2 and "FMU 'nowhere.fmu' does not exist" in proc.stderr, proc.stderr
+    blocker = tmp_path / "block"
+    (blocker / "fmpy").mkdir(parents=True)
+    (blocker / "fmpy" / "__init__.py").write_text("raise ImportError('no fmpy here')\n")
+    import os
+
+    env = dict(os.environ, PYTHONPATH=f"{blocker}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    proc = run_bench("arm", "--traj", "1", "--controller", f"fmu:{fmus[('pd', 2)]}", cwd=tmp_path, env=env)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip().endswith('an FMU controller needs FMPy: pip install "flatloops[fmi]"')
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_check_controller_passes_an_fmu_and_checks_only_the_systems_it_fits(fmus, tmp_path):
+    proc = run_bench("check-controller", f"fmu:{fmus[('pd', 3)]}", "--systems", "arm,auv", cwd=tmp_path,
+                     timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    from flatloops.controllers import resolve
+
+    spec = resolve(f"fmu:{fmus[('pd', 2)]}")  # 3 outputs and 3-entry inputs: not the ROV's 8 thrusts
+    assert [s for s in ("arm", "auv", "ur5", "rov") if spec.supports(s)] == ["arm", "auv"]
+
+
+def test_direct_construction_checks_the_system(fmus):
+    from flatloops.controllers import resolve
+
+    with pytest.raises(InvalidParameter, match=r"this system needs u\[1\]..u\[8\]"):
+        resolve(f"fmu:{fmus[('pd', 2)]}").build(Setup.of("rov"))
+    assert sys.modules.get("fmpy") is not None
