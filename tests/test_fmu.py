@@ -54,6 +54,7 @@ def fmus(tmp_path_factory):
     made["missing"] = str(fmu_build.build(folder / "missing.fmu", 2, "pd", omit_output=True))
     made["extra"] = str(fmu_build.build(folder / "extra.fmu", 2, "pd", extra_input="torque_limit"))
     made["two"] = str(fmu_build.build(folder / "two.fmu", 2, "pd", n=2, entries=2, outputs=2))
+    made["crash"] = str(fmu_build.build(folder / "crash.fmu", 2, "crash"))
     return made
 
 
@@ -96,6 +97,18 @@ def test_an_fmu_in_a_suite_gives_the_same_rows(fmus, tmp_path):
     assert len(rows) == 2
     for a, b in zip(sorted(rows, key=lambda r: r["trajectory"]), theirs, strict=True):
         _same(a, b)
+
+
+def test_an_fmu_that_takes_its_process_down_costs_only_its_own_rows(fmus, tmp_path):
+    proc = run_bench("suite", "--systems", "arm", "--controllers", f"fmu:{fmus['crash']},flatness", "--trajs",
+                     "1-2", "--scenarios", "nominal", "--duration", "0.5", "--jobs", "2", "--out", "out",
+                     cwd=tmp_path)
+    assert proc.returncode == 3, proc.stderr  # the suite's exit code when a run was lost; the others ran
+    rows = [json.loads(line) for line in (tmp_path / "out" / "results.jsonl").read_text().splitlines()]
+    status = sorted((r["controller"] == "flatness", r["trajectory"], r["status"]) for r in rows)
+    assert status == [(False, 1, "crashed"), (False, 2, "crashed"), (True, 1, "ok"), (True, 2, "ok")]
+    crashed = [r for r in rows if r["status"] == "crashed"]
+    assert all("died at t = 0.0500 s" in r["failure"] and "SIGABRT" in r["failure"] for r in crashed)
 
 
 def _steps(controller, k: int, period: float):

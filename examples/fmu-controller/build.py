@@ -6,7 +6,8 @@ beside this file, against the FMI headers FMPy ships, following flatloops' varia
 
 Laws (law.h): ``pd`` (u = kp (p - x13) + kd (v - x46) + ff a; parameters kp, kd [Real] and ff
 [Boolean]), ``passthrough`` (u = x13 of the same instant) and ``delay`` (u = x13 of the instant
-before): the last two pin flatloops' timing convention. ``--entries``, ``--n``, ``--outputs``:
+before): those two pin flatloops' timing convention; ``crash``, the PD that aborts its process at
+t = 0.05 s (a suite must lose only its rows). ``--entries``, ``--n``, ``--outputs``:
 the system's state entries per half, reference dimension and inputs (3, 3, 3 for the arm and
 the AUV). ``--omit-output`` and ``--extra-input NAME`` make FMUs flatloops must refuse.
 
@@ -27,7 +28,8 @@ from xml.sax.saxutils import quoteattr
 HERE = Path(__file__).resolve().parent
 #: value references of law.h
 VR = {"x13": 1, "x46": 101, "p": 201, "v": 301, "a": 401, "u": 501}
-LAW_INPUTS = {"pd": ("x13", "x46", "p", "v", "a"), "passthrough": ("x13",), "delay": ("x13",)}
+LAW_INPUTS = {"pd": ("x13", "x46", "p", "v", "a"), "passthrough": ("x13",), "delay": ("x13",),
+              "crash": ("x13", "x46", "p", "v")}
 PARAMETERS = (("kp", 1001, "Real", "10.0", "N m/rad", "proportional gain"),
               ("kd", 1002, "Real", "2.0", "N m s/rad", "derivative gain"),
               ("ff", 1003, "Boolean", "true", "", "add the reference's acceleration"))
@@ -43,7 +45,7 @@ def variables(law: str, entries: int, n: int, outputs: int, omit_output: bool, e
         out.append((extra_input, 901, "input", "Real", "0.0", "", "an input outside the convention"))
     count = outputs - 1 if omit_output else outputs
     out += [(f"u[{j + 1}]", VR["u"] + j, "output", "Real", None, "", "") for j in range(count)]
-    if law == "pd":
+    if law in ("pd", "crash"):
         out += [(name, vr, "parameter", kind, start, unit, text)
                 for name, vr, kind, start, unit, text in PARAMETERS]
     return out

@@ -2,8 +2,9 @@
 
    Compiled with -DENTRIES=<entries of x13 and x46> -DN=<reference dimension> -DM=<outputs> and
    one law: -DLAW_PD (u = kp (p - x13) + kd (v - x46) + ff a, on the first N entries),
-   -DLAW_PASSTHROUGH (u[j] = x13[j]: the outputs of the same instant) or -DLAW_DELAY (u[j] = x13[j]
-   of the instant before, a state set in doStep). The value references are those build.py writes
+   -DLAW_PASSTHROUGH (u[j] = x13[j]: the outputs of the same instant), -DLAW_DELAY (u[j] = x13[j]
+   of the instant before, a state set in doStep) or -DLAW_CRASH (the PD, which aborts its process
+   at t = 0.05 s). The value references are those build.py writes
    into the model description: x13[i] = 1 + i, x46[i] = 101 + i, p[i] = 201 + i, v[i] = 301 + i,
    a[i] = 401 + i, u[j] = 501 + j, kp = 1001, kd = 1002, ff = 1003 (Boolean). */
 #ifndef FLATLOOPS_EXAMPLE_LAW_H
@@ -59,8 +60,10 @@ static double law_output(const Law *s, size_t j) {
     return s->x13[j];
 #elif defined(LAW_DELAY)
     return s->held[j];
+#elif defined(LAW_CRASH)
+    return s->kp * (s->p[j] - s->x13[j]) + s->kd * (s->v[j] - s->x46[j]);
 #else
-#error "give one law: -DLAW_PD, -DLAW_PASSTHROUGH or -DLAW_DELAY"
+#error "give one law: -DLAW_PD, -DLAW_PASSTHROUGH, -DLAW_DELAY or -DLAW_CRASH"
 #endif
 }
 
@@ -71,6 +74,8 @@ static int law_step(Law *s, double t, double h) {
     if (t - s->time > 1e-9 * scale || s->time - t > 1e-9 * scale || !(h > 0)) return -1;
 #if defined(LAW_DELAY)
     for (size_t j = 0; j < M; j++) s->held[j] = s->x13[j];
+#elif defined(LAW_CRASH)
+    if (t >= 0.05) abort();  /* a controller that takes its process down (SIGABRT) */
 #endif
     s->time = t + h;
     return 0;
