@@ -75,3 +75,24 @@ class ControllerFailure(RunFailure):
     """The controller raised, or returned an input of the wrong shape, during a run."""
 
     what = "controller failed"
+
+
+class ControllerCrash(RunFailure):
+    """The controller's own process died during a run (a controller in another process,
+    :mod:`flatloops.controllers.remote`): the run's status is ``crashed``."""
+
+    what = "controller crashed"
+
+
+class ControllerLost(FlatloopsError, RuntimeError):
+    """A controller in another process stopped answering: ``how`` is ``"crashed"`` (its process
+    died, or the connection broke) or ``"timeout"`` (no reply within its time). Raised by its
+    ``step``; the runner ends the run as ``crashed`` or ``timeout`` (not ``failed``)."""
+
+    def __init__(self, how: str, why: str):
+        self.how = how
+        super().__init__(why)
+
+    def __reduce__(self):
+        return type(self), (self.how, str(self))
+

@@ -78,3 +78,40 @@ def run_bench(*args: str, cwd: Path, timeout: float = 120,
     env = dict(os.environ if env is None else env, RERUN_STRICT="0")
     return subprocess.run([sys.executable, "-m", "bench", *args], cwd=cwd, capture_output=True,
                           text=True, timeout=timeout, env=env)
+
+
+def same_rows(a: dict, b: dict, rel: float = 1e-12) -> None:
+    """Rows ``a`` and ``b`` agree in status (ok) and in every metric to ``rel``."""
+    import math
+
+    import numpy as np
+
+    assert a["status"] == b["status"] == "ok"
+    for key, value in a["metrics"].items():
+        other = b["metrics"][key]
+        if isinstance(value, float) and math.isfinite(value):
+            assert other == pytest.approx(value, rel=rel, abs=1e-300), key
+        elif isinstance(value, list):
+            np.testing.assert_allclose(other, value, rtol=rel, err_msg=key)
+        else:
+            assert other == value, key
+
+
+def python_pd():
+    """The law of the example FMU and the example ZeroMQ clients (examples/fmu-controller/law.h,
+    examples/zmq-controller), in Python: their independent twin, u = kp (p - x13) + kd (v - x46)
+    + ff a on the first n entries."""
+    from flatloops.controllers import Controller, Parameter
+
+    class PythonPD(Controller):
+        name = "python-pd"
+        parameters = {"kp": Parameter("", "", 10.0), "kd": Parameter("", "", 2.0),
+                      "ff": Parameter("", "", 1.0, check=lambda v, s: None if v in (0, 1) else "0 or 1")}
+
+        def step(self, t, x13, x46, ref):
+            n = len(ref.p)
+            u = self.param("kp") * (ref.p - x13[:n]) + self.param("kd") * (ref.v - x46[:n])
+            return u + ref.a if self.param("ff") else u
+
+    return PythonPD
+

@@ -8,7 +8,6 @@ from __future__ import annotations
 import gc
 import importlib.util
 import json
-import math
 import shutil
 import sys
 from pathlib import Path
@@ -16,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import run_bench
-from flatloops.controllers import Controller, Parameter, Setup
+from conftest import python_pd, run_bench, same_rows
+from flatloops.controllers import Setup
 from flatloops.errors import InvalidParameter
 from flatloops.runner.evaluation import evaluate
 
@@ -31,17 +30,7 @@ fmu_build = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(fmu_build)
 
 
-class PythonPD(Controller):
-    """The law of examples/fmu-controller/law.h (LAW_PD), in Python: the FMU's independent twin."""
-
-    name = "python-pd"
-    parameters = {"kp": Parameter("", "", 10.0), "kd": Parameter("", "", 2.0),
-                  "ff": Parameter("", "", 1.0, check=lambda v, s: None if v in (0, 1) else "0 or 1")}
-
-    def step(self, t, x13, x46, ref):
-        n = len(ref.p)
-        u = self.param("kp") * (ref.p - x13[:n]) + self.param("kd") * (ref.v - x46[:n])
-        return u + ref.a if self.param("ff") else u
+PythonPD = python_pd()
 
 
 @pytest.fixture(scope="module")
@@ -58,19 +47,6 @@ def fmus(tmp_path_factory):
     return made
 
 
-def _same(a: dict, b: dict, rel: float = 1e-12) -> None:
-    """Rows ``a`` and ``b`` agree in status and in every metric to ``rel``."""
-    assert a["status"] == b["status"] == "ok"
-    for key, value in a["metrics"].items():
-        other = b["metrics"][key]
-        if isinstance(value, float) and math.isfinite(value):
-            assert other == pytest.approx(value, rel=rel, abs=1e-300), key
-        elif isinstance(value, list):
-            np.testing.assert_allclose(other, value, rtol=rel, err_msg=key)
-        else:
-            assert other == value, key
-
-
 @pytest.mark.parametrize("fmi", [2, 3])
 @pytest.mark.parametrize("system", ["arm", "auv"])
 def test_a_c_fmu_gives_the_rows_of_the_same_law_in_python(fmus, fmi, system):
@@ -81,7 +57,7 @@ def test_a_c_fmu_gives_the_rows_of_the_same_law_in_python(fmus, fmi, system):
                       params=params)
     assert [r["controller"] for r in mine] == [f"fmu:{fmus[('pd', fmi)]}"] * 4
     for a, b in zip(mine, theirs, strict=True):
-        _same(a, b)
+        same_rows(a, b)
     assert all(r["compute"]["steps"] == 4001 for r in mine)  # its compute time measured per step
 
 
@@ -96,7 +72,7 @@ def test_an_fmu_in_a_suite_gives_the_same_rows(fmus, tmp_path):
     theirs = evaluate(PythonPD, "arm", trajectories=[1, 2], duration=3.0, params={"ff": 0})
     assert len(rows) == 2
     for a, b in zip(sorted(rows, key=lambda r: r["trajectory"]), theirs, strict=True):
-        _same(a, b)
+        same_rows(a, b)
 
 
 def test_an_fmu_that_takes_its_process_down_costs_only_its_own_rows(fmus, tmp_path):

@@ -22,7 +22,9 @@ Built in, with ``setup.match`` (the default) every one gets the nominal closed-l
 Any other controller is given by a spec that :func:`resolve` turns into a factory: a name
 registered by an installed package under the entry-point group ``flatloops.controllers``, or
 ``module:attribute`` (the module imported from the current folder or the environment), or
-``fmu:PATH.fmu``, a co-simulation FMU of FMI 2.0 or 3.0 (:mod:`~flatloops.controllers.fmu`).
+``fmu:PATH.fmu``, a co-simulation FMU of FMI 2.0 or 3.0 (:mod:`~flatloops.controllers.fmu`), or a
+controller in another process, ``process:"CMD ARGS"`` or ``zmq:ENDPOINT``
+(:mod:`~flatloops.controllers.remote`).
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ from flatloops.controllers.loading import CONTROLLERS, ENTRY_POINT_GROUP, SCHEME
 from flatloops.controllers.mpc import MPC
 from flatloops.controllers.output import ControlOutput, as_output
 from flatloops.controllers.pd import PD
+from flatloops.controllers.remote import process_controller, zmq_controller
 from flatloops.controllers.sliding_mode import SlidingMode
 from flatloops.controllers.vectorised import LoopedBatch
 from flatloops.util.compute_time import SolverReport
@@ -50,6 +53,8 @@ for _cls in (SuccessiveLoops, Backstepping, ComputedTorque, PD, IntegralSuccessi
              FlatFeedforwardPD, MPC, LearnedResidual):
     CONTROLLERS.register(_cls.name, _cls)
 SCHEMES.register("fmu", fmu_controller)
+SCHEMES.register("process", process_controller)
+SCHEMES.register("zmq", zmq_controller)
 
 
 def build_controller(spec, setup: Setup):

@@ -50,7 +50,7 @@ from flatloops.plants import callbacks
 from flatloops.plants.base import MujocoPlant
 from flatloops.runner.batch_models import batch_models
 from flatloops.runner.episode_kernel import episode_kernel
-from flatloops.runner.sim import RUNAWAY, Noise, Run, _why, limit_stop, status_of
+from flatloops.runner.sim import RUNAWAY, Noise, Run, _why, limit_stop, raised, status_of
 from flatloops.runner.watch import WATCH, OverTime
 from flatloops.trajectories.base import Reference
 from flatloops.util import debug
@@ -781,8 +781,7 @@ def _one_by_one(episode: BatchEpisode, controllers, active, t_k, x13, x46, ref):
             if users_interrupt(exc):
                 raise
             debug.show(exc, f"controller {label!r} raised at t = {t_k:.4f} s")
-            ended[j] = ControllerFailure(t_k, np.concatenate([episode._true[0][j], episode._true[1][j]]),
-                                         f"{label!r} raised {type(exc).__name__}: {exc}")
+            ended[j] = raised(t_k, np.concatenate([episode._true[0][j], episode._true[1][j]]), label, exc)
             continue
         if o.u.shape != (inputs,):
             what = (f"{label!r} returned an input of shape {o.u.shape}; the system has {inputs} inputs, "

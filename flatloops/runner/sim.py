@@ -22,7 +22,9 @@ import numpy as np
 
 from flatloops.controllers.output import ControlOutput, as_output
 from flatloops.errors import (
+    ControllerCrash,
     ControllerFailure,
+    ControllerLost,
     Divergence,
     InvalidParameter,
     LimitStop,
@@ -369,7 +371,7 @@ class Episode:
         """End the episode: the controller raised ``exc`` at the current instant."""
         x = np.concatenate(self._true) if self._true is not None else np.full(2 * self.n, np.nan)
         debug.show(exc, f"controller {self.label!r} raised at t = {self.t[self.k]:.4f} s")
-        self._fail(ControllerFailure(self.t[self.k], x, f"{self.label!r} raised {type(exc).__name__}: {exc}"))
+        self._fail(raised(self.t[self.k], x, self.label, exc))
 
     def interrupt(self) -> None:
         """End the episode: Ctrl-C."""
@@ -517,7 +519,17 @@ def _loop(episode: Episode, step) -> None:
 def status_of(failure: RunFailure) -> str:
     """A run's status after ``failure``."""
     return ("diverged" if isinstance(failure, Divergence) else "timeout" if isinstance(failure, RunTimeout)
-            else "stopped" if isinstance(failure, LimitStop) else "failed")
+            else "stopped" if isinstance(failure, LimitStop)
+            else "crashed" if isinstance(failure, ControllerCrash) else "failed")
+
+
+def raised(t: float, x: np.ndarray, label: str, exc: BaseException) -> RunFailure:
+    """The failure of a run whose controller ``label`` raised ``exc`` at ``t`` [s], state ``x``: a
+    controller in another process that was lost ends it as crashed or timed out, any other
+    exception as failed."""
+    if isinstance(exc, ControllerLost):
+        return (RunTimeout if exc.how == "timeout" else ControllerCrash)(t, x, f"{label!r}: {exc}")
+    return ControllerFailure(t, x, f"{label!r} raised {type(exc).__name__}: {exc}")
 
 
 def limit_stop(t: float, x13: np.ndarray, x46: np.ndarray, limits: np.ndarray) -> LimitStop | None:
