@@ -32,7 +32,7 @@ int zmq_ctx_term(void *context);
 #define MAX_N 64
 
 typedef struct {
-    uint32_t n, entries, inputs;
+    uint32_t n, entries, inputs, derivatives;
     double kp, kd, ff;
     int used;
 } Session;
@@ -76,16 +76,18 @@ static size_t handle(size_t size, double exit_at) {
     Session *s = &sessions[session];
     if (!memcmp(in, "FLS1", 4)) {
         uint32_t version = u32(in + 8), n = u32(in + 12), entries = u32(in + 16), inputs = u32(in + 20);
-        /* period at in + 24 (unused by a PD), then the system's name, then the parameters' JSON */
-        uint32_t name_length = u32(in + 32);
-        uint32_t params_length = u32(in + 36 + name_length);
+        uint32_t derivatives = u32(in + 24);
+        /* period at in + 28 (unused by a PD), then the system's name, then the parameters' JSON */
+        uint32_t name_length = u32(in + 36);
+        uint32_t params_length = u32(in + 40 + name_length);
         char params[4096];
         if (params_length >= sizeof params) return error(session, "parameters too long");
-        memcpy(params, in + 40 + name_length, params_length);
+        memcpy(params, in + 44 + name_length, params_length);
         params[params_length] = 0;
         if (version != 1) return error(session, "this client speaks protocol version 1");
-        if (inputs != n || n > MAX_N || entries > MAX_N) return error(session, "not a system for a PD");
-        s->n = n; s->entries = entries; s->inputs = inputs; s->used = 1;
+        if (inputs != n || n > MAX_N || entries > MAX_N || derivatives > 4)
+            return error(session, "not a system for a PD");
+        s->n = n; s->entries = entries; s->inputs = inputs; s->derivatives = derivatives; s->used = 1;
         s->kp = json_number(params, "kp", 10.0);
         s->kd = json_number(params, "kd", 2.0);
         s->ff = json_number(params, "ff", 1.0);
@@ -94,8 +96,8 @@ static size_t handle(size_t size, double exit_at) {
     if (!memcmp(in, "FLT1", 4)) {
         if (!s->used) return error(session, "a step before its start");
         uint32_t n = s->n, e = s->entries;
-        if (size != 8 + 8 * (1 + 2 * e + 3 * n)) return error(session, "a step of the wrong size");
-        double v[1 + 2 * 2 * MAX_N + 3 * MAX_N];
+        if (size != 8 + 8 * (1 + 2 * e + (1 + s->derivatives) * n)) return error(session, "a step of the wrong size");
+        double v[1 + 2 * MAX_N + 5 * MAX_N];
         memcpy(v, in + 8, size - 8);
         const double t = v[0], *x13 = v + 1, *x46 = v + 1 + e, *p = v + 1 + 2 * e, *pv = p + n, *pa = p + 2 * n;
         if (exit_at >= 0 && t >= exit_at) exit(7);

@@ -49,8 +49,8 @@ def serve(endpoint: str, exit_at: float | None = None, hang_at: float | None = N
                     "parameters": PARAMETERS, "systems": None}
             socket.send(reply(b"FLI1", 0, json.dumps(info).encode()))
         elif tag == b"FLS1":  # start a run: its dimensions, period, system and parameters
-            version, n, entries, inputs, period = struct.unpack_from("<IIIId", body)
-            system, offset = text(body, 24)
+            version, n, entries, inputs, derivatives, period = struct.unpack_from("<IIIIId", body)
+            system, offset = text(body, 28)
             params, _ = text(body, offset)
             values = {**PARAMETERS, **json.loads(params)}
             if version != VERSION:
@@ -60,12 +60,12 @@ def serve(endpoint: str, exit_at: float | None = None, hang_at: float | None = N
                 why = f"{system} has {inputs} inputs for n = {n}: not a PD's"
                 socket.send(reply(b"FLE1", session, why.encode()))
             else:
-                sessions[session] = {"n": n, "entries": entries, **values}
+                sessions[session] = {"n": n, "entries": entries, "d": derivatives, **values}
                 socket.send(reply(b"FLR1", session))
-        elif tag == b"FLT1":  # a step: t, x13, x46, p, v, a in; u out
+        elif tag == b"FLT1":  # a step: t, x13, x46, p, v, a (jerk, snap) in; u out
             s = sessions[session]
             n, e = s["n"], s["entries"]
-            values = struct.unpack(f"<{1 + 2 * e + 3 * n}d", body)
+            values = struct.unpack(f"<{1 + 2 * e + (1 + s['d']) * n}d", body)
             t, x13, x46 = values[0], values[1:1 + e], values[1 + e:1 + 2 * e]
             p, v, a = (values[1 + 2 * e + i * n:1 + 2 * e + (i + 1) * n] for i in range(3))
             if exit_at is not None and t >= exit_at:

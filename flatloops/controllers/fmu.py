@@ -17,6 +17,8 @@ name           causality   what
 ``p[i]``       input       the reference :math:`x_{13}^d` (n entries)
 ``v[i]``       input       its first time derivative
 ``a[i]``       input       its second time derivative
+``j[i]``       input       its third (the elastic arms only: a four-stage law's input needs it)
+``s[i]``       input       its fourth (the elastic arms only)
 ``u[j]``       output      the input, j = 1 .. the system's inputs (n; the ROV's 8)
 any other      parameter   settable with ``--param NAME=V`` (Real/Float, Integer, Boolean)
 =============  ==========  ===================================================================
@@ -58,8 +60,8 @@ from flatloops.errors import InvalidParameter
 
 SCHEME = "fmu:"  #: the prefix of a controller given as an FMU's path
 EXTRA = 'pip install "flatloops[fmi]"'
-SOURCES = ("x13", "x46", "p", "v", "a")  #: the inputs' names, in the order of the convention
-_ELEMENT = re.compile(r"^(x13|x46|p|v|a|u)\[(\d+)\]$")
+SOURCES = ("x13", "x46", "p", "v", "a", "j", "s")  #: the inputs' names, in the order of the convention
+_ELEMENT = re.compile(r"^(x13|x46|p|v|a|j|s|u)\[(\d+)\]$")
 #: the number types a parameter may have, FMI 2.0's and 3.0's
 _NUMBERS = {"Real": "real", "Float64": "real", "Float32": "real", "Boolean": "boolean",
             **dict.fromkeys(("Integer", "Int8", "Int16", "Int32", "Int64", "UInt8", "UInt16", "UInt32",
@@ -111,10 +113,15 @@ class FmuInterface:
     outputs: tuple[int, ...]
     parameters: dict
 
-    def check_for(self, entries: int, n: int, inputs: int) -> None:
-        """Refuse a system with ``entries`` state entries per half, reference dimension ``n`` and
-        ``inputs`` inputs that this FMU does not fit (one line naming what is wrong)."""
+    def check_for(self, entries: int, n: int, inputs: int, derivatives: int = 2) -> None:
+        """Refuse a system with ``entries`` state entries per half, reference dimension ``n``,
+        ``inputs`` inputs and a reference with ``derivatives`` time derivatives (2, or 4 on the
+        elastic arms) that this FMU does not fit (one line naming what is wrong)."""
         shown = f"FMU {self.path!r}"
+        needs = max((SOURCES.index(source) - 2 for source, _, _ in self.inputs), default=0)
+        if needs > derivatives:
+            raise InvalidParameter(f"{shown} reads the reference's derivative {needs}; this system's "
+                                   f"reference has {derivatives}")
         if len(self.outputs) != inputs:
             raise InvalidParameter(f"{shown} has outputs u[1]..u[{len(self.outputs)}]; this system needs "
                                    f"u[1]..u[{inputs}]")
@@ -283,7 +290,7 @@ class FmuController(Controller):
 
         s = SYSTEMS.get(system)
         try:
-            cls.interface.check_for(len(s.x13_labels), s.n, len(s.u_labels))
+            cls.interface.check_for(len(s.x13_labels), s.n, len(s.u_labels), s.stages)
         except InvalidParameter as exc:
             return str(exc)
         return None
@@ -293,18 +300,19 @@ class FmuController(Controller):
         interface = self.interface
         info = setup.system
         self.entries = len(info.x13_labels)
-        interface.check_for(self.entries, info.n, len(info.u_labels))
+        self.derivatives = len(setup.reference_start) - 1
+        interface.check_for(self.entries, info.n, len(info.u_labels), self.derivatives)
         self.period = info.control_period
         self.instance = _take(interface)
         weakref.finalize(self, _give_back, interface.folder, self.instance)
         self.instance.start({name: self.param(name) for name in self.parameters})
         #: where each input is in the stacked (x13, x46, p, v, a) of a step
-        offsets = {"x13": 0, "x46": self.entries, "p": 2 * self.entries, "v": 2 * self.entries + info.n,
-                   "a": 2 * self.entries + 2 * info.n}
+        offsets = {"x13": 0, "x46": self.entries,
+                   **{name: 2 * self.entries + i * info.n for i, name in enumerate(SOURCES[2:])}}
         self.take = np.array([offsets[s] + i for s, i, _ in interface.inputs], dtype=int)
 
     def step(self, t, x13, x46, ref):
-        stacked = np.concatenate([x13, x46, ref.p, ref.v, ref.a])
+        stacked = np.concatenate([x13, x46, *ref])
         u = self.instance.exchange(stacked[self.take])
         self.instance.advance(t, self.period)
         return u

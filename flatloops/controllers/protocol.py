@@ -13,13 +13,15 @@ message            tag       body after (tag, session)
 describe           ``FLD1``  (nothing; session 0). Reply ``FLI1``: UTF-8 JSON ``{"name": str,
                              "description": str, "parameters": {name: default number},
                              "systems": [names] or null}``
-start (reset)      ``FLS1``  ``uint32`` version (1), n, entries, inputs; ``f64`` period T [s];
+start (reset)      ``FLS1``  ``uint32`` version (1), n, entries, inputs, derivatives d (2, or 4 on
+                             the elastic arms); ``f64`` period T [s];
                              ``uint32`` length + UTF-8 system name; ``uint32`` length + UTF-8 JSON
                              of the parameters ``{name: number}`` (every declared one, defaults
                              filled in). Reply ``FLR1`` (ready). A new run of a session starts so:
                              the controller resets that session's state.
-step               ``FLT1``  ``f64`` t [s], ``f64[entries]`` x13, ``f64[entries]`` x46, ``f64[n]``
-                             p, v, a (the measured state and the reference with its derivatives).
+step               ``FLT1``  ``f64`` t [s], ``f64[entries]`` x13, ``f64[entries]`` x46, then
+                             ``f64[n]`` for each of p, v, a (and jerk, snap when d = 4): the
+                             measured state and the reference with its d derivatives.
                              Reply ``FLU1``: ``f64[inputs]`` u, the input held over [t, t + T)
 stop               ``FLQ1``  (session 0: the controller process may exit). Reply ``FLR1``
 error (a reply)    ``FLE1``  UTF-8 message: the request failed (a bad parameter at start, a
@@ -61,13 +63,15 @@ def _text(value: str) -> bytes:
     return struct.pack("<I", len(data)) + data
 
 
-def start(session: int, n: int, entries: int, inputs: int, period: float, system: str, params: dict) -> bytes:
-    return (head(START, session) + struct.pack("<IIIId", VERSION, n, entries, inputs, period) + _text(system)
-            + _text(json.dumps(params, sort_keys=True)))
+def start(session: int, n: int, entries: int, inputs: int, derivatives: int, period: float, system: str,
+          params: dict) -> bytes:
+    return (head(START, session) + struct.pack("<IIIIId", VERSION, n, entries, inputs, derivatives, period)
+            + _text(system) + _text(json.dumps(params, sort_keys=True)))
 
 
-def step(session: int, t: float, x13, x46, p, v, a) -> bytes:
-    return head(STEP, session) + np.concatenate([[t], x13, x46, p, v, a]).astype("<f8").tobytes()
+def step(session: int, t: float, x13, x46, ref) -> bytes:
+    """A step at ``t`` [s] of state ``(x13, x46)`` and reference ``ref`` (p, v, a[, jerk, snap])."""
+    return head(STEP, session) + np.concatenate([[t], x13, x46, *ref]).astype("<f8").tobytes()
 
 
 def floats(body: bytes, count: int) -> np.ndarray:

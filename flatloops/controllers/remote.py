@@ -216,6 +216,7 @@ class RemoteController(Controller):
         super().__init__(setup)
         info = setup.system
         self.n, self.entries, self.inputs = info.n, len(info.x13_labels), len(info.u_labels)
+        derivatives = len(setup.reference_start) - 1
         self.timeout = self.param("reply_timeout")
         self.connection = link = connection(self.spec)
         self.session = link.sessions.pop() if link.sessions else link.next_session
@@ -224,7 +225,8 @@ class RemoteController(Controller):
         params = {name: self.param(name) for name in self.client_parameters}
         try:
             tag, _, body = link.request(protocol.start(self.session, self.n, self.entries, self.inputs,
-                                                       info.control_period, info.name, params), self.timeout)
+                                                       derivatives, info.control_period, info.name, params),
+                                        self.timeout)
         except ControllerLost as exc:
             raise InvalidParameter(f"controller {self.spec!r} did not start the run: {exc}") from None
         if tag == protocol.ERROR:
@@ -236,7 +238,7 @@ class RemoteController(Controller):
 
     def step(self, t, x13, x46, ref):
         tag, session, body = self.connection.request(
-            protocol.step(self.session, t, x13, x46, ref.p, ref.v, ref.a), self.timeout)
+            protocol.step(self.session, t, x13, x46, ref), self.timeout)
         if tag == protocol.ERROR:
             raise RuntimeError(f"it replied an error: {body.decode(errors='replace')}")
         if tag != protocol.INPUT or session != self.session:
