@@ -466,6 +466,12 @@ def _figures_command(args: argparse.Namespace) -> int:
     return figures_main(args)
 
 
+def _export_fmu_command(args: argparse.Namespace) -> int:
+    from bench.export_fmu import main as export_main
+
+    return export_main(args)
+
+
 def _compare_command(args: argparse.Namespace) -> int:
     from bench.compare import main as compare_main
 
@@ -810,6 +816,28 @@ def _build_parser() -> tuple[_Parser, Registry]:
     figures.add_argument("--duration", type=options.positive("the duration", "[s]"), default=None,
                          metavar="S", help="simulated time per run [s] (default: each system's)")
     commands.register("figures", _figures_command)
+    export = sub.add_parser(
+        "export-fmu", help="a built-in law as an FMI 2.0 co-simulation FMU (needs pythonfmu)",
+        description="Write an FMI 2.0 co-simulation FMU of a built-in law for one system, in flatloops' "
+                    "variable convention (inputs x13[i], x46[i], p[i], v[i], a[i], outputs u[j]), so that "
+                    "Simulink or Modelica runs it on a plant of its own; its gains and rate are fixed here "
+                    "(pip install 'flatloops[fmi]').")
+    export.add_argument("--controller", type=options.controller_name, default="flatness", metavar="NAME",
+                        help="the law (default: flatness)")
+    export.add_argument("--system", required=True, type=options.system_name, metavar="NAME",
+                        help=f"the system it is for ({', '.join(SYSTEMS.keys())})")
+    export.add_argument("--out", required=True, type=options.path("--out"), metavar="PATH.fmu",
+                        help="the FMU to write")
+    export.add_argument("--rate", type=options.positive("the control rate", "[Hz]"), default=DEFAULT_RATE,
+                        metavar="HZ", help=f"the control rate it is for [Hz] (default: {DEFAULT_RATE:g})")
+    export.add_argument("--k1", type=options.gain_list, default=None, metavar="K",
+                        help="stage-1 gains [1/s] (default: the system's)")
+    export.add_argument("--k2", type=options.gain_list, default=None, metavar="K",
+                        help="stage-2 gains [1/s] (default: the system's)")
+    export.add_argument("--param", type=options.parameter_list, default={}, metavar="NAME=V,...",
+                        help="the law's parameters' defaults in the FMU (each stays tunable)")
+    export.add_argument("--no-match", action="store_true", help="hand the gains to the law unmatched")
+    commands.register("export-fmu", _export_fmu_command)
     conformance = (
         ("controller", options.controller_name, "Run a short noisy case twice on each system the controller "
          "declares: shapes, finiteness, determinism, and that it never changes the plant. Exit 1 when a "
@@ -911,6 +939,7 @@ def _main(argv: list[str]) -> int:
             print("compare      a paired comparison of two controllers over the same cases, with intervals")
             print("claims       the paper's claims measured one by one (writes docs/claims.md)")
             print("figures      the paper's Figs. 3-18 reproduced (writes docs/figures.md, needs matplotlib)")
+            print("export-fmu   a built-in law as an FMI 2.0 co-simulation FMU (needs pythonfmu)")
             print("check-controller  conformance check of a controller of your own")
             print("check-estimator   conformance check of an estimator of your own")
             print("check-thresholds  every case with CI thresholds, checked (what a user's CI runs)")

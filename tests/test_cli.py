@@ -118,8 +118,8 @@ def test_top_level_list_shows_systems_commands_controllers_and_scenarios(tmp_pat
     blocks = top.stdout.split("\n\n")
     assert [line.split()[0] for line in blocks[0].splitlines()] == [
         "arm", "auv", "ur5", "panda", "flexarm", "flexarm-stiff", "rov", "suite", "sweep", "tune", "learn",
-        "plot", "perf", "table", "convergence", "compare", "claims", "figures", "check-controller",
-        "check-estimator", "check-thresholds"]
+        "plot", "perf", "table", "convergence", "compare", "claims", "figures", "export-fmu",
+        "check-controller", "check-estimator", "check-thresholds"]
     for name in ["flatness", "backstepping", "ctc", "pd", "nominal", "mismatch", "noise", "disturbance",
                  "saturation", "slow", "failure", "sensing", "truth", "joint-kf", "flat-kf", "ekf"]:
         assert f"\n  {name} " in blocks[1]
@@ -380,7 +380,7 @@ BAD_INPUT = [
     (["robot", "--traj", "3"],
      "bench: error: unknown system or command 'robot'; known: arm, auv, ur5, panda, flexarm, "
      "flexarm-stiff, rov, suite, sweep, tune, learn, plot, perf, table, convergence, compare, "
-     "claims, figures, check-controller, check-estimator, check-thresholds"),
+     "claims, figures, export-fmu, check-controller, check-estimator, check-thresholds"),
     (["arm", "--traj", "3", "--rate", "0"],
      "bench: error: argument --rate: 0 is not allowed; the control rate must be > 0 [Hz]"),
     (["arm", "--traj", "3", "--duration", "-1"],

@@ -209,3 +209,38 @@ def test_direct_construction_checks_the_system(fmus):
     with pytest.raises(InvalidParameter, match=r"this system needs u\[1\]..u\[8\]"):
         resolve(f"fmu:{fmus[('pd', 2)]}").build(Setup.of("rov"))
     assert sys.modules.get("fmpy") is not None
+
+
+@pytest.mark.parametrize("system", ["arm", "auv"])
+def test_an_exported_flatness_fmu_gives_the_built_ins_rows(tmp_path, system):
+    """python -m bench export-fmu writes flatness as an FMI 2.0 FMU (pythonfmu); loaded back with
+    fmu: (each instance in a process of its own: the FMU can be instantiated once per process) it
+    gives the built-in's rows."""
+    pytest.importorskip("pythonfmu")
+    pytest.importorskip("zmq")
+    out = tmp_path / f"flatness-{system}.fmu"
+    proc = run_bench("export-fmu", "--controller", "flatness", "--system", system, "--out", str(out),
+                     cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    import fmpy
+
+    description = fmpy.read_model_description(str(out))
+    assert description.fmiVersion == "2.0" and description.coSimulation.canBeInstantiatedOnlyOncePerProcess
+    names = {v.name for v in description.modelVariables}
+    assert {"x13[1]", "x46[3]", "p[1]", "v[2]", "a[3]", "u[1]", "u[3]"} <= names
+    duration = 5.0 if system == "arm" else 17.0  # into the steady part
+    mine = evaluate(f"fmu:{out}", system, trajectories=[1, 3], scenarios="nominal,noise", duration=duration)
+    theirs = evaluate("flatness", system, trajectories=[1, 3], scenarios="nominal,noise", duration=duration)
+    for a, b in zip(mine, theirs, strict=True):
+        # an FMU gives the input alone: the metrics of the law's diagnostics (x46*, V) are absent
+        absent = {k for k, v in a["metrics"].items() if v is None}
+        assert absent == {"rms_e46", "max_e46", "final_V", "V_floor", "V_monotone", "V_max_rise"}, absent
+        same_rows({**a, "metrics": {k: v for k, v in a["metrics"].items() if k not in absent}}, b)
+        assert a["metrics"]["rms_e13"] == b["metrics"]["rms_e13"]  # bitwise: the same code computes u
+
+
+def test_export_refuses_what_an_fmu_cannot_carry(tmp_path):
+    pytest.importorskip("pythonfmu")
+    proc = run_bench("export-fmu", "--controller", "mpc", "--system", "arm", "--out", "m.fmu", cwd=tmp_path)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+    assert "mpc cannot be exported: it plans on the whole reference" in proc.stderr

@@ -102,6 +102,9 @@ class FmuInterface:
         inputs: (source, index from 0, value reference) of every input it declares.
         outputs: the value references of ``u[1]`` .. ``u[m]``, in order.
         parameters: its settable parameters by name.
+        once_per_process: the FMU says it can be instantiated only once per process
+            (``canBeInstantiatedOnlyOncePerProcess``): each of its instances then runs in a
+            process of its own (:mod:`flatloops.controllers.fmu_server`).
     """
 
     path: str
@@ -112,6 +115,7 @@ class FmuInterface:
     inputs: tuple[tuple[str, int, int], ...]
     outputs: tuple[int, ...]
     parameters: dict
+    once_per_process: bool = False
 
     def check_for(self, entries: int, n: int, inputs: int, derivatives: int = 2) -> None:
         """Refuse a system with ``entries`` state entries per half, reference dimension ``n``,
@@ -185,7 +189,8 @@ def read_interface(path: str) -> FmuInterface:
     return FmuInterface(path, version, description.coSimulation.modelIdentifier,
                         description.guid if version == "2.0" else description.instantiationToken,
                         _unzipped(os.path.abspath(path), os.stat(path).st_mtime_ns), tuple(inputs),
-                        tuple(outputs[j] for j in sorted(outputs)), parameters)
+                        tuple(outputs[j] for j in sorted(outputs)), parameters,
+                        bool(description.coSimulation.canBeInstantiatedOnlyOncePerProcess))
 
 
 def _check(parameter: FmuParameter):
@@ -268,6 +273,31 @@ class _Instance:
 
 #: per FMU (its folder), the instances no run holds now
 _IDLE: dict[str, list[_Instance]] = {}
+#: whether this process is an FMU's own server (flatloops.controllers.fmu_server)
+SERVING = False
+#: per FMU path, the numbers of its server processes no run holds now
+_FREE_SLOTS: dict[str, list[int]] = {}
+_SLOTS_MADE: dict[str, int] = {}
+
+
+def _isolated(interface: FmuInterface, setup, params: dict):
+    """A controller of ``interface``'s FMU run in a server process of its own (one per instance
+    alive at once, reused from run to run), over the protocol of :mod:`flatloops.controllers.remote`."""
+    import shlex
+    import sys
+    from dataclasses import replace
+
+    from flatloops.controllers.remote import remote_class
+
+    path = os.path.abspath(interface.path)
+    free = _FREE_SLOTS.setdefault(path, [])
+    slot = free.pop() if free else _SLOTS_MADE.get(path, 0)
+    _SLOTS_MADE[path] = max(_SLOTS_MADE.get(path, 0), slot + 1)
+    spec = (f"process:{shlex.quote(sys.executable)} -m flatloops.controllers.fmu_server {shlex.quote(path)} "
+            f"--slot {slot}")
+    controller = remote_class(spec)(replace(setup, params=params))
+    weakref.finalize(controller, free.append, slot)
+    return controller
 
 
 def _take(interface: FmuInterface) -> _Instance:
@@ -299,6 +329,10 @@ class FmuController(Controller):
         super().__init__(setup)
         interface = self.interface
         info = setup.system
+        self.remote = None
+        if interface.once_per_process and not SERVING:  # an instance per process: each its own
+            self.remote = _isolated(interface, setup, {name: self.param(name) for name in self.parameters})
+            return
         self.entries = len(info.x13_labels)
         self.derivatives = len(setup.reference_start) - 1
         interface.check_for(self.entries, info.n, len(info.u_labels), self.derivatives)
@@ -312,6 +346,8 @@ class FmuController(Controller):
         self.take = np.array([offsets[s] + i for s, i, _ in interface.inputs], dtype=int)
 
     def step(self, t, x13, x46, ref):
+        if self.remote is not None:
+            return self.remote.step(t, x13, x46, ref)
         stacked = np.concatenate([x13, x46, *ref])
         u = self.instance.exchange(stacked[self.take])
         self.instance.advance(t, self.period)
