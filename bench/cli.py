@@ -736,6 +736,9 @@ def _build_parser() -> tuple[_Parser, Registry]:
     perf.add_argument("--envs", action="store_true",
                       help="also measure the Gymnasium vector environment's steps per second (64 copies "
                            "of the first system's) against SyncVectorEnv and Reacher-v5")
+    perf.add_argument("--ways", action="store_true",
+                      help="also measure each way a controller comes in (in process, FMU, ZeroMQ ipc and "
+                           "tcp, the exported flatness FMU) for the same law: its step and the ratio")
     perf.add_argument("--suite", action="store_true",
                       help="also run the default suite (batched) and print its wall time, steps per "
                            "second and peak memory")

@@ -574,6 +574,10 @@ def main(args: argparse.Namespace, systems_of: Callable[[str, list[str]], list[s
     from bench.perf_sensing import print_sensing
 
     print_sensing(systems, args.repeat)
+    if getattr(args, "ways", False):
+        from bench.perf_ways import print_ways
+
+        print_ways(args.duration, args.repeat)
     if args.envs:
         from bench.perf_envs import print_envs
 

@@ -47,7 +47,8 @@ nitpicky = True
 #: names outside flatloops that docstrings and signatures mention; without intersphinx (the build
 #: needs no network) they cannot link, and everything of flatloops' own must
 nitpick_ignore_regex = [
-    (r"py:.*", r"(np|numpy|mujoco|pinocchio|pin|gymnasium|pandas|rerun|casadi|crocoddyl|daqp|ray)(\..*)?"),
+    (r"py:.*", r"(np|numpy|mujoco|pinocchio|pin|gymnasium|pandas|rerun|casadi|crocoddyl|daqp|ray|fmpy"
+               r"|pythonfmu|zmq)(\..*)?"),
     (r"py:.*", r"(collections\.abc|typing|types|pathlib|concurrent\.futures|dataclasses|enum|os|io|abc|ctypes"
                r"|time|threading|multiprocessing|subprocess|json|math)(\..*)?"),
     (r"py:.*", r".*\._[A-Za-z].*"),  # a private base class that show-inheritance names

@@ -263,12 +263,18 @@ def _indented(text: str) -> list[str]:
     return re.findall(r"(?:^|\n\n)((?: {4}.*\n?)+)", text)
 
 
+#: pages whose console blocks another test runs, line by line (they build what they then use)
+RUN_ELSEWHERE = {"docs/other-tools.md": "tests/test_fmu.py"}
+
+
 def _bench_commands() -> list[tuple[str, str]]:
     commands = []
     indented = [(path.relative_to(REPO).as_posix(), "\n".join(line[4:] for line in block.splitlines()), False)
                 for path, text in PAGES.items() for block in _indented(text)]
     for page, code, _ in _blocks("console") + _blocks("bash") + indented:
         if "[--" in code:  # a synopsis, not a command
+            continue
+        if page in RUN_ELSEWHERE:  # its commands need what an earlier one builds: run there, in order
             continue
         for line in code.replace("\\\n", " ").splitlines():
             line = line.split("   #")[0].strip().removeprefix("$ ")

@@ -244,3 +244,28 @@ def test_export_refuses_what_an_fmu_cannot_carry(tmp_path):
     proc = run_bench("export-fmu", "--controller", "mpc", "--system", "arm", "--out", "m.fmu", cwd=tmp_path)
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
     assert "mpc cannot be exported: it plans on the whole reference" in proc.stderr
+
+
+def test_the_other_tools_page_runs_as_written(tmp_path):
+    """The first console block of docs/other-tools.md, line by line in a fresh folder (with the
+    examples where the page has them): the FMU built, run, a process controller run, flatness
+    exported and run back."""
+    pytest.importorskip("pythonfmu")
+    pytest.importorskip("zmq")
+    import re
+    import shlex
+    import subprocess
+
+    page = (REPO / "docs" / "other-tools.md").read_text()
+    block = re.search(r"```console\n(.*?)```", page, re.S)[1]
+    shutil.copytree(REPO / "examples", tmp_path / "examples")
+    lines = [line for line in block.splitlines() if line.strip()]
+    assert len(lines) == 5
+    for line in lines:
+        words = shlex.split(line)
+        assert words[0] == "python"
+        short = ["--duration", "1"] if "--traj" in words else []
+        proc = subprocess.run([sys.executable, *words[1:], *short], cwd=tmp_path, capture_output=True,
+                              text=True, timeout=300)
+        assert proc.returncode == 0, (line, proc.stderr)
+    assert (tmp_path / "pd.fmu").is_file() and (tmp_path / "flatness-arm.fmu").is_file()

@@ -127,3 +127,20 @@ def test_without_pyzmq_it_is_one_line_naming_the_extra(tmp_path):
     proc = run_bench("arm", "--traj", "1", "--controller", PY_CLIENT, cwd=tmp_path, env=env)
     assert proc.returncode == 2
     assert proc.stderr.strip().endswith('needs pyzmq: pip install "flatloops[remote]"'), proc.stderr
+
+
+def test_perf_ways_prints_each_way_with_its_ratio(capsys):
+    """python -m bench perf --ways: every way in, for the same law, each a step time and a ratio
+    to the in-process class (the figures themselves are the benchmark's, not asserted)."""
+    pytest.importorskip("fmpy")
+    if shutil.which("cc") is None:
+        pytest.skip("no C compiler (cc)")
+    from bench.perf_ways import print_ways
+
+    print_ways(0.2, 1)
+    out = capsys.readouterr().out
+    for label in ("in-process Python class (the reference)", "FMU, FMI 2.0, C", "FMU, FMI 3.0, C",
+                  "ZeroMQ ipc, C client", "ZeroMQ tcp loopback, C client", "ZeroMQ ipc, Python client",
+                  "flatness in process"):
+        assert label in out, out
+    assert "left out" not in out or "exported flatness" in out, out

@@ -140,8 +140,8 @@ def test_unknown_robot_lists_the_known_ones(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.strip() == ("bench: error: unknown system or command 'ur10'; known: arm, auv, ur5, "
                                    "panda, flexarm, flexarm-stiff, rov, suite, sweep, tune, learn, plot, "
-                                   "perf, table, convergence, compare, claims, check-controller, "
-                                   "check-estimator, check-thresholds")
+                                   "perf, table, convergence, compare, claims, figures, export-fmu, "
+                                   "check-controller, check-estimator, check-thresholds")
 
 
 def test_a_reference_leaving_the_limits_is_refused_naming_the_joint():
