@@ -269,3 +269,22 @@ def test_the_other_tools_page_runs_as_written(tmp_path):
                               text=True, timeout=300)
         assert proc.returncode == 0, (line, proc.stderr)
     assert (tmp_path / "pd.fmu").is_file() and (tmp_path / "flatness-arm.fmu").is_file()
+
+
+def test_an_fmus_parameter_is_swept_and_tuned(fmus, tmp_path):
+    """The FMU's own parameters are a sweep's grid and a tuning's search space, as a class's are."""
+    path = fmus[("pd", 2)]
+    proc = run_bench("sweep", "--controllers", f"fmu:{path}", "--grid", "kp=5,20", "--duration", "4",
+                     "--out", str(tmp_path / "s"), cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    rows = [json.loads(line) for line in (tmp_path / "s" / "results.jsonl").read_text().splitlines()]
+    assert sorted({r["point"]["kp"] for r in rows}) == [5.0, 20.0]
+    mine = {r["point"]["kp"]: r for r in rows if r["trajectory"] == 3}
+    for kp in (5.0, 20.0):
+        same_rows(mine[kp], evaluate(PythonPD, "arm", trajectories=[3], duration=4.0, params={"kp": kp})[0])
+    pytest.importorskip("cma")
+    proc = run_bench("tune", "--system", "arm", "--controller", f"fmu:{path}", "--params", "kp,kd",
+                     "--start", "kp=10,kd=2", "--trajs", "2,3", "--holdout-trajs", "4", "--duration", "3.5",
+                     "--generations", "2", "--popsize", "4", "--out", str(tmp_path / "t"), cwd=tmp_path,
+                     timeout=300)
+    assert proc.returncode == 0, proc.stderr
