@@ -359,9 +359,7 @@ SCENARIOS.register("real", Scenario(
 def random_sensors(sensors) -> bool:
     """Whether readings of ``sensors`` depend on the seed (noise, bias or dropouts; encoders'
     quantization alone does not)."""
-    return any(any(sensor.noise) or sensor.dropout or any(sensor.bias or ())
-               or getattr(sensor, "range_error", 0) or getattr(sensor, "bearing_error", 0)
-               for sensor in sensors)
+    return any(sensor.random for sensor in sensors)
 
 
 SCENARIOS.register("sensing", Scenario(

@@ -396,3 +396,28 @@ def test_sweep_and_tuning_cases_name_an_outside_estimator_by_what_resolves_it():
                             "test_sensing:_Offset")
     assert tuned["estimator"] == "offset-test"
     assert tuning_arguments(tuned)["estimator"] == "test_sensing:_Offset"
+
+
+def test_each_sensor_says_its_own_error_latency_and_randomness():
+    """The sensors' own methods, against their definitions: a fix's latency bound is its range's
+    travel time (300 m / 1500 m/s), its randomness and scaled noise include its range and bearing
+    errors, and a plain sensor's reading covariance is its noise's plus its quantization's."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from flatloops.parameters.sensors import SENSORS, AcousticFix
+
+    fix = next(s for s in SENSORS["auv"] if isinstance(s, AcousticFix))
+    assert fix.longest_latency == fix.latency + 0.2 and fix.draws == 2
+    quiet = replace(fix, range_error=0.0, bearing_error=0.0)
+    assert fix.random and not quiet.random and replace(quiet, bearing_error=0.01).random
+    doubled = fix.scaled_noise(2.0)
+    assert (doubled.range_error, doubled.bearing_error) == (2 * fix.range_error, 2 * fix.bearing_error)
+    states = np.array([[3.0, 4.0, 0.0, 0.0, 0.0, 0.0]])
+    at = fix.covariance(np.array([3.0]), np.array([4.0]))
+    np.testing.assert_array_equal(fix.reading_covariance(states), at)
+    encoders = SENSORS["arm"][0]
+    assert not encoders.random and encoders.longest_latency == 0 and encoders.draws == 3
+    expected = np.diag(np.asarray(encoders.noise) ** 2 + encoders.resolution**2 / 12)
+    np.testing.assert_array_equal(encoders.reading_covariance(np.zeros((2, 6)))[1], expected)

@@ -133,14 +133,7 @@ class AxisKalman:
         return out
 
 
-#: the longest travel time of an acoustic fix a filter remembers for [s] (300 m of range)
-FIX_TRAVEL = 0.2
-
-
 def history_length(sensors, period: float) -> int:
     """Instants a filter must remember for the latest of ``sensors`` (1: none is late)."""
-    from flatloops.parameters.sensors import AcousticFix
-
-    longest = max((s.latency + (FIX_TRAVEL if isinstance(s, AcousticFix) else 0.0) for s in sensors),
-                  default=0.0)
+    longest = max((s.longest_latency for s in sensors), default=0.0)
     return 1 if longest == 0 else int(np.ceil(longest / period)) + 2

@@ -29,8 +29,6 @@ import numpy as np
 from flatloops.controllers.base import Parameter
 from flatloops.estimators.axis_kalman import History, history_length
 from flatloops.estimators.base import ColumnsEstimator
-from flatloops.estimators.joint_kalman import reading_variance
-from flatloops.parameters.sensors import AcousticFix
 
 #: process noise densities per second: pose [m^2/s, rad^2/s], body velocity [(m/s^2)^2 s,
 #: (rad/s^2)^2 s], gyro bias [(rad/s)^2/s]
@@ -70,7 +68,7 @@ class VehicleEKF(ColumnsEstimator):
         densities = [np.full(n, DENSITIES["pose"]), np.full(n, DENSITIES["velocity"]),
                      np.full(nx - 2 * n, DENSITIES["bias"])]
         self.Q = scale * np.diag(np.concatenate(densities))
-        self.H, self.R, self.angles = {}, {}, {}
+        self.H, self.angles = {}, {}
         for sensor in self.sensors.values():
             h = np.zeros((len(sensor.reads), nx))
             h[np.arange(len(sensor.reads)), sensor.reads] = 1.0
@@ -78,7 +76,6 @@ class VehicleEKF(ColumnsEstimator):
                 if name == sensor.name:
                     h[j, i] = 1.0
             self.H[sensor.name] = h
-            self.R[sensor.name] = np.diag(reading_variance(sensor))
             self.angles[sensor.name] = np.array(sensor.wrap, int)
         self.history = History(history_length(self.sensors.values(), self.period), (c, nx))
         self.eye = np.eye(nx)
@@ -86,7 +83,7 @@ class VehicleEKF(ColumnsEstimator):
         #: M of the filter's steps since (Larsen's method, :meth:`late_update`)
         self.waiting: dict[int, list] = {}
         late = [sensor.period_steps(self.period) for sensor in self.sensors.values()
-                if sensor.latency > 0 or isinstance(sensor, AcousticFix)]
+                if sensor.longest_latency > 0]
         self.late_stride = int(np.gcd.reduce(late)) if late else 0
 
     # -- the model ---------------------------------------------------------------------------
@@ -187,10 +184,7 @@ class VehicleEKF(ColumnsEstimator):
         wrap = self.angles[name]
         if len(wrap):
             innovation[:, wrap] = np.remainder(innovation[:, wrap] + np.pi, 2 * np.pi) - np.pi
-        if isinstance(sensor, AcousticFix):
-            r = sensor.covariance(ref[:, sensor.reads[0]], ref[:, sensor.reads[1]])
-        else:
-            r = np.broadcast_to(self.R[name], (len(use), *self.R[name].shape))
+        r = sensor.reading_covariance(ref)
         return h, r, innovation
 
     def rows(self, t, arrivals, u):

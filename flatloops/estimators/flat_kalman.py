@@ -27,7 +27,6 @@ import numpy as np
 from flatloops.controllers.base import Parameter
 from flatloops.estimators.axis_kalman import AxisKalman, history_length
 from flatloops.estimators.base import ColumnsEstimator
-from flatloops.estimators.joint_kalman import reading_variance
 
 
 class FlatKalman(ColumnsEstimator):
@@ -49,7 +48,7 @@ class FlatKalman(ColumnsEstimator):
         length = history_length(self.sensors.values(), self.period)
         rate = self._flat_rate(x13, x46) if self.vehicle else x46
         self.kf = AxisKalman(x13, rate, 1e-6, 1e-4, length)
-        self.r = {name: reading_variance(s) for name, s in self.sensors.items()}
+        self.r = {name: s.variance() for name, s in self.sensors.items()}
 
     # -- the flat coordinates ---------------------------------------------------------------
     @staticmethod

@@ -16,12 +16,6 @@ from flatloops.estimators.base import ColumnsEstimator
 from flatloops.estimators.difference import MANIPULATORS
 
 
-def reading_variance(sensor) -> np.ndarray:
-    """The variance of each entry of ``sensor``'s readings: its noise's plus its quantization's
-    (:math:`\\Delta^2 / 12`)."""
-    return np.asarray(sensor.noise, float) ** 2 + sensor.resolution**2 / 12.0
-
-
 class JointKalman(ColumnsEstimator):
     """A Kalman filter per joint on its encoder (module docstring)."""
 
@@ -35,7 +29,7 @@ class JointKalman(ColumnsEstimator):
 
     def start(self, x13, x46):
         sensor = self.sensors["encoders"]
-        self.r = reading_variance(sensor)
+        self.r = sensor.variance()
         self.q = self.param("accel_std") ** 2
         self.kf = AxisKalman(x13, x46, self.r, 1e-4, history_length(self.sensors.values(), self.period))
 

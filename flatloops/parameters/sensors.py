@@ -68,6 +68,45 @@ class Sensor:
         """The latency of readings of the true states ``truth`` (rows: copies) [s]: the fixed one."""
         return self.latency
 
+    @property
+    def longest_latency(self) -> float:
+        """The latest a reading can arrive after its time of validity [s]."""
+        return self.latency
+
+    @property
+    def draws(self) -> int:
+        """Standard normal draws per reading (one per entry read)."""
+        return len(self.reads)
+
+    @property
+    def random(self) -> bool:
+        """Whether its readings depend on the seed (noise, bias or dropouts; quantization alone
+        does not)."""
+        return bool(any(self.noise) or self.dropout or any(self.bias or ()))
+
+    def corrupt(self, value: np.ndarray, z: np.ndarray, bias: np.ndarray) -> np.ndarray:
+        """The readings of true values ``value`` (rows: copies) with the standard normal draws
+        ``z`` and each copy's ``bias``, before quantization: the white noise and the bias added."""
+        return value + bias + np.asarray(self.noise, float) * z
+
+    def variance(self) -> np.ndarray:
+        """The variance of each entry of a reading: its noise's plus its quantization's
+        (:math:`\\Delta^2 / 12`)."""
+        return np.asarray(self.noise, float) ** 2 + self.resolution**2 / 12.0
+
+    def reading_covariance(self, states: np.ndarray) -> np.ndarray:
+        """The error covariance of readings at the states ``states`` (rows: copies, the stacked
+        :math:`(x_{13}, x_{46})`): shape (copies, d, d), here the same for every state."""
+        matrix = np.diag(self.variance())
+        return np.broadcast_to(matrix, (len(states), *matrix.shape))
+
+    def scaled_noise(self, factor: float) -> Sensor:
+        """This sensor with its noise and bias ``factor`` times as large."""
+        from dataclasses import replace
+
+        return replace(self, noise=tuple(factor * v for v in self.noise),
+                       bias=None if self.bias is None else tuple(factor * v for v in self.bias))
+
 
 
 @dataclass(frozen=True)
@@ -85,6 +124,37 @@ class AcousticFix(Sensor):
     height: float = 10.0
     range_error: float = 0.002
     bearing_error: float = math.radians(1.0)
+    #: the longest range a filter remembers the travel time of [m] (0.2 s of sound)
+    max_range: float = 300.0
+
+    @property
+    def longest_latency(self) -> float:
+        return self.latency + self.max_range / SOUND_SPEED
+
+    @property
+    def draws(self) -> int:
+        return 2  # one along the line of sight, one across it
+
+    @property
+    def random(self) -> bool:
+        return bool(super().random or self.range_error or self.bearing_error)
+
+    def corrupt(self, value: np.ndarray, z: np.ndarray, bias: np.ndarray) -> np.ndarray:
+        """The fix's errors along and across the line of sight from the receiver (its own noise
+        and bias are not used)."""
+        radial, across = self.radial_tangential_std(value[:, 0], value[:, 1])
+        _, _, c, sn = self.geometry(value[:, 0], value[:, 1])
+        er, et = radial * z[:, 0], across * z[:, 1]
+        return value + np.stack([er * c - et * sn, er * sn + et * c], axis=1)
+
+    def reading_covariance(self, states: np.ndarray) -> np.ndarray:
+        return self.covariance(states[:, self.reads[0]], states[:, self.reads[1]])
+
+    def scaled_noise(self, factor: float) -> AcousticFix:
+        from dataclasses import replace
+
+        return replace(super().scaled_noise(factor), range_error=factor * self.range_error,
+                       bearing_error=factor * self.bearing_error)
 
     def geometry(self, x, y):
         """For positions ``x``, ``y`` [m] (arrays): the slant range [m], the horizontal distance

@@ -117,12 +117,7 @@ def _thrusters(name: str, system: str, value: float) -> Conditions:
 
 
 def _sensor_noise(system: str, value: float, sensors: tuple) -> tuple:
-    from dataclasses import replace
-
-    return tuple(replace(s, noise=tuple(value * v for v in s.noise),
-                         bias=None if s.bias is None else tuple(value * v for v in s.bias),
-                         **({"range_error": value * s.range_error, "bearing_error": value * s.bearing_error}
-                            if hasattr(s, "range_error") else {})) for s in sensors)
+    return tuple(s.scaled_noise(value) for s in sensors)
 
 
 def _vehicle_sensor(name: str, sensor: str, field: str):

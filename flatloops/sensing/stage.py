@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flatloops.parameters.sensors import AcousticFix, Sensor
+from flatloops.parameters.sensors import Sensor
 
 #: the generator stream of the sensors (a run's seed, then this): apart from the noise scenario's
 STREAM = 0x5E45
@@ -96,8 +96,7 @@ class _Channel:
         d = len(sensor.reads)
         count = steps // self.stride + 1
         copies = len(generators)
-        fix = isinstance(sensor, AcousticFix)
-        self.z = np.empty((count, copies, 2 if fix else d))
+        self.z = np.empty((count, copies, sensor.draws))
         self.bias = np.zeros((copies, d))
         self.dropped = np.zeros((count, copies), bool)
         for i, rng in enumerate(generators):  # each copy's draws in one order, whatever the batch
@@ -106,7 +105,6 @@ class _Channel:
                 self.bias[i] = rng.standard_normal(d) * np.asarray(sensor.bias)
             if sensor.dropout > 0:
                 self.dropped[:, i] = rng.random(count) < sensor.dropout
-        self.noise = np.asarray(sensor.noise, float)
         self.wrap = np.array(sensor.wrap, int)
         self.pending: deque = deque()  # (step, value, valid, arrival step), oldest first
 
@@ -115,13 +113,7 @@ class _Channel:
         s = self.sensor
         j = k // self.stride
         value = truth[:, self.reads]
-        if isinstance(s, AcousticFix):
-            radial, across = s.radial_tangential_std(value[:, 0], value[:, 1])
-            _, _, c, sn = s.geometry(value[:, 0], value[:, 1])
-            er, et = radial * self.z[j, :, 0], across * self.z[j, :, 1]
-            value = value + np.stack([er * c - et * sn, er * sn + et * c], axis=1)
-        else:
-            value = value + self.bias + self.noise * self.z[j]
+        value = s.corrupt(value, self.z[j], self.bias)
         if len(self.wrap):
             value[:, self.wrap] = np.remainder(value[:, self.wrap] + math.pi, 2 * math.pi) - math.pi
         if s.resolution > 0:
