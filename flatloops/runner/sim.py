@@ -272,10 +272,11 @@ class Episode:
         if self._n13 is not None:
             xk, dxk = xk + self._n13[k], dxk + self._n46[k]
         self._seen = dxk
+        true13, true46 = self._true  # the sensors read the plant, never a noisy copy of it
         if self._estimate is None and self._sensing is not None:
-            self.arrivals = self._sensing.read(k, xk[None], dxk[None])
+            self.arrivals = self._sensing.read(k, true13[None], true46[None])
         if self._estimate is not None:
-            estimated = self._estimated(k, xk, dxk)
+            estimated = self._estimated(k, true13, true46)
             if estimated is None:
                 return None
             xk, dxk = estimated
