@@ -144,7 +144,7 @@ def test_instances_are_reused_from_run_to_run(fmus):
         gc.collect()
     finally:
         fmu_module._Instance.__init__ = original
-    assert len(made) <= 2 and len(fmu_module._IDLE[folder]) >= 2
+    assert len(made) <= 2 and len(fmu_module.INSTANCES[folder].free) >= 2
     # after a reset the delay's state is the start's again (checked through a new run)
     delay = resolve(f"fmu:{fmus[('delay', 2)]}")
     for _ in range(2):

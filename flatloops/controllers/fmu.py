@@ -44,10 +44,10 @@ only (:mod:`flatloops.runner.pool`).
 from __future__ import annotations
 
 import atexit
+import itertools
 import os
 import re
 import shutil
-import weakref
 from ctypes import c_double, c_uint
 from dataclasses import dataclass
 from functools import cache
@@ -57,6 +57,7 @@ import numpy as np
 
 from flatloops.controllers.base import Controller, Parameter
 from flatloops.errors import InvalidParameter
+from flatloops.util.reuse import Reuse
 
 SCHEME = "fmu:"  #: the prefix of a controller given as an FMU's path
 EXTRA = 'pip install "flatloops[fmi]"'
@@ -271,42 +272,29 @@ class _Instance:
         self.fmu.doStep(t, period)
 
 
-#: per FMU (its folder), the instances no run holds now
-_IDLE: dict[str, list[_Instance]] = {}
+#: per FMU (its folder), its instances, reused from run to run
+INSTANCES: dict[str, Reuse[_Instance]] = {}
 #: whether this process is an FMU's own server (flatloops.controllers.fmu_server)
 SERVING = False
-#: per FMU path, the numbers of its server processes no run holds now
-_FREE_SLOTS: dict[str, list[int]] = {}
-_SLOTS_MADE: dict[str, int] = {}
+#: per FMU path, the numbers of its server processes (one per instance alive at once)
+_SLOTS: dict[str, Reuse[int]] = {}
 
 
-def _isolated(interface: FmuInterface, setup, params: dict):
+def _isolated(interface: FmuInterface, setup, owner: object):
     """A controller of ``interface``'s FMU run in a server process of its own (one per instance
-    alive at once, reused from run to run), over the protocol of :mod:`flatloops.controllers.remote`."""
+    alive at once, reused from run to run: the slot is free again when ``owner`` is collected),
+    over the protocol of :mod:`flatloops.controllers.remote`."""
     import shlex
     import sys
-    from dataclasses import replace
 
     from flatloops.controllers.remote import remote_class
 
     path = os.path.abspath(interface.path)
-    free = _FREE_SLOTS.setdefault(path, [])
-    slot = free.pop() if free else _SLOTS_MADE.get(path, 0)
-    _SLOTS_MADE[path] = max(_SLOTS_MADE.get(path, 0), slot + 1)
+    slots = _SLOTS.setdefault(path, Reuse(itertools.count().__next__))
+    slot = slots.take(owner)
     spec = (f"process:{shlex.quote(sys.executable)} -m flatloops.controllers.fmu_server {shlex.quote(path)} "
             f"--slot {slot}")
-    controller = remote_class(spec)(replace(setup, params=params))
-    weakref.finalize(controller, free.append, slot)
-    return controller
-
-
-def _take(interface: FmuInterface) -> _Instance:
-    idle = _IDLE.setdefault(interface.folder, [])
-    return idle.pop() if idle else _Instance(interface)
-
-
-def _give_back(folder: str, instance: _Instance) -> None:
-    _IDLE.setdefault(folder, []).append(instance)
+    return remote_class(spec)(setup)
 
 
 class FmuController(Controller):
@@ -331,14 +319,14 @@ class FmuController(Controller):
         info = setup.system
         self.remote = None
         if interface.once_per_process and not SERVING:  # an instance per process: each its own
-            self.remote = _isolated(interface, setup, {name: self.param(name) for name in self.parameters})
+            self.remote = _isolated(interface, setup, self)
             return
         self.entries = len(info.x13_labels)
         self.derivatives = len(setup.reference_start) - 1
         interface.check_for(self.entries, info.n, len(info.u_labels), self.derivatives)
         self.period = info.control_period
-        self.instance = _take(interface)
-        weakref.finalize(self, _give_back, interface.folder, self.instance)
+        pool = INSTANCES.setdefault(interface.folder, Reuse(lambda: _Instance(interface)))
+        self.instance = pool.take(self)
         self.instance.start({name: self.param(name) for name in self.parameters})
         #: where each input is in the stacked (x13, x46, p, v, a) of a step
         offsets = {"x13": 0, "x46": self.entries,

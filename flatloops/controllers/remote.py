@@ -23,6 +23,7 @@ connects to one already running. Lock-step request and reply over ZeroMQ (pyzmq,
 from __future__ import annotations
 
 import atexit
+import itertools
 import json
 import os
 import shlex
@@ -30,12 +31,12 @@ import shutil
 import subprocess
 import tempfile
 import time
-import weakref
 from functools import cache
 
 from flatloops.controllers import protocol
 from flatloops.controllers.base import Controller, Parameter
 from flatloops.errors import ControllerLost, InvalidParameter
+from flatloops.util.reuse import Reuse
 
 EXTRA = 'pip install "flatloops[remote]"'
 REPLY_TIMEOUT = 10.0  #: [s] the default wait for a reply to a step or a start
@@ -66,8 +67,7 @@ class Connection:
         self.socket.connect(endpoint)
         self.broken = False
         self.answered = False  # a starting process gets STARTUP_TIMEOUT for its first answer
-        self.sessions: list[int] = []  # session numbers no run holds now
-        self.next_session = 1
+        self.sessions = Reuse(itertools.count(1).__next__)  # a run's session number (0: the connection's)
 
     def request(self, message: bytes, timeout: float) -> tuple[bytes, int, bytes]:
         """Send ``message`` and wait up to ``timeout`` [s] for the reply: ``(tag, session, body)``.
@@ -219,9 +219,7 @@ class RemoteController(Controller):
         derivatives = len(setup.reference_start) - 1
         self.timeout = self.param("reply_timeout")
         self.connection = link = connection(self.spec)
-        self.session = link.sessions.pop() if link.sessions else link.next_session
-        link.next_session = max(link.next_session, self.session + 1)
-        weakref.finalize(self, link.sessions.append, self.session)
+        self.session = link.sessions.take(self)
         params = {name: self.param(name) for name in self.client_parameters}
         try:
             tag, _, body = link.request(protocol.start(self.session, self.n, self.entries, self.inputs,
@@ -247,10 +245,6 @@ class RemoteController(Controller):
         return protocol.floats(body, self.inputs)
 
 
-def _reply_timeout(value: float, setup) -> str | None:
-    return None if 0 < value < float("inf") else "> 0 and finite"
-
-
 @cache
 def remote_class(spec: str) -> type[RemoteController]:
     """The controller class of ``spec`` (``process:CMD`` or ``zmq:ENDPOINT``), from what the
@@ -258,8 +252,7 @@ def remote_class(spec: str) -> type[RemoteController]:
     info = _describe(spec)
     parameters = {name: Parameter("", f"the controller's {name}", float(default), check=lambda v, s: None)
                   for name, default in info["parameters"].items()}
-    parameters["reply_timeout"] = Parameter("s", "flatloops' wait for each reply", REPLY_TIMEOUT,
-                                            check=_reply_timeout)
+    parameters["reply_timeout"] = Parameter("s", "flatloops' wait for each reply", REPLY_TIMEOUT)  # > 0
     return type("RemoteController", (RemoteController,), {
         "name": spec, "description": info["description"] or f"{info['name'] or 'a controller'} over ZeroMQ",
         "systems": info["systems"], "spec": spec, "client_parameters": tuple(info["parameters"]),
