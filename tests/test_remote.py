@@ -144,3 +144,23 @@ def test_perf_ways_prints_each_way_with_its_ratio(capsys):
                   "flatness in process"):
         assert label in out, out
     assert "left out" not in out or "exported flatness" in out, out
+
+
+def test_the_protocols_messages_read_back_what_was_written():
+    """protocol.start and step against their readers (which the FMU server uses), including the
+    elastic arms' four derivatives: every field back, bitwise."""
+    import numpy as np
+
+    from flatloops.controllers import protocol
+
+    tag, session, body = protocol.split(protocol.start(7, 3, 6, 3, 4, 0.001, "flexarm", {"kp": 2.5}))
+    assert (tag, session) == (protocol.START, 7)
+    assert protocol.read_start(body) == {"version": protocol.VERSION, "n": 3, "entries": 6, "inputs": 3,
+                                         "derivatives": 4, "period": 0.001, "system": "flexarm",
+                                         "params": {"kp": 2.5}}
+    rng = np.random.default_rng(1)
+    x13, x46, ref = rng.normal(size=6), rng.normal(size=6), [rng.normal(size=3) for _ in range(5)]
+    tag, session, body = protocol.split(protocol.step(7, 0.25, x13, x46, ref))
+    t, a, b, back = protocol.read_step(body, 3, 6, 4)
+    assert (tag, t) == (protocol.STEP, 0.25)
+    np.testing.assert_array_equal(np.concatenate([a, b, *back]), np.concatenate([x13, x46, *ref]))

@@ -15,7 +15,6 @@ from __future__ import annotations
 import gc
 import json
 import os
-import struct
 import sys
 
 import numpy as np
@@ -33,7 +32,7 @@ def serve(path: str, endpoint: str) -> None:
     cls = fmu.fmu_controller(path)
     socket = zmq.Context().socket(zmq.REP)
     socket.bind(endpoint)
-    law, shape = None, None
+    law, shape, kind = None, None, None
     while True:
         tag, session, body = protocol.split(socket.recv())
         try:
@@ -42,23 +41,16 @@ def serve(path: str, endpoint: str) -> None:
                         "parameters": {name: p.default for name, p in cls.parameters.items()}}
                 socket.send(protocol.head(protocol.INFO, 0) + json.dumps(info).encode())
             elif tag == protocol.START:
-                _, n, entries, inputs, derivatives, period = struct.unpack_from("<IIIIId", body)
-                (length,) = struct.unpack_from("<I", body, 28)
-                system = body[32:32 + length].decode()
-                (size,) = struct.unpack_from("<I", body, 32 + length)
-                params = json.loads(body[36 + length:36 + length + size].decode())
+                run = protocol.read_start(body)
                 law = None
                 gc.collect()  # the last run's instance back to the pool: its one instance is reused
-                law = cls(Setup.of(system, rate=1.0 / period, params=params))
-                shape = (n, entries, derivatives, Reference if derivatives == 2 else Reference4)
+                law = cls(Setup.of(run["system"], rate=1.0 / run["period"], params=run["params"]))
+                shape = (run["n"], run["entries"], run["derivatives"])
+                kind = Reference if run["derivatives"] == 2 else Reference4
                 socket.send(protocol.head(protocol.READY, session))
             elif tag == protocol.STEP:
-                n, entries, derivatives, kind = shape
-                values = protocol.floats(body, 1 + 2 * entries + (1 + derivatives) * n)
-                x13, x46 = values[1:1 + entries], values[1 + entries:1 + 2 * entries]
-                ref = kind(*(values[1 + 2 * entries + i * n:1 + 2 * entries + (i + 1) * n]
-                             for i in range(1 + derivatives)))
-                u = np.asarray(law.step(float(values[0]), x13, x46, ref), "<f8")
+                t, x13, x46, reference = protocol.read_step(body, *shape)
+                u = np.asarray(law.step(t, x13, x46, kind(*reference)), "<f8")
                 socket.send(protocol.head(protocol.INPUT, session) + u.tobytes())
             elif tag == protocol.STOP:
                 socket.send(protocol.head(protocol.READY, session))

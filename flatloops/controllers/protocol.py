@@ -69,9 +69,32 @@ def start(session: int, n: int, entries: int, inputs: int, derivatives: int, per
             + _text(system) + _text(json.dumps(params, sort_keys=True)))
 
 
+def read_start(body: bytes) -> dict:
+    """The fields of a start message's ``body`` (what :func:`start` wrote)."""
+    version, n, entries, inputs, derivatives, period = struct.unpack_from("<IIIIId", body)
+    system, offset = _read_text(body, 28)
+    params, _ = _read_text(body, offset)
+    return {"version": version, "n": n, "entries": entries, "inputs": inputs, "derivatives": derivatives,
+            "period": period, "system": system, "params": json.loads(params)}
+
+
+def _read_text(body: bytes, offset: int) -> tuple[str, int]:
+    (length,) = struct.unpack_from("<I", body, offset)
+    return body[offset + 4:offset + 4 + length].decode(), offset + 4 + length
+
+
 def step(session: int, t: float, x13, x46, ref) -> bytes:
     """A step at ``t`` [s] of state ``(x13, x46)`` and reference ``ref`` (p, v, a[, jerk, snap])."""
     return head(STEP, session) + np.concatenate([[t], x13, x46, *ref]).astype("<f8").tobytes()
+
+
+def read_step(body: bytes, n: int, entries: int,
+              derivatives: int) -> tuple[float, np.ndarray, np.ndarray, list]:
+    """``(t, x13, x46, [p, v, a, ...])`` of a step message's ``body`` (what :func:`step` wrote)."""
+    values = floats(body, 1 + 2 * entries + (1 + derivatives) * n)
+    first = 1 + 2 * entries
+    reference = [values[first + i * n:first + (i + 1) * n] for i in range(1 + derivatives)]
+    return float(values[0]), values[1:1 + entries], values[1 + entries:1 + 2 * entries], reference
 
 
 def floats(body: bytes, count: int) -> np.ndarray:
