@@ -38,6 +38,7 @@ from flatloops.runner.statistics import (
     interquartile_mean,
     median_ratio,
     paired_bootstrap,
+    row_error,
     seed_of,
 )
 from flatloops.scenarios import SCENARIOS, is_random
@@ -336,12 +337,7 @@ def ratio_interval(mine: list[dict], base: list[dict], key: tuple) -> Interval |
     one system and scenario), paired by trajectory and seed (a run that failed, or has no steady
     part, left out as the medians leave it); None when they share no case."""
     def errors(runs: list[dict]) -> dict[tuple, float]:
-        out = {}
-        for r in runs:
-            fine = r["status"] == "ok" and r["metrics"]["rms_e13"] is not None
-            value = r["metrics"]["rms_e13"] if fine else float("nan")
-            out[(r["trajectory"], r["seed"], r.get("estimator"))] = value
-        return out
+        return {(r["trajectory"], r["seed"], r.get("estimator")): row_error(r) for r in runs}
 
     a, b = errors(mine), errors(base)
     shared = sorted(set(a) & set(b), key=lambda c: (c[0], c[1], str(c[2])))
@@ -396,8 +392,8 @@ def score_table(rows: list[dict], baseline: str = "flatness") -> str:
 def _error(row: dict) -> float | None:
     """A row's rms e13 where the run finished with a steady part, else None (0 counts: a
     baseline of 0 has no ratio)."""
-    value = row["metrics"]["rms_e13"] if row["status"] == "ok" and row["metrics"] else None
-    return value if value else None
+    value = row_error(row)
+    return None if math.isnan(value) or value == 0 else value
 
 
 def compute_table(rows: list[dict]) -> str:

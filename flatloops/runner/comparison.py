@@ -16,7 +16,6 @@ The cases are paired by (system, scenario, trajectory, seed, estimator). Over th
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,8 +24,10 @@ from flatloops.errors import InvalidParameter
 from flatloops.runner.statistics import (
     Interval,
     bootstrap,
+    nanmedian,
     paired_bootstrap,
     probability_of_improvement,
+    row_error,
     seed_of,
 )
 
@@ -59,11 +60,6 @@ class Comparison:
                 f"  {self.verdict}"]
 
 
-def _error(row: dict) -> float:
-    fine = row["status"] == "ok" and row["metrics"] and row["metrics"].get("rms_e13") is not None
-    return float(row["metrics"]["rms_e13"]) if fine else math.nan
-
-
 def _key(row: dict) -> tuple:
     return (row["system"], row["scenario"], row["trajectory"], row["seed"], row.get("estimator"))
 
@@ -74,14 +70,14 @@ def compare_rows(rows_a: list[dict], rows_b: list[dict], a: str, b: str) -> Comp
     shared = sorted(set(mine) & set(theirs), key=lambda k: (k[0], k[1], k[2], k[3], str(k[4])))
     if not shared:
         raise InvalidParameter(f"{a!r} and {b!r} share no case to compare")
-    ea = np.array([_error(mine[k]) for k in shared])
-    eb = np.array([_error(theirs[k]) for k in shared])
+    ea = np.array([row_error(mine[k]) for k in shared])
+    eb = np.array([row_error(theirs[k]) for k in shared])
     groups = sorted({k[:3] for k in shared})  # (system, scenario, trajectory): a trajectory's cases
     where = {g: [i for i, k in enumerate(shared) if k[:3] == g] for g in groups}
     with np.errstate(divide="ignore", invalid="ignore"):
         per_case = np.where(np.isnan(ea) & np.isnan(eb), np.nan,
                             np.where(np.isnan(ea), np.inf, np.where(np.isnan(eb), 0.0, ea / eb)))
-    ratio = bootstrap([per_case[where[g]] for g in groups], _nanmedian, seed=seed_of(a, b, "ratio"))
+    ratio = bootstrap([per_case[where[g]] for g in groups], nanmedian, seed=seed_of(a, b, "ratio"))
     improvement = paired_bootstrap([ea[where[g]] for g in groups], [eb[where[g]] for g in groups],
                                    probability_of_improvement, seed=seed_of(a, b, "improvement"))
     both = ~np.isnan(ea) & ~np.isnan(eb)
@@ -94,14 +90,6 @@ def compare_rows(rows_a: list[dict], rows_b: list[dict], a: str, b: str) -> Comp
         verdict = f"no evidence of a difference between {a} and {b}"
     return Comparison(a, b, len(shared), int(np.isnan(ea).sum()), int(np.isnan(eb).sum()), ratio, improvement,
                       p_value, verdict)
-
-
-def _nanmedian(values, axis=-1):
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return np.nanmedian(values, axis=axis)
 
 
 def wilcoxon(a: np.ndarray, b: np.ndarray) -> float:

@@ -27,6 +27,8 @@ of the runs that reached a steady part do.
 
 from __future__ import annotations
 
+import math
+import warnings
 import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -50,6 +52,21 @@ class Interval:
     def excludes(self, x: float) -> bool:
         """Whether ``x`` is outside the interval: the evidence says the value differs from it."""
         return not (self.low <= x <= self.high)
+
+
+def row_error(row: dict) -> float:
+    """A row's ``rms_e13`` where its run ended ok with a finite one, else NaN (a failed run, or
+    one with no steady part): what the statistics here are given."""
+    value = (row.get("metrics") or {}).get("rms_e13") if row.get("status") == "ok" else None
+    return float(value) if value is not None and math.isfinite(value) else math.nan
+
+
+def nanmedian(values, axis: int = -1):
+    """``np.nanmedian`` without its warning on all-NaN slices (a resample of failed runs only:
+    NaN, which the intervals leave out)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmedian(values, axis=axis)
 
 
 def seed_of(*names) -> int:
@@ -126,11 +143,7 @@ def _interval(sizes: list[int], of: Callable[[np.ndarray], np.ndarray], resample
 def median_ratio(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The median of A's values over the median of B's, per row, failed runs (NaN) left out (the
     leaderboards' ratio)."""
-    import warnings
-
-    with warnings.catch_warnings():  # a resample of failed runs only: NaN, left out of the interval
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return np.nanmedian(a, axis=-1) / np.nanmedian(b, axis=-1)
+    return nanmedian(a) / nanmedian(b)
 
 
 def probability_of_improvement(a, b):

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from flatloops.estimators.loading import estimator_source, resolve_estimator
+from flatloops.runner.statistics import row_error
 from flatloops.runner.sweeps import point_arguments
 from flatloops.scenarios import compose, is_random
 
@@ -93,11 +94,8 @@ def run_tuning_cases(
 
 def case_error(row: dict) -> float:
     """A row's ``rms_e13``, or :data:`FAILED` when the run did not end ok with a finite one."""
-    metrics = row.get("metrics") or {}
-    value = metrics.get("rms_e13")
-    if row.get("status") != "ok" or value is None or not math.isfinite(value):
-        return FAILED
-    return float(value)
+    value = row_error(row)
+    return FAILED if math.isnan(value) else value
 
 
 def objective(
