@@ -26,10 +26,13 @@ FMU_TARGET, ZMQ_TARGET = 3.0, 100e-6  #: [ratio], [s]
 
 
 class InProcessPD(Controller):
-    """The examples' law (examples/fmu-controller/law.h) as a Python class: the reference."""
+    """The examples' law (examples/fmu-controller/law.h, examples/zmq-controller) as a Python
+    class: u = kp (p - x13) + kd (v - x46) + ff a on the first n entries. The reference here, and
+    the tests' independent twin of the FMU and the clients."""
 
     name = "in-process-pd"
-    parameters = {"kp": Parameter("", "", 10.0), "kd": Parameter("", "", 2.0), "ff": Parameter("", "", 1.0)}
+    parameters = {"kp": Parameter("", "", 10.0), "kd": Parameter("", "", 2.0),
+                  "ff": Parameter("", "", 1.0, check=lambda v, s: None if v in (0, 1) else "0 or 1")}
 
     def __init__(self, setup):
         super().__init__(setup)

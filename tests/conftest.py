@@ -98,20 +98,9 @@ def same_rows(a: dict, b: dict, rel: float = 1e-12) -> None:
 
 
 def python_pd():
-    """The law of the example FMU and the example ZeroMQ clients (examples/fmu-controller/law.h,
-    examples/zmq-controller), in Python: their independent twin, u = kp (p - x13) + kd (v - x46)
-    + ff a on the first n entries."""
-    from flatloops.controllers import Controller, Parameter
+    """The law of the example FMU and the example ZeroMQ clients in Python, their independent twin
+    (bench.perf_ways.InProcessPD, which perf --ways times them against)."""
+    from bench.perf_ways import InProcessPD
 
-    class PythonPD(Controller):
-        name = "python-pd"
-        parameters = {"kp": Parameter("", "", 10.0), "kd": Parameter("", "", 2.0),
-                      "ff": Parameter("", "", 1.0, check=lambda v, s: None if v in (0, 1) else "0 or 1")}
-
-        def step(self, t, x13, x46, ref):
-            n = len(ref.p)
-            u = self.param("kp") * (ref.p - x13[:n]) + self.param("kd") * (ref.v - x46[:n])
-            return u + ref.a if self.param("ff") else u
-
-    return PythonPD
+    return InProcessPD
 
