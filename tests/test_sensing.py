@@ -421,3 +421,21 @@ def test_each_sensor_says_its_own_error_latency_and_randomness():
     assert not encoders.random and encoders.longest_latency == 0 and encoders.draws == 3
     expected = np.diag(np.asarray(encoders.noise) ** 2 + encoders.resolution**2 / 12)
     np.testing.assert_array_equal(encoders.reading_covariance(np.zeros((2, 6)))[1], expected)
+
+
+def test_every_vehicle_trajectory_stays_within_the_range_the_filters_remember():
+    """The filters remember an acoustic fix's travel time up to its max_range (300 m: 0.2 s of
+    sound); every AUV and ROV reference keeps its slant range from the receiver below it."""
+    import numpy as np
+
+    from flatloops.parameters.sensors import AcousticFix
+    from flatloops.runner.case import start_case
+
+    for system in ("auv", "rov"):
+        fix = next(s for s in SENSORS[system] if isinstance(s, AcousticFix))
+        for traj in range(1, 9):
+            case = start_case(system, traj).case
+            with case.plant:
+                p = np.asarray(case.reference.p)
+            slant, _, _, _ = fix.geometry(p[:, fix.reads[0]], p[:, fix.reads[1]])
+            assert slant.max() < fix.max_range, (system, traj, slant.max())
