@@ -68,7 +68,8 @@ def _step_time(controller, duration: float, repeat: int) -> float:
     return best
 
 
-def _free_port() -> int:
+def free_port() -> int:
+    """A loopback TCP port free now."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
@@ -92,7 +93,7 @@ def ways(folder: Path) -> tuple[dict[str, object], dict[str, str]]:
 
         client = _load(examples / "zmq-controller" / "build.py").build(folder / "client")
         found["ZeroMQ ipc, C client"] = f"process:{client}"
-        found["ZeroMQ tcp loopback, C client"] = f"tcp://127.0.0.1:{_free_port()}"  # started by measure
+        found["ZeroMQ tcp loopback, C client"] = f"tcp://127.0.0.1:{free_port()}"  # started by measure
         python_client = examples / "zmq-controller" / "client.py"
         found["ZeroMQ ipc, Python client"] = f"process:{sys.executable} {python_client}"
     except (ImportError, OSError, subprocess.CalledProcessError) as exc:

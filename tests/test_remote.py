@@ -9,7 +9,6 @@ import importlib.util
 import json
 import os
 import shutil
-import socket
 import subprocess
 import sys
 import time
@@ -38,12 +37,6 @@ def c_client(tmp_path_factory):
     return str(build.build(tmp_path_factory.mktemp("client") / "client"))
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.mark.parametrize("system", ["arm", "auv"])
 def test_the_python_and_c_clients_give_the_in_process_rows(system, c_client):
     params = {"kp": 20.0, "kd": 3.0} if system == "arm" else {"kp": 100.0, "kd": 40.0}
@@ -60,7 +53,9 @@ def test_the_python_and_c_clients_give_the_in_process_rows(system, c_client):
 
 @pytest.mark.parametrize("transport", ["tcp", "ipc"])
 def test_a_client_already_running_is_connected_to(transport, tmp_path):
-    endpoint = (f"tcp://127.0.0.1:{_free_port()}" if transport == "tcp" else f"ipc://{tmp_path}/c")
+    from bench.perf_ways import free_port
+
+    endpoint = (f"tcp://127.0.0.1:{free_port()}" if transport == "tcp" else f"ipc://{tmp_path}/c")
     server = subprocess.Popen([sys.executable, str(CLIENT), endpoint])
     try:
         mine = evaluate(f"zmq:{endpoint}", "arm", trajectories=[2], duration=2.0)

@@ -180,7 +180,8 @@ def _describe(spec: str) -> dict:
     """What the controller of ``spec`` says of itself (the describe message), checked."""
     made = connection(spec)
     try:
-        tag, _, body = made.request(protocol.head(protocol.DESCRIBE, 0), STARTUP_TIMEOUT)
+        # a connection's first answer is waited for STARTUP_TIMEOUT (Connection.request)
+        tag, _, body = made.request(protocol.head(protocol.DESCRIBE, 0), REPLY_TIMEOUT)
     except ControllerLost as exc:
         raise InvalidParameter(f"controller {spec!r} did not describe itself: {exc}") from None
     try:
