@@ -9,6 +9,7 @@ stated condition, or fails.
 from __future__ import annotations
 
 import math
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,7 @@ import numpy as np
 from bench.leaderboard import median_or_div, ratio_interval
 from flatloops.errors import InvalidParameter
 from flatloops.runner.case import start_case
-from flatloops.runner.metrics import compute_metrics
+from flatloops.runner.metrics import axis_rms, compute_metrics
 from flatloops.runner.sim import simulate
 from flatloops.systems import SYSTEMS
 
@@ -168,51 +169,46 @@ def lyapunov_rows(root: Path) -> list[tuple]:
     return [(scenario, c[0], c[1]) for scenario, c in counts.items()]
 
 
-def every_state() -> list[tuple]:
-    """Nominal flatness on every trajectory of the arm and the AUV: (system, trajectory, the rms of
-    e13 per axis, the rms of e46 = x46 - x46* per axis) over the steady part."""
-    out = []
-    for system in ("arm", "auv"):
-        sys_ = SYSTEMS.get(system)
-        for traj in range(1, 9):
-            started = start_case(system, traj)
-            case = started.case
-            with case.plant as plant:
-                run = simulate(plant, started.law, case.trajectory, case.duration, case.rate,
-                               reference=case.reference)
-            steady = run.t >= sys_.steady_after
-            out.append((system, traj, np.sqrt(np.mean(run.e13[steady] ** 2, axis=0)),
-                        np.sqrt(np.mean(run.e46[steady] ** 2, axis=0))))
-    return out
-
-
-def every_state_by_scenario() -> list[tuple]:
+@cache
+def _state_errors() -> dict[tuple[str, str, int], np.ndarray | None]:
     """Flatness on every trajectory of the arm and the AUV under each scenario defined for them
-    (seed 0 of the random ones; under sensing with :data:`SENSING_ESTIMATOR`): (system, scenario,
-    runs, failed runs, the median over the trajectories of each state's rms over the steady part,
-    x1-x6, and the worst)."""
+    (seed 0 of the random ones; under sensing with :data:`SENSING_ESTIMATOR`): per (system,
+    scenario, trajectory) each state's rms over the steady part, x1-x6 (None: the run failed).
+    Run once for both tables of the claim."""
     from flatloops.runner.case import run_case
     from flatloops.scenarios import SCENARIOS, applies
 
-    out = []
+    out = {}
     for system in ("arm", "auv"):
-        sys_ = SYSTEMS.get(system)
-        for scenario in SCENARIOS.keys():
-            if not applies(scenario, system):
-                continue
-            per_state, failed = [], 0
+        steady_after = SYSTEMS.get(system).steady_after
+        for scenario in (s for s in SCENARIOS.keys() if applies(s, system)):
+            estimator = SENSING_ESTIMATOR[system] if "sensing" in scenario.split("+") else None
             for traj in range(1, 9):
-                estimator = SENSING_ESTIMATOR[system] if "sensing" in scenario.split("+") else None
                 run = run_case(system, traj, scenarios=(scenario,), estimator=estimator).run
-                if run.status != "ok":
-                    failed += 1
-                    continue
-                steady = run.t >= sys_.steady_after
-                per_state.append(np.sqrt(np.mean(np.hstack([run.e13, run.e46])[steady] ** 2, axis=0)))
-            rms = np.array(per_state).reshape(-1, 2 * sys_.n)
-            median = np.median(rms, axis=0) if len(rms) else np.full(2 * sys_.n, np.nan)
-            worst = rms.max(axis=0) if len(rms) else np.full(2 * sys_.n, np.nan)
-            out.append((system, scenario, 8, failed, median, worst))
+                out[(system, scenario, traj)] = axis_rms(run, steady_after) if run.status == "ok" else None
+    return out
+
+
+def every_state() -> list[tuple]:
+    """Nominal flatness on every trajectory of the arm and the AUV: (system, trajectory, the rms of
+    e13 per axis, the rms of e46 = x46 - x46* per axis) over the steady part."""
+    return [(system, traj, rms[:len(rms) // 2], rms[len(rms) // 2:])
+            for (system, scenario, traj), rms in _state_errors().items() if scenario == "nominal"]
+
+
+def every_state_by_scenario() -> list[tuple]:
+    """Per system and scenario of :func:`_state_errors`: (system, scenario, runs, failed runs, the
+    median over the trajectories of each state's rms, x1-x6, and the worst)."""
+    groups: dict[tuple[str, str], list] = {}
+    for (system, scenario, _), rms in _state_errors().items():
+        groups.setdefault((system, scenario), []).append(rms)
+    out = []
+    for (system, scenario), found in groups.items():
+        states = 2 * SYSTEMS.get(system).n
+        rms = np.array([r for r in found if r is not None]).reshape(-1, states)
+        median = np.median(rms, axis=0) if len(rms) else np.full(states, np.nan)
+        worst = rms.max(axis=0) if len(rms) else np.full(states, np.nan)
+        out.append((system, scenario, len(found), sum(r is None for r in found), median, worst))
     return out
 
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from flatloops.controllers import resolve
 from flatloops.runner.case import run_case
-from flatloops.runner.metrics import compute_metrics
+from flatloops.runner.metrics import axis_rms, settling_time
 from flatloops.runner.sim import Run
 from flatloops.systems import SYSTEMS
 from flatloops.util.io import write_text
@@ -129,18 +129,17 @@ def _numbers(figure: Figure) -> str:
     if run.status != "ok":
         why = f" at t = {run.failure.t:.3g} s: {run.failure.reason}" if run.failure is not None else ""
         return f"The run ended `{run.status}`{why}."
-    steady = run.t >= system.steady_after
     units = [_unit(label) for label in system.x13_labels + system.x46_labels]
-    if steady.any():
-        rms = np.sqrt(np.mean(np.hstack([run.e13, run.e46])[steady] ** 2, axis=0))
+    rms = axis_rms(run, system.steady_after)
+    if rms is not None:
         errors = (f"rms error over the steady part (t >= {system.steady_after:g} s): "
                   + ", ".join(f"x{i + 1} {v:.2g} {u}" for i, (v, u)
                               in enumerate(zip(rms, units, strict=True))))
     else:
         errors = f"no steady part (the run ends before t = {system.steady_after:g} s)"
     peak = np.abs(run.u).max(axis=0)
-    metrics = compute_metrics(run, system.steady_after)
-    settle = "never settled" if metrics.settling_time is None else f"settled at {metrics.settling_time:.3g} s"
+    settled = settling_time(run.t, run.e13)
+    settle = "never settled" if settled is None else f"settled at {settled:.3g} s"
     return (errors + "; peak inputs: " + ", ".join(f"u{i + 1} {v:.3g} {_unit(label)}" for i, (v, label)
                                              in enumerate(zip(peak, system.u_labels, strict=True)))
             + f"; V from {run.lyapunov[0]:.3g} to {run.lyapunov[-1]:.2g}; {settle} (2 % band).")

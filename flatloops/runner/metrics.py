@@ -110,6 +110,15 @@ def settling_time(t: np.ndarray, e13: np.ndarray, band: float = SETTLING_BAND) -
     return float(t[last + 1]) if last + 1 < len(t) else None
 
 
+def axis_rms(run: Run, steady_after: float = STEADY_AFTER) -> np.ndarray | None:
+    """Each state's rms error over the steady part (as ``rms_e13``, ``rms_e46`` take it, axis by
+    axis): e13's axes, then e46's; None when the run has no steady part."""
+    steady = run.t >= steady_after - 1e-12
+    if not steady.any():
+        return None
+    return np.sqrt(np.mean(np.hstack([run.e13, run.e46])[steady] ** 2, axis=0))
+
+
 def total_variation(t: np.ndarray, u: np.ndarray) -> float | None:
     """:math:`\\sum_k \\|u_{k+1} - u_k\\|_1` per second over the samples ``(t, u)`` (None with
     fewer than two)."""
