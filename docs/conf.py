@@ -53,6 +53,7 @@ nitpick_ignore_regex = [
                r"|time|threading|multiprocessing|subprocess|json|math)(\..*)?"),
     (r"py:.*", r".*\._[A-Za-z].*"),  # a private base class that show-inheritance names
     (r"py:obj", r"flatloops\.registry\.[KT]"),  # Registry's type variables, Generic[K, T]
+    (r"py:obj", r"flatloops\.util\.reuse\.T"),  # Reuse's, Generic[T]
     (r"py:class", r"(int|float|str|bool|bytes|dict|list|tuple|set|frozenset|object|type|None|callable"
                   r"|Callable|Sequence|Mapping|Iterable|Iterator|Path|Any|NamedTuple|Exception|ValueError"
                   r"|TypeError|KeyError|RuntimeError|ArithmeticError|LookupError|ndarray|optional)"),
